@@ -1,0 +1,286 @@
+"""Ground-plane shadows (lesson section 1.2): casters projected onto a plane through
+the homogeneous shadow matrix, outline first, faces only where the outline will not do.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .clip import clip_triangles
+from .errors import LightPlacementError
+from .geometry import Light, Plane, check_mesh, scene_scale
+from .polygon2d import _cross, clip_to_convex, drop_repeated_corners, is_simple, signed_area
+from .projection import apply_homogeneous, shadow_matrix
+from .silhouette import boundary_edges, chain_loops, facing_sign
+from .tolerance import TOL, Tolerance
+
+
+@dataclass
+class PolygonMesh:
+    """A polygon mesh in flat arrays, the layout Blender's ``foreach_set`` takes.
+
+    ``vertices`` ``(k, 3) float64``; ``corners`` ``(c,) int64`` vertex index of each
+    face corner, face after face; ``sizes`` ``(f,) int64`` corners per face.
+    """
+
+    vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    corners: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    sizes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def n_faces(self):
+        return len(self.sizes)
+
+    def triangles(self):
+        """Fan triangulation ``(t, 3) int64``; exact for the convex and star-shaped faces
+        this module emits only when checked by the caller.  Use for tests and previews."""
+        tris = []
+        start = 0
+        for size in self.sizes:
+            c = self.corners[start:start + size]
+            tris.extend((c[0], c[i], c[i + 1]) for i in range(1, size - 1))
+            start += size
+        return np.array(tris, dtype=np.int64).reshape(-1, 3)
+
+    def compact(self):
+        """The same mesh without vertices that no face uses."""
+        used, corners = np.unique(self.corners, return_inverse=True)
+        return PolygonMesh(self.vertices[used], corners.reshape(-1).astype(np.int64), self.sizes)
+
+    @staticmethod
+    def join(parts):
+        vertices, corners, sizes, offset = [], [], [], 0
+        for p in parts:
+            vertices.append(p.vertices)
+            corners.append(p.corners + offset)
+            sizes.append(p.sizes)
+            offset += len(p.vertices)
+        if not parts:
+            return PolygonMesh()
+        return PolygonMesh(np.concatenate(vertices), np.concatenate(corners), np.concatenate(sizes))
+
+
+@dataclass
+class GroundShadow:
+    """What :func:`ground_shadow` built.
+
+    ``mode`` is ``'outline'`` (one polygon per outline loop), ``'faces'`` (the projected
+    light-facing triangles) or ``'empty'`` (nothing of the caster is between the light
+    and the plane); ``reason`` says why outline mode was not used.
+    """
+
+    mesh: PolygonMesh
+    mode: str
+    caster_faces: int
+    reason: str = ""
+    clipped_faces: int = 0
+    closed: bool = True
+
+
+def sun_elevation_deg(plane: Plane, light: Light):
+    """Angle of a sun above the plane's horizon, in degrees (negative below it)."""
+    return float(np.degrees(np.arcsin(np.clip(plane.normal @ light.vector, -1.0, 1.0))))
+
+
+def check_light(plane: Plane, light: Light, horizon_limit_deg, scale, tol: Tolerance = TOL):
+    """Raise :class:`LightPlacementError` where the plane cannot receive a shadow from the light."""
+    if light.kind == "SUN":
+        elevation = sun_elevation_deg(plane, light)
+        if elevation <= np.degrees(tol.facing):
+            raise LightPlacementError(
+                f"The sun is {'below' if elevation < 0 else 'on'} the ground's horizon "
+                f"(elevation {elevation:.2f}°), so the ground's lit side gets no light and no shadow."
+            )
+        if elevation < horizon_limit_deg:
+            raise LightPlacementError(
+                f"The sun is only {elevation:.2f}° above the ground's horizon, below the "
+                f"{horizon_limit_deg:g}° limit: its shadows would stretch almost to infinity. "
+                "Raise the sun or lower the horizon limit."
+            )
+    else:
+        height = float(plane.heights(light.vector[None])[0])
+        if height <= tol.clip * scale:
+            raise LightPlacementError(
+                f"The light is {'below' if height < 0 else 'on'} the ground plane "
+                f"(height {height:.3g}), so it casts no shadow onto the ground's lit side."
+            )
+
+
+def _check_grazing(plane, light, points, horizon_limit_deg):
+    """Point light: the rays to every caster point must fall at least the limit angle."""
+    if light.kind != "POINT" or len(points) == 0:
+        return
+    drop = plane.heights(light.vector[None])[0] - plane.heights(points)
+    dist = np.linalg.norm(points - light.vector, axis=1)
+    angle = np.degrees(np.arcsin(np.clip(drop / np.maximum(dist, 1e-300), -1.0, 1.0)))
+    worst = float(angle.min())
+    if worst < horizon_limit_deg:
+        raise LightPlacementError(
+            f"The light's rays reach part of the caster only {worst:.2f}° below the light's "
+            f"horizon, under the {horizon_limit_deg:g}° limit: that part's shadow would stretch "
+            "almost to infinity. Raise the light above the caster or lower the horizon limit."
+        )
+
+
+def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
+                  horizon_limit_deg=2.0, ground_hull=None, max_outline_edges=20000,
+                  tol: Tolerance = TOL):
+    """The shadow that a caster throws on a plane, as a polygon mesh on that plane.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The caster's vertices in world space.
+    faces : (m, 3) int64
+        Its triangles.
+    plane : Plane
+        The receiving plane; its normal points to the side that receives light.
+    light : Light
+    lift : float
+        Distance the shadow is raised along the plane's normal (against z-fighting).
+    horizon_limit_deg : float
+        Lights closer than this to the horizon are refused with a clear error.
+    ground_hull : (h, 2) float64, optional
+        Counter-clockwise convex outline of the ground in the plane's 2-D coordinates
+        (:meth:`Plane.to_2d`); the shadow is cut to it so it never hangs past the ground.
+    max_outline_edges : int
+        Outlines longer than this are not tested for self-intersection; faces are used.
+
+    Returns
+    -------
+    GroundShadow
+        Its mesh's vertices are finite, on the plane (plus ``lift``), and every face is
+        counter-clockwise about the plane normal.
+
+    Raises
+    ------
+    LightPlacementError
+        The light is behind or on the plane, within ``horizon_limit_deg`` of its horizon
+        (sun), or grazes the caster within that angle (point light).
+    DegenerateInputError
+        The caster's arrays are not a valid mesh.
+    """
+    vertices, faces = check_mesh(vertices, faces, "caster")
+    n_faces = len(faces)
+    # A closed caster (its faces a 2-cycle, no boundary) is crossed by every ray as often
+    # from the front as from the back, so its light-facing faces alone make the whole
+    # shadow.  An open caster (a single quad, Suzanne) blocks light with both sides.
+    closed = len(boundary_edges(faces, len(vertices))) == 0
+    scale = scene_scale(vertices)
+    check_light(plane, light, horizon_limit_deg, scale, tol)
+
+    # Clip away what is under the plane and, for a point light, what is at or above the
+    # light's height: projecting those parts would make "anti-shadows".
+    heights = plane.heights(vertices)
+    keep_above = heights + tol.clip * scale
+    outside = keep_above < 0
+    if light.kind == "POINT":
+        light_height = float(plane.heights(light.vector[None])[0])
+        outside |= light_height - heights - tol.clip * scale < 0
+    n_clipped = int(np.any(outside[faces], axis=1).sum()) if len(faces) else 0
+    vertices, faces, _ = clip_triangles(vertices, faces, keep_above)
+    if light.kind == "POINT":
+        below_light = light_height - plane.heights(vertices) - tol.clip * scale
+        vertices, faces, _ = clip_triangles(vertices, faces, below_light)
+
+    facing = facing_sign(vertices, faces, light, tol)
+    lit = faces[facing > 0]
+    if not closed:
+        # Back faces turned round, so every face projects counter-clockwise.
+        lit = np.concatenate([lit, faces[facing < 0][:, ::-1]])
+    if len(lit) == 0:
+        return GroundShadow(PolygonMesh(), "empty", n_faces, "nothing of the caster faces the light "
+                            "between the light and the ground", n_clipped, closed)
+    used = np.unique(lit)
+    _check_grazing(plane, light, vertices[used], horizon_limit_deg)
+
+    projected = apply_homogeneous(shadow_matrix(plane, light), vertices[used])
+    coords = np.zeros((len(vertices), 2))
+    coords[used] = plane.to_2d(projected[:, :3] / projected[:, 3:4])
+
+    eps = tol.clip * max(scale, float(np.ptp(coords[used], axis=0).max()))
+    mesh, reason = _outline_mesh(lit, coords, len(vertices), max_outline_edges, eps, tol)
+    mode = "outline"
+    if mesh is None:
+        mode = "faces"
+        mesh = _face_mesh(lit, coords, eps)
+    if ground_hull is not None:
+        mesh = _cut_to_hull(mesh, np.asarray(ground_hull, dtype=np.float64)).compact()
+    mesh.vertices = plane.from_2d(mesh.vertices[:, :2], lift) if len(mesh.vertices) else np.zeros((0, 3))
+    if mesh.n_faces == 0:
+        mode = "empty"
+        reason = "the shadow falls outside the ground"
+    return GroundShadow(mesh, mode, n_faces, reason, n_clipped, closed)
+
+
+def _outline_mesh(lit, coords, n_vertices, max_edges, eps, tol):
+    """One polygon per outline loop, or (None, reason) where that would not be exact.
+
+    The shadow is the set of plane points with a positive winding number of the
+    projected outline (each light-facing face projects counter-clockwise).  When every
+    loop is simple and counter-clockwise, that set is exactly the union of the loops'
+    interiors, so the loops themselves are the shadow's polygons.
+    """
+    edges = boundary_edges(lit, n_vertices)
+    if len(edges) > max_edges:
+        return None, f"the outline has {len(edges)} edges, more than {max_edges} to check"
+    loops = chain_loops(edges, n_vertices)
+    if loops is None:
+        return None, "the outline pinches (non-manifold or open caster)"
+    polys = []
+    for loop in loops:
+        poly = drop_repeated_corners(coords[loop], eps)
+        area = signed_area(poly) if len(poly) >= 3 else 0.0
+        if abs(area) <= tol.sliver_area * max(float(np.ptp(poly, axis=0).prod()), eps * eps):
+            continue
+        if area < 0:
+            return None, "the outline has a hole (a loop turning clockwise)"
+        if not is_simple(poly, tol):
+            return None, "the projected outline crosses itself"
+        polys.append(poly)
+    if not polys:
+        return PolygonMesh(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64)), ""
+    sizes = np.array([len(p) for p in polys], dtype=np.int64)
+    pts = np.concatenate(polys)
+    return PolygonMesh(np.column_stack([pts, np.zeros(len(pts))]), np.arange(len(pts), dtype=np.int64), sizes), ""
+
+
+def _face_mesh(lit, coords, eps):
+    """The projected light-facing triangles, sharing vertices, slivers dropped."""
+    tri = coords[lit]
+    area2 = _cross(tri[:, 0], tri[:, 1], tri[:, 2])
+    keep = area2 > eps * eps
+    lit = lit[keep]
+    used, corners = np.unique(lit, return_inverse=True)
+    pts = coords[used]
+    return PolygonMesh(np.column_stack([pts, np.zeros(len(pts))]), corners.reshape(-1).astype(np.int64),
+                       np.full(len(lit), 3, dtype=np.int64))
+
+
+def _cut_to_hull(mesh: PolygonMesh, hull):
+    """Keep the part of each face inside the convex ``hull``: whole faces untouched,
+    faces across the border clipped, faces outside dropped."""
+    if len(hull) < 3 or mesh.n_faces == 0:
+        return mesh
+    pts = mesh.vertices[:, :2]
+    side = np.stack([_cross(hull[i], hull[(i + 1) % len(hull)], pts) for i in range(len(hull))], axis=1)
+    inside_v = np.all(side >= 0, axis=1)
+    face_of_corner = np.repeat(np.arange(mesh.n_faces), mesh.sizes)
+    all_in = np.bincount(face_of_corner, weights=~inside_v[mesh.corners], minlength=mesh.n_faces) == 0
+    if all_in.all():
+        return mesh
+    # A face is wholly outside when all its corners are beyond one and the same hull edge.
+    outside_edge = np.zeros(mesh.n_faces, dtype=bool)
+    for i in range(len(hull)):
+        beyond = side[mesh.corners, i] < 0
+        outside_edge |= np.bincount(face_of_corner, weights=~beyond, minlength=mesh.n_faces) == 0
+    starts = np.concatenate([[0], np.cumsum(mesh.sizes)[:-1]])
+    keep_faces = np.flatnonzero(all_in)
+    keep_corner = np.isin(face_of_corner, keep_faces)
+    kept = PolygonMesh(mesh.vertices, mesh.corners[keep_corner], mesh.sizes[keep_faces])
+    parts = [kept]
+    for f in np.flatnonzero(~all_in & ~outside_edge):
+        poly = clip_to_convex(pts[mesh.corners[starts[f]:starts[f] + mesh.sizes[f]]], hull)
+        if len(poly) >= 3 and signed_area(poly) > 0:
+            parts.append(PolygonMesh(np.column_stack([poly, np.zeros(len(poly))]),
+                                     np.arange(len(poly), dtype=np.int64), np.array([len(poly)])))
+    return PolygonMesh.join(parts)

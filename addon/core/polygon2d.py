@@ -1,0 +1,122 @@
+"""Planar polygon helpers: area, simplicity, convex hulls and convex clipping.
+
+Polygons are ``(k, 2) float64`` arrays of corners in order, not repeating the first.
+"""
+import numpy as np
+
+from .tolerance import TOL, Tolerance
+
+
+def signed_area(poly):
+    """Signed area of ``poly`` ``(k, 2)``; positive when counter-clockwise."""
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _cross(o, a, b):
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+
+
+def drop_repeated_corners(poly, eps):
+    """Remove corners closer than ``eps`` to the previous kept corner (cyclically), ``(k', 2)``."""
+    if len(poly) < 2:
+        return poly
+    step = np.linalg.norm(poly - np.roll(poly, 1, axis=0), axis=1)
+    keep = step > eps
+    if not keep.any():
+        return poly[:1]
+    return poly[keep]
+
+
+def is_simple(poly, tol: Tolerance = TOL, chunk=256):
+    """True when the closed polyline ``poly`` ``(k, 2)`` has no two non-adjacent edges that touch.
+
+    Touching and collinear overlaps count as intersections, so a True answer is safe to
+    fill as one polygon.  Cost is O(k^2) in chunks, after a bounding-box test.
+    """
+    k = len(poly)
+    if k < 3:
+        return False
+    scale = float(np.ptp(poly, axis=0).max()) or 1.0
+    eps = tol.clip * scale * scale
+    a, b = poly, np.roll(poly, -1, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    idx = np.arange(k)
+    for start in range(0, k, chunk):
+        i = idx[start:start + chunk, None]
+        overlap = np.all((lo[i] <= hi[None, :]) & (lo[None, :] <= hi[i]), axis=2)
+        adjacent = (idx[None, :] == i) | (idx[None, :] == (i + 1) % k) | (idx[None, :] == (i - 1) % k)
+        ii, jj = np.nonzero(overlap & ~adjacent & (idx[None, :] > i))
+        if len(ii) == 0:
+            continue
+        ii = ii + start
+        d1 = _cross(a[ii], b[ii], a[jj])
+        d2 = _cross(a[ii], b[ii], b[jj])
+        d3 = _cross(a[jj], b[jj], a[ii])
+        d4 = _cross(a[jj], b[jj], b[ii])
+        # Two segments meet unless one lies strictly on one side of the other's line.
+        apart_j = (np.abs(d1) > eps) & (np.abs(d2) > eps) & (np.sign(d1) == np.sign(d2))
+        apart_i = (np.abs(d3) > eps) & (np.abs(d4) > eps) & (np.sign(d3) == np.sign(d4))
+        if np.any(~apart_j & ~apart_i):
+            return False
+    return True
+
+
+def convex_hull(points):
+    """Counter-clockwise convex hull ``(h, 2)`` of ``points`` ``(n, 2)`` (Andrew's monotone chain)."""
+    pts = np.unique(np.asarray(points, dtype=np.float64), axis=0)
+    if len(pts) > 64:
+        # Akl-Toussaint: points inside the quadrilateral of the extremes cannot be on the hull.
+        ext = pts[[pts[:, 0].argmin(), pts[:, 1].argmin(), pts[:, 0].argmax(), pts[:, 1].argmax()]]
+        inside = np.ones(len(pts), dtype=bool)
+        for i in range(4):
+            inside &= _cross(ext[i], ext[(i + 1) % 4], pts) > 0
+        pts = pts[~inside]
+    if len(pts) < 3:
+        return pts
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def clip_to_convex(poly, hull):
+    """Sutherland-Hodgman: the part of ``poly`` ``(k, 2)`` inside the CCW convex ``hull`` ``(h, 2)``.
+
+    Returns ``(k', 2)``, empty when nothing is inside.  A concave ``poly`` may come back
+    with zero-width bridges along the hull's edges; its area is still right.
+    """
+    out = np.asarray(poly, dtype=np.float64)
+    for i in range(len(hull)):
+        if len(out) == 0:
+            break
+        e0, e1 = hull[i], hull[(i + 1) % len(hull)]
+        side = _cross(e0, e1, out)
+        nxt = np.roll(out, -1, axis=0)
+        side_n = np.roll(side, -1)
+        keep = side >= 0
+        crosses = (side >= 0) != (side_n >= 0)
+        denom = np.where(crosses, side - side_n, 1.0)
+        cut = out + (side / denom)[:, None] * (nxt - out)
+        slots = np.stack([out, cut], axis=1).reshape(-1, 2)
+        mask = np.stack([keep, crosses], axis=1).reshape(-1)
+        out = slots[mask]
+    return out
+
+
+def points_in_polygon(points, poly):
+    """Even-odd inside test of ``points`` ``(n, 2)`` against ``poly`` ``(k, 2)``; ``(n,) bool``."""
+    x, y = points[:, 0:1], points[:, 1:2]
+    a, b = poly[None, :, :], np.roll(poly, -1, axis=0)[None, :, :]
+    ay, by = a[..., 1], b[..., 1]
+    crosses = (ay > y) != (by > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xint = a[..., 0] + (y - ay) * (b[..., 0] - a[..., 0]) / (by - ay)
+    return (np.sum(crosses & (x < xint), axis=1) % 2) == 1

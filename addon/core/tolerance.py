@@ -1,0 +1,27 @@
+"""The one place where Umbra's epsilons live."""
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Epsilons shared by every algorithm.
+
+    Lengths are relative to the size of the geometry at hand unless the name says
+    otherwise, so that a scene in millimetres behaves like one in kilometres.
+    """
+
+    #: Below this, a length or a determinant counts as zero (relative).
+    zero: float = 1e-12
+    #: A mesh is planar when no vertex is farther than this from its fitted plane (relative).
+    planar: float = 1e-5
+    #: A face is edge-on to the light when |cos| of its normal to the light is below this.
+    facing: float = 1e-9
+    #: Points closer than this to a clip plane count as on it (relative).
+    clip: float = 1e-9
+    #: A polygon with less area than this (relative to its bounding box) is a sliver.
+    sliver_area: float = 1e-12
+    #: Tolerance of the rasterizer's inside test, in units of the doubled triangle area.
+    raster_edge: float = 1e-9
+
+
+TOL = Tolerance()

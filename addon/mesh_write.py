@@ -1,0 +1,70 @@
+"""Writing Umbra's results back into Blender: meshes, collections, materials."""
+import numpy as np
+
+
+def output_collection(scene, name):
+    """The collection ``name`` linked under the scene's master collection (created if missing)."""
+    import bpy
+    coll = bpy.data.collections.get(name)
+    if coll is None:
+        coll = bpy.data.collections.new(name)
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def remove_outputs(collection, kind, sources=None):
+    """Delete the objects of ``kind`` in ``collection`` (for the given source names, or all),
+    and those whose source object no longer exists; their meshes go with them."""
+    import bpy
+    for obj in list(collection.objects):
+        if obj.get("umbra_kind") != kind:
+            continue
+        source = obj.get("umbra_source", "")
+        if sources is None or source in sources or source not in bpy.data.objects:
+            mesh = obj.data
+            bpy.data.objects.remove(obj)
+            if mesh is not None and mesh.users == 0:
+                bpy.data.meshes.remove(mesh)
+
+
+def polygon_mesh(name, mesh):
+    """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``."""
+    import bpy
+    data = bpy.data.meshes.new(name)
+    data.vertices.add(len(mesh.vertices))
+    data.loops.add(len(mesh.corners))
+    data.polygons.add(mesh.n_faces)
+    data.vertices.foreach_set("co", np.ascontiguousarray(mesh.vertices, dtype=np.float32).ravel())
+    data.loops.foreach_set("vertex_index", np.ascontiguousarray(mesh.corners, dtype=np.int32))
+    starts = np.concatenate([[0], np.cumsum(mesh.sizes)[:-1]]).astype(np.int32)
+    data.polygons.foreach_set("loop_start", starts)
+    data.update(calc_edges=True)
+    data.validate(clean_customdata=False)
+    return data
+
+
+def dark_material(name, color):
+    """A diffuse material ``name`` of ``color`` (RGBA), created or updated."""
+    import bpy
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    mat.diffuse_color = color
+    bsdf = mat.node_tree.nodes.get("Principled BSDF") if mat.node_tree else None
+    if bsdf is not None:
+        bsdf.inputs["Base Color"].default_value = color
+        bsdf.inputs["Roughness"].default_value = 1.0
+    return mat
+
+
+def link_output(collection, name, data, kind, source, material=None):
+    """A new object for ``data`` in ``collection``, tagged as an Umbra output of ``source``."""
+    import bpy
+    obj = bpy.data.objects.new(name, data)
+    obj["umbra_kind"] = kind
+    obj["umbra_source"] = source
+    if material is not None:
+        data.materials.append(material)
+    # Umbra's outputs stand for shadows; they must not cast shadows of their own.
+    obj.visible_shadow = False
+    collection.objects.link(obj)
+    return obj

@@ -1,0 +1,1 @@
+"""Umbra's operators, one per module."""

@@ -1,0 +1,103 @@
+"""``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
+import bpy
+
+SHADOW_COLLECTION = "Umbra Shadows"
+SHADOW_KIND = "ground_shadow"
+
+
+def ground_inputs(context):
+    """``(light, ground, casters, problem)`` for the ground-shadow method.
+
+    ``problem`` is a sentence for the user when something is missing, else "".
+    Shared by the operator's poll and by the pipeline, which reports it as the reason
+    a scene is unsupported.
+    """
+    from .. import scene_read
+    scene = context.scene
+    light = scene_read.chosen_light(scene)
+    if light is None:
+        return None, None, [], "The scene has no light: add a sun or a point light"
+    depsgraph = context.evaluated_depsgraph_get()
+    ground = scene_read.chosen_ground(scene, depsgraph)
+    if ground is None:
+        return light, None, [], "No ground: pick a flat mesh as Ground in the Umbra panel"
+    casters = scene_read.chosen_casters(context, ground)
+    if not casters:
+        return light, ground, [], "No caster: select meshes or add meshes besides the ground"
+    return light, ground, casters, ""
+
+
+class UMBRA_OT_ground_shadow(bpy.types.Operator):
+    """Project the casters onto the ground through the homogeneous shadow matrix"""
+
+    bl_idname = "umbra.ground_shadow"
+    bl_label = "Ground Shadows"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        problem = ground_inputs(context)[3]
+        if problem:
+            cls.poll_message_set(problem)
+            return False
+        return True
+
+    def execute(self, context):
+        import numpy as np
+
+        from .. import mesh_write, scene_read
+        from ..core.errors import UmbraError
+        from ..core.ground_shadow import ground_shadow
+        from ..core.polygon2d import convex_hull
+
+        settings = context.scene.umbra
+        light_obj, ground, casters, problem = ground_inputs(context)
+        if problem:
+            self.report({'ERROR'}, problem)
+            return {'CANCELLED'}
+        depsgraph = context.evaluated_depsgraph_get()
+        wm = context.window_manager
+        wm.progress_begin(0, len(casters) + 1)
+        try:
+            light = scene_read.light_of(light_obj)
+            plane, ground_points = scene_read.ground_plane(ground, depsgraph)
+            hull = convex_hull(plane.to_2d(ground_points)) if settings.clip_to_ground else None
+            # Everything is computed before anything is written: a failure leaves the
+            # scene as it was.
+            results = []
+            for i, caster in enumerate(casters):
+                vertices, faces = scene_read.world_triangles(caster, depsgraph)
+                try:
+                    shadow = ground_shadow(vertices, faces, plane, light, lift=settings.shadow_offset,
+                                           horizon_limit_deg=np.degrees(settings.horizon_limit),
+                                           ground_hull=hull)
+                except UmbraError as err:
+                    raise UmbraError(f"{caster.name}: {err}") from err
+                results.append((caster, shadow))
+                wm.progress_update(i + 1)
+        except UmbraError as err:
+            self.report({'ERROR'}, str(err))
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+
+        collection = mesh_write.output_collection(context.scene, SHADOW_COLLECTION)
+        mesh_write.remove_outputs(collection, SHADOW_KIND, {c.name for c in casters})
+        material = mesh_write.dark_material("Umbra Shadow", tuple(settings.shadow_color))
+        n_shadow = n_caster = 0
+        modes = set()
+        for caster, shadow in results:
+            n_caster += len(caster.data.polygons)
+            if shadow.mode == "empty":
+                continue
+            data = mesh_write.polygon_mesh(f"{caster.name} Shadow", shadow.mesh)
+            mesh_write.link_output(collection, f"{caster.name} Shadow", data, SHADOW_KIND,
+                                   caster.name, material)
+            n_shadow += shadow.mesh.n_faces
+            modes.add(shadow.mode if shadow.mode == "outline" else f"faces ({shadow.reason})")
+        how = "; ".join(sorted(modes)) or "no shadow falls on the ground"
+        self.report({'INFO'}, f"Ground shadows of {len(casters)} caster(s) on '{ground.name}': "
+                              f"{n_shadow} shadow polygon(s) for {n_caster} caster polygon(s); {how}")
+        return {'FINISHED'}

@@ -1,0 +1,37 @@
+"""All of Umbra's settings: one PropertyGroup behind ``Scene.umbra``."""
+import math
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, FloatVectorProperty, PointerProperty
+
+
+def _is_light(_self, obj):
+    return obj.type == 'LIGHT'
+
+
+def _is_mesh(_self, obj):
+    return obj.type == 'MESH'
+
+
+class UmbraSettings(bpy.types.PropertyGroup):
+    light: PointerProperty(
+        name="Light", type=bpy.types.Object, poll=_is_light,
+        description="Light that casts the shadows (empty: the scene's first light)")
+    ground: PointerProperty(
+        name="Ground", type=bpy.types.Object, poll=_is_mesh,
+        description="Flat mesh that receives ground-plane shadows "
+                    "(empty: the lowest upward-facing flat mesh)")
+    shadow_offset: FloatProperty(
+        name="Offset", default=0.002, min=0.0, soft_max=0.1, subtype='DISTANCE', unit='LENGTH',
+        description="How far shadow meshes float above the ground, so they do not z-fight with it")
+    horizon_limit: FloatProperty(
+        name="Horizon Limit", default=math.radians(2.0), min=math.radians(0.01),
+        max=math.radians(45.0), subtype='ANGLE',
+        description="Refuse lights closer than this to the ground's horizon, "
+                    "whose shadows would stretch almost to infinity")
+    clip_to_ground: BoolProperty(
+        name="Clip to Ground", default=True,
+        description="Cut shadows to the ground's outline (its convex hull) so they never hang in the air")
+    shadow_color: FloatVectorProperty(
+        name="Shadow Color", subtype='COLOR', size=4, min=0.0, max=1.0,
+        default=(0.02, 0.02, 0.02, 1.0), description="Colour of the shadow material")

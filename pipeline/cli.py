@@ -1,0 +1,57 @@
+"""``python -m pipeline ...`` and ``blender --background --python pipeline/run.py -- ...``."""
+import argparse
+import os
+import sys
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="python -m pipeline", description="Umbra's headless pipeline.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("compare", help="compare shadow methods against a Cycles reference on one scene")
+    c.add_argument("scene", help="a .blend path or a built-in scene name")
+    c.add_argument("--out", required=True, help="folder for results.json, images, chart and report")
+    c.add_argument("--methods", help="comma-separated method names (default: all)")
+    c.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="override the render size")
+    c.add_argument("--samples", type=int, default=1, help="Cycles samples per pixel for the reference")
+
+    s = sub.add_parser("scenes", help="(re)build the built-in scenes in blend_scenes/")
+    s.add_argument("--if-missing", action="store_true", help="only build scenes whose .blend is missing")
+    s.add_argument("names", nargs="*", help="scene names (default: all)")
+
+    b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")
+    b.add_argument("--triangles", default="10000,100000,1000000", help="comma-separated caster sizes")
+    b.add_argument("--resolution", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
+    b.add_argument("--out", help="also write the table as JSON here")
+
+    e = sub.add_parser("extension", help="build the installable extension zip")
+    e.add_argument("--out", default="dist", help="folder for umbra-<version>.zip")
+    return p
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    from addon.core.errors import UmbraError
+    try:
+        if args.command == "extension":
+            from .extension import build_zip
+            print(build_zip(args.out))
+            return 0
+        from .blender_env import ensure_addon
+        ensure_addon()
+        if args.command == "scenes":
+            from .scenes import build
+            for path in build(args.names or None, if_missing=args.if_missing):
+                print(f"wrote {path}")
+        elif args.command == "compare":
+            from .compare import compare
+            methods = args.methods.split(",") if args.methods else None
+            compare(args.scene, args.out, methods, args.resolution, args.samples)
+            print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
+        elif args.command == "bench":
+            from .bench import bench
+            bench([int(float(t)) for t in args.triangles.split(",")], tuple(args.resolution), args.out)
+    except UmbraError as err:
+        print(f"umbra: {err}", file=sys.stderr)
+        return 2
+    return 0
