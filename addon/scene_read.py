@@ -21,24 +21,104 @@ def render_meshes(scene, view_layer=None):
             if o.type == 'MESH' and not o.hide_render and not is_umbra_output(o)]
 
 
-def world_triangles(obj, depsgraph):
+def _attribute(mesh, name, dtype, width=1):
+    """A mesh attribute as a flat numpy array through the fast raw foreach_get path, or None."""
+    attr = mesh.attributes.get(name)
+    if attr is None:
+        return None
+    out = np.empty(len(attr.data) * width, dtype=dtype)
+    attr.data.foreach_get("vector" if name == "position" else "value", out)
+    return out
+
+
+def mesh_triangles(mesh):
+    """Triangles of a Mesh datablock, as Blender itself triangulates it.
+
+    Returns ``(positions (n, 3) float64 object space, faces (m, 3) int64,
+    face_edges (m, 3) int64 or None)``.  ``face_edges`` are the ids of the triangle
+    sides' edges (mesh edges, and one id per quad diagonal), which make outline
+    searches linear; they are None for meshes with faces of more than four corners,
+    which are read through ``loop_triangles`` instead.
+    """
+    positions = _attribute(mesh, "position", np.float32, 3)
+    corner_vert = _attribute(mesh, ".corner_vert", np.int32)
+    corner_edge = _attribute(mesh, ".corner_edge", np.int32)
+    if positions is None or corner_vert is None or corner_edge is None:
+        return _loop_triangles(mesh)
+    positions = positions.reshape(-1, 3)
+    n_faces, n_corners = len(mesh.polygons), len(corner_vert)
+    if n_corners == 3 * n_faces:
+        return (positions.astype(np.float64), corner_vert.reshape(-1, 3).astype(np.int64),
+                corner_edge.reshape(-1, 3).astype(np.int64))
+    if n_corners > 4 * n_faces:
+        return _loop_triangles(mesh)
+    starts = np.empty(n_faces, dtype=np.int32)
+    mesh.polygons.foreach_get("loop_start", starts)
+    sizes = np.diff(np.append(starts, n_corners))
+    if sizes.max(initial=3) > 4 or sizes.min(initial=3) < 3:
+        return _loop_triangles(mesh)
+    return _tris_and_quads(positions, corner_vert, corner_edge, starts, sizes, len(mesh.edges))
+
+
+def _tris_and_quads(positions, corner_vert, corner_edge, starts, sizes, n_edges):
+    tri_start = starts[sizes == 3]
+    quad_start = starts[sizes == 4]
+    c = quad_start[:, None] + np.arange(4)
+    q = corner_vert[c].astype(np.int64)
+    e = corner_edge[c].astype(np.int64)
+    # Blender splits a quad along 0-2 unless its two halves face opposite ways
+    # (is_quad_flip_v3_first_third_fast), then along 1-3; the same test, in float32
+    # object space, gives the same triangles.
+    p = positions
+    d12, d13, d14 = p[q[:, 1]] - p[q[:, 0]], p[q[:, 2]] - p[q[:, 0]], p[q[:, 3]] - p[q[:, 0]]
+    flip = np.einsum("ij,ij->i", np.cross(d12, d13), np.cross(d14, d13)) > 0
+    diagonal = n_edges + np.arange(len(q), dtype=np.int64)
+    q = np.where(flip[:, None], np.roll(q, -1, axis=1), q)
+    e = np.where(flip[:, None], np.roll(e, -1, axis=1), e)
+    t = tri_start[:, None] + np.arange(3)
+    faces = np.concatenate([corner_vert[t].astype(np.int64), q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    face_edges = np.concatenate([corner_edge[t].astype(np.int64),
+                                 np.column_stack([e[:, 0], e[:, 1], diagonal]),
+                                 np.column_stack([diagonal, e[:, 2], e[:, 3]])])
+    return positions.astype(np.float64), faces, face_edges
+
+
+def _loop_triangles(mesh):
+    mesh.calc_loop_triangles()
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
+    mesh.vertices.foreach_get("co", co)
+    tri = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("vertices", tri)
+    return co.reshape(-1, 3), tri.reshape(-1, 3).astype(np.int64), None
+
+
+def world_mesh(obj, depsgraph):
     """The evaluated mesh of ``obj`` (modifiers applied) in world space.
 
-    Returns ``(vertices (n, 3) float64, faces (m, 3) int64)``.
+    Returns ``(vertices (n, 3) float64, faces (m, 3) int64, face_edges (m, 3) int64 or None)``.
     """
     evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.to_mesh()
-    try:
-        mesh.calc_loop_triangles()
-        co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
-        mesh.vertices.foreach_get("co", co)
-        tri = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
-        mesh.loop_triangles.foreach_get("vertices", tri)
-        matrix = matrix_to_numpy(evaluated.matrix_world)
-    finally:
-        evaluated.to_mesh_clear()
-    vertices = co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3]
-    return vertices, tri.reshape(-1, 3).astype(np.int64)
+    if evaluated.type == 'MESH':
+        positions, faces, face_edges = mesh_triangles(evaluated.data)
+    else:
+        mesh = evaluated.to_mesh()
+        try:
+            positions, faces, face_edges = mesh_triangles(mesh)
+        finally:
+            evaluated.to_mesh_clear()
+    matrix = matrix_to_numpy(evaluated.matrix_world)
+    vertices = positions @ matrix[:3, :3].T + matrix[:3, 3]
+    if np.linalg.det(matrix[:3, :3]) < 0:
+        # A mirroring transform turns the faces inside out; turn them back.
+        faces = faces[:, ::-1]
+        face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]
+    return vertices, faces, face_edges
+
+
+def world_triangles(obj, depsgraph):
+    """``(vertices (n, 3) float64, faces (m, 3) int64)`` of ``obj`` in world space."""
+    vertices, faces, _ = world_mesh(obj, depsgraph)
+    return vertices, faces
 
 
 def merged_triangles(objects, depsgraph):
@@ -59,10 +139,10 @@ def merged_triangles(objects, depsgraph):
     return np.concatenate(vertices), np.concatenate(faces), np.concatenate(owner)
 
 
-def light_of(obj):
+def light_of(obj, depsgraph):
     """The core Light for a Blender light object: suns are directions, others points."""
     from .core.geometry import Light
-    matrix = matrix_to_numpy(obj.matrix_world)
+    matrix = matrix_to_numpy(obj.evaluated_get(depsgraph).matrix_world)
     if obj.data.type == 'SUN':
         # A sun shines along its local -Z; the lesson's L points back at the light.
         return Light.sun(matrix[:3, 2])
@@ -100,10 +180,31 @@ def chosen_light(scene):
     return light if light is not None and light.name in scene.objects else first_light(scene)
 
 
+def world_positions(obj, depsgraph):
+    """World-space vertex positions ``(n, 3) float64`` of ``obj``'s evaluated mesh."""
+    evaluated = obj.evaluated_get(depsgraph)
+    positions = _attribute(evaluated.data, "position", np.float32, 3) if evaluated.type == 'MESH' else None
+    if positions is None:
+        return world_triangles(obj, depsgraph)[0]
+    matrix = matrix_to_numpy(evaluated.matrix_world)
+    return positions.reshape(-1, 3).astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+
+
 def flat_upward_plane(obj, depsgraph):
     """The world plane of a flat mesh whose faces look up (+Z), else None."""
     from .core.errors import UmbraError
-    from .core.geometry import fit_plane
+    from .core.geometry import fit_plane, scene_scale
+    from .core.tolerance import TOL
+    positions = world_positions(obj, depsgraph)
+    if len(positions) < 3:
+        return None
+    # A cheap test first, so that dense non-flat meshes (the casters) cost one pass over
+    # their vertices: a plane through a sample of them must hold all the others.
+    sample = positions[:: max(1, len(positions) // 256)]
+    centre = sample.mean(axis=0)
+    normal = np.linalg.svd(sample - centre, full_matrices=False)[2][2]
+    if np.abs((positions - centre) @ normal).max() > 10 * TOL.planar * scene_scale(positions):
+        return None
     vertices, faces = world_triangles(obj, depsgraph)
     if len(faces) == 0:
         return None

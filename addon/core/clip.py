@@ -27,6 +27,8 @@ def clip_triangles(vertices, faces, signed):
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     signed = np.asarray(signed, dtype=np.float64)
     inside = signed >= 0
+    if inside.all():
+        return vertices, faces, np.arange(len(faces))
     count = inside[faces].sum(axis=1)
     whole = np.flatnonzero(count == 3)
     if len(whole) == len(faces):

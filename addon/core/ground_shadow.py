@@ -10,7 +10,7 @@ from .errors import LightPlacementError
 from .geometry import Light, Plane, check_mesh, scene_scale
 from .polygon2d import _cross, clip_to_convex, drop_repeated_corners, is_simple, signed_area
 from .projection import apply_homogeneous, shadow_matrix
-from .silhouette import boundary_edges, chain_loops, facing_sign
+from .silhouette import boundary_edges, chain_loops, is_closed
 from .tolerance import TOL, Tolerance
 
 
@@ -107,7 +107,7 @@ def check_light(plane: Plane, light: Light, horizon_limit_deg, scale, tol: Toler
 
 def _check_grazing(plane, light, points, horizon_limit_deg):
     """Point light: the rays to every caster point must fall at least the limit angle."""
-    if light.kind != "POINT" or len(points) == 0:
+    if len(points) == 0:
         return
     drop = plane.heights(light.vector[None])[0] - plane.heights(points)
     dist = np.linalg.norm(points - light.vector, axis=1)
@@ -121,7 +121,7 @@ def _check_grazing(plane, light, points, horizon_limit_deg):
         )
 
 
-def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
+def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=None, lift=0.0,
                   horizon_limit_deg=2.0, ground_hull=None, max_outline_edges=20000,
                   tol: Tolerance = TOL):
     """The shadow that a caster throws on a plane, as a polygon mesh on that plane.
@@ -132,6 +132,9 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
         The caster's vertices in world space.
     faces : (m, 3) int64
         Its triangles.
+    face_edges : (m, 3) int64, optional
+        Edge ids of the faces' sides (see :func:`addon.core.silhouette.boundary_edges`);
+        they make the outline search linear in the number of faces.
     plane : Plane
         The receiving plane; its normal points to the side that receives light.
     light : Light
@@ -164,7 +167,7 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
     # A closed caster (its faces a 2-cycle, no boundary) is crossed by every ray as often
     # from the front as from the back, so its light-facing faces alone make the whole
     # shadow.  An open caster (a single quad, Suzanne) blocks light with both sides.
-    closed = len(boundary_edges(faces, len(vertices))) == 0
+    closed = is_closed(faces, len(vertices), face_edges)
     scale = scene_scale(vertices)
     check_light(plane, light, horizon_limit_deg, scale, tol)
 
@@ -176,29 +179,46 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
     if light.kind == "POINT":
         light_height = float(plane.heights(light.vector[None])[0])
         outside |= light_height - heights - tol.clip * scale < 0
-    n_clipped = int(np.any(outside[faces], axis=1).sum()) if len(faces) else 0
-    vertices, faces, _ = clip_triangles(vertices, faces, keep_above)
-    if light.kind == "POINT":
-        below_light = light_height - plane.heights(vertices) - tol.clip * scale
-        vertices, faces, _ = clip_triangles(vertices, faces, below_light)
+    n_clipped = 0
+    if outside.any():
+        n_clipped = int(np.count_nonzero(outside[faces[:, 0]] | outside[faces[:, 1]] | outside[faces[:, 2]]))
+        # New triangles along the cut have no edge ids of the caller's: sort instead.
+        face_edges = None
+        vertices, faces, _ = clip_triangles(vertices, faces, keep_above)
+        if light.kind == "POINT":
+            below_light = light_height - plane.heights(vertices) - tol.clip * scale
+            vertices, faces, _ = clip_triangles(vertices, faces, below_light)
 
-    facing = facing_sign(vertices, faces, light, tol)
-    lit = faces[facing > 0]
+    # Project every vertex: after clipping each has w > 0, so its shadow is finite.
+    projected = apply_homogeneous(shadow_matrix(plane, light), vertices)
+    coords = plane.to_2d(projected[:, :3] / projected[:, 3:4])
+    # A face turns to the light exactly when its shadow is counter-clockwise about the
+    # plane's normal (both projections keep the orientation of faces that see the
+    # light), so the sign of the projected area tells front from back, and edge-on faces
+    # are those whose shadow has no area.
+    x, y = coords[:, 0], coords[:, 1]
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    area2 = (x[f1] - x[f0]) * (y[f2] - y[f0]) - (x[f2] - x[f0]) * (y[f1] - y[f0])
+    eps = tol.clip * scale
+    front = area2 > eps * eps
+    lit = faces[front]
+    lit_edges = None if face_edges is None else face_edges[front]
     if not closed:
-        # Back faces turned round, so every face projects counter-clockwise.
-        lit = np.concatenate([lit, faces[facing < 0][:, ::-1]])
+        # Back faces turned round, so every face projects counter-clockwise; a reversed
+        # face (c, b, a) has the sides (c-b, b-a, a-c), the original sides 1, 0 and 2.
+        back = area2 < -eps * eps
+        lit = np.concatenate([lit, faces[back][:, ::-1]])
+        if lit_edges is not None:
+            lit_edges = np.concatenate([lit_edges, face_edges[back][:, [1, 0, 2]]])
     if len(lit) == 0:
         return GroundShadow(PolygonMesh(), "empty", n_faces, "nothing of the caster faces the light "
                             "between the light and the ground", n_clipped, closed)
-    used = np.unique(lit)
-    _check_grazing(plane, light, vertices[used], horizon_limit_deg)
+    if light.kind == "POINT":
+        used = np.zeros(len(vertices), dtype=bool)
+        used[lit.reshape(-1)] = True
+        _check_grazing(plane, light, vertices[used], horizon_limit_deg)
 
-    projected = apply_homogeneous(shadow_matrix(plane, light), vertices[used])
-    coords = np.zeros((len(vertices), 2))
-    coords[used] = plane.to_2d(projected[:, :3] / projected[:, 3:4])
-
-    eps = tol.clip * max(scale, float(np.ptp(coords[used], axis=0).max()))
-    mesh, reason = _outline_mesh(lit, coords, len(vertices), max_outline_edges, eps, tol)
+    mesh, reason = _outline_mesh(lit, lit_edges, coords, len(vertices), max_outline_edges, eps, tol)
     mode = "outline"
     if mesh is None:
         mode = "faces"
@@ -212,7 +232,7 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, lift=0.0,
     return GroundShadow(mesh, mode, n_faces, reason, n_clipped, closed)
 
 
-def _outline_mesh(lit, coords, n_vertices, max_edges, eps, tol):
+def _outline_mesh(lit, lit_edges, coords, n_vertices, max_edges, eps, tol):
     """One polygon per outline loop, or (None, reason) where that would not be exact.
 
     The shadow is the set of plane points with a positive winding number of the
@@ -220,7 +240,7 @@ def _outline_mesh(lit, coords, n_vertices, max_edges, eps, tol):
     loop is simple and counter-clockwise, that set is exactly the union of the loops'
     interiors, so the loops themselves are the shadow's polygons.
     """
-    edges = boundary_edges(lit, n_vertices)
+    edges = boundary_edges(lit, n_vertices, lit_edges)
     if len(edges) > max_edges:
         return None, f"the outline has {len(edges)} edges, more than {max_edges} to check"
     loops = chain_loops(edges, n_vertices)

@@ -103,44 +103,90 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     if len(faces) == 0:
         return Raster(np.ones((height, width)), fbuf.reshape(height, width))
 
-    tri, face_id = clip_near(clip, faces)
-    w = tri[:, :, 3]
-    # Corners right on the near plane (w <= 0 after clipping only by rounding) are dropped.
-    ok = np.all(w > tol.zero, axis=1)
-    tri, face_id, w = tri[ok], face_id[ok], w[ok]
-    sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
-    sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
-    sz = tri[:, :, 2] / w
-
-    col0 = np.clip(np.ceil(sx.min(axis=1)), 0, width).astype(np.int64)
-    col1 = np.clip(np.floor(sx.max(axis=1)), -1, width - 1).astype(np.int64)
-    row0 = np.clip(np.ceil(sy.min(axis=1)), 0, height).astype(np.int64)
-    row1 = np.clip(np.floor(sy.max(axis=1)), -1, height - 1).astype(np.int64)
-    span = np.maximum(col1 - col0 + 1, row1 - row0 + 1)
-    area = (sx[:, 1] - sx[:, 0]) * (sy[:, 2] - sy[:, 0]) - (sx[:, 2] - sx[:, 0]) * (sy[:, 1] - sy[:, 0])
-    live = (col1 >= col0) & (row1 >= row0) & (np.abs(area) > tol.zero)
-    if not live.any():
+    cols = _screen_columns(clip, faces, width, height, tol)
+    if cols is None:
         return Raster(np.ones((height, width)), fbuf.reshape(height, width))
+    sx, sy, sz, face_id = cols
+
+    col0 = np.ceil(np.minimum(np.minimum(sx[0], sx[1]), sx[2]))
+    col1 = np.floor(np.maximum(np.maximum(sx[0], sx[1]), sx[2]))
+    # Most triangles of a dense mesh hold no pixel centre at all; drop them on x alone
+    # before any other work is done on them.
+    keep = np.flatnonzero((col0 <= col1) & (col1 >= 0) & (col0 <= width - 1))
+    sx, sy, sz = sx[:, keep], sy[:, keep], sz[:, keep]
+    col0, col1, face_id = col0[keep], col1[keep], face_id[keep]
+    row0 = np.ceil(np.minimum(np.minimum(sy[0], sy[1]), sy[2]))
+    row1 = np.floor(np.maximum(np.maximum(sy[0], sy[1]), sy[2]))
+    area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
+    live = (row0 <= row1) & (row1 >= 0) & (row0 <= height - 1) & (np.abs(area) > tol.zero)
+    keep = np.flatnonzero(live)
+    if len(keep) == 0:
+        return Raster(np.ones((height, width)), fbuf.reshape(height, width))
+    sx, sy, sz, area, face_id = sx[:, keep], sy[:, keep], sz[:, keep], area[keep], face_id[keep]
+    col0 = np.clip(col0[keep], 0, width - 1).astype(np.int64)
+    col1 = np.clip(col1[keep], 0, width - 1).astype(np.int64)
+    row0 = np.clip(row0[keep], 0, height - 1).astype(np.int64)
+    row1 = np.clip(row1[keep], 0, height - 1).astype(np.int64)
+    span = np.maximum(col1 - col0 + 1, row1 - row0 + 1)
 
     # Triangles are grouped by the power of two that bounds their pixel box, so each group
     # is tested against a fixed grid of candidate pixels in one vectorised step.
-    level = np.ceil(np.log2(np.maximum(span, 1))).astype(np.int64)
-    for lv in np.unique(level[live]):
+    level = np.ceil(np.log2(span)).astype(np.int64)
+    box = (col0, col1, row0, row1)
+    for lv in np.unique(level):
         side = 1 << int(lv)
-        ids = np.flatnonzero(live & (level == lv))
+        ids = np.flatnonzero(level == lv)
         offsets = np.arange(side * side)
         dx, dy = offsets % side, offsets // side
         per_batch = max(1, _BATCH // (side * side))
         for start in range(0, len(ids), per_batch):
             t = ids[start:start + per_batch]
-            _raster_group(t, dx, dy, sx, sy, sz, area, col0, col1, row0, row1,
-                          face_id, width, zbuf, fbuf, tol)
+            _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, tol)
     empty = fbuf < 0
     zbuf[empty] = 1.0
     return Raster(zbuf.reshape(height, width), fbuf.reshape(height, width))
 
 
-def _raster_group(t, dx, dy, sx, sy, sz, area, col0, col1, row0, row1, face_id, width, zbuf, fbuf, tol):
+def _screen_columns(clip, faces, width, height, tol):
+    """Screen x, y (pixel units, centres on integers) and NDC z of each triangle corner.
+
+    Returns ``(sx, sy, sz, face_id)`` with ``sx`` etc. ``(3, t)`` (one row per corner),
+    or None when nothing is in front of the near plane.
+    """
+    w = clip[:, 3]
+    front = (clip[:, 2] + w >= 0) & (w > tol.zero)
+    whole = front[faces[:, 0]] & front[faces[:, 1]] & front[faces[:, 2]]
+    # Faces wholly in front of the near plane: project each vertex once, then gather.
+    safe_w = np.where(front, w, 1.0)
+    vx = (clip[:, 0] / safe_w * 0.5 + 0.5) * width - 0.5
+    vy = (0.5 - clip[:, 1] / safe_w * 0.5) * height - 0.5
+    vz = clip[:, 2] / safe_w
+    if whole.all():
+        f = faces.T
+        return vx[f], vy[f], vz[f], np.arange(len(faces))
+    ids = np.flatnonzero(whole)
+    f = faces[ids].T
+    parts = [(vx[f], vy[f], vz[f], ids)]
+    # Faces across the near plane are cut in clip space.
+    crossing = np.flatnonzero(~whole)
+    tri, sub = clip_near(clip, faces[crossing])
+    tw = tri[:, :, 3]
+    ok = np.all(tw > tol.zero, axis=1)
+    tri, sub, tw = tri[ok], sub[ok], tw[ok]
+    parts.append((((tri[:, :, 0] / tw * 0.5 + 0.5) * width - 0.5).T,
+                  ((0.5 - tri[:, :, 1] / tw * 0.5) * height - 0.5).T,
+                  (tri[:, :, 2] / tw).T, crossing[sub]))
+    sx = np.concatenate([p[0] for p in parts], axis=1)
+    sy = np.concatenate([p[1] for p in parts], axis=1)
+    sz = np.concatenate([p[2] for p in parts], axis=1)
+    face_id = np.concatenate([p[3] for p in parts])
+    if len(face_id) == 0:
+        return None
+    return sx, sy, sz, face_id
+
+
+def _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, tol):
+    col0, col1, row0, row1 = box
     cols = col0[t, None] + dx[None, :]
     rows = row0[t, None] + dy[None, :]
     inbox = (cols <= col1[t, None]) & (rows <= row1[t, None])
@@ -148,8 +194,8 @@ def _raster_group(t, dx, dy, sx, sy, sz, area, col0, col1, row0, row1, face_id, 
     tt = t[ti]
     px = cols[ti, ci].astype(np.float64)
     py = rows[ti, ci].astype(np.float64)
-    x0, x1, x2 = sx[tt, 0], sx[tt, 1], sx[tt, 2]
-    y0, y1, y2 = sy[tt, 0], sy[tt, 1], sy[tt, 2]
+    x0, x1, x2 = sx[0, tt], sx[1, tt], sx[2, tt]
+    y0, y1, y2 = sy[0, tt], sy[1, tt], sy[2, tt]
     a = area[tt]
     # Barycentric weights from the edge functions; inclusive edges (tolerance scaled by
     # the area) so that a pixel centre on a shared edge is covered by at least one face.
@@ -158,7 +204,7 @@ def _raster_group(t, dx, dy, sx, sy, sz, area, col0, col1, row0, row1, face_id, 
     b2 = 1.0 - b0 - b1
     e = tol.raster_edge
     inside = (b0 >= -e) & (b1 >= -e) & (b2 >= -e)
-    z = b0 * sz[tt, 0] + b1 * sz[tt, 1] + b2 * sz[tt, 2]
+    z = b0 * sz[0, tt] + b1 * sz[1, tt] + b2 * sz[2, tt]
     inside &= (z >= -1.0) & (z <= 1.0)
     pix = (rows[ti, ci] * width + cols[ti, ci])[inside]
     z = z[inside]

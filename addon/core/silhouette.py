@@ -1,7 +1,7 @@
 """Which faces see the light, and the outline (silhouette and border) of those faces."""
 import numpy as np
 
-from .geometry import Light, face_normals
+from .geometry import Light
 from .tolerance import TOL, Tolerance
 
 
@@ -16,21 +16,26 @@ def facing_sign(vertices, faces, light: Light, tol: Tolerance = TOL):
 
     Returns
     -------
-    (m,) int64
+    (m,) int8
         +1 where the face's normal points towards the light by more than ``tol.facing``
         (cosine), -1 where it points away by as much, 0 otherwise: faces edge-on to the
         light project to no area, so leaving them out changes no shadow.
     """
-    normals = face_normals(vertices, faces)
-    length = np.linalg.norm(normals, axis=1)
-    centroids = vertices[faces].mean(axis=1)
-    to_light = light.directions_to_light(centroids)
-    cos = np.einsum("ij,ij->i", normals, to_light)
-    limit = tol.facing * np.maximum(length, tol.zero)
-    return np.where(cos > limit, 1, np.where(cos < -limit, -1, 0)).astype(np.int64)
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    normals = np.cross(b - a, c - a)
+    if light.kind == "SUN":
+        cos = normals @ light.vector
+        scale = np.einsum("ij,ij->i", normals, normals)
+    else:
+        to_light = light.vector - (a + b + c) / 3.0
+        cos = np.einsum("ij,ij->i", normals, to_light)
+        scale = np.einsum("ij,ij->i", normals, normals) * np.einsum("ij,ij->i", to_light, to_light)
+    # Compare squares, cos^2 > facing^2 |n|^2 |l|^2, to avoid square roots over every face.
+    strong = cos * cos > (tol.facing * tol.facing) * np.maximum(scale, tol.zero)
+    return (np.sign(cos) * strong).astype(np.int8)
 
 
-def boundary_edges(faces, n_vertices):
+def boundary_edges(faces, n_vertices, face_edges=None):
     """Directed boundary of the faces taken as a 2-chain.
 
     Each face contributes its three directed edges; an edge met once in each direction
@@ -42,22 +47,49 @@ def boundary_edges(faces, n_vertices):
     ----------
     faces : (m, 3) int64
     n_vertices : int
+    face_edges : (m, 3) int64, optional
+        An id of the undirected edge from corner i to corner i + 1 of each face, when
+        the caller knows the mesh's edges (Blender does).  Saves a sort: O(m) instead
+        of O(m log m).
 
     Returns
     -------
     (e, 2) int64
         Directed edges ``(from, to)``.
     """
-    half = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo, hi = half.min(axis=1), half.max(axis=1)
-    sign = np.where(half[:, 0] < half[:, 1], 1, -1)
-    key = lo * np.int64(n_vertices) + hi
-    unique_key, inverse = np.unique(key, return_inverse=True)
-    net = np.bincount(inverse, weights=sign, minlength=len(unique_key)).astype(np.int64)
-    ulo, uhi = unique_key // n_vertices, unique_key % n_vertices
-    forward = np.repeat(np.stack([ulo, uhi], axis=1), np.maximum(net, 0), axis=0)
-    backward = np.repeat(np.stack([uhi, ulo], axis=1), np.maximum(-net, 0), axis=0)
+    start = faces.reshape(-1)
+    end = np.roll(faces, -1, axis=1).reshape(-1)
+    forward_sign = start < end
+    lo = np.where(forward_sign, start, end)
+    hi = np.where(forward_sign, end, start)
+    if face_edges is None:
+        _, inverse = np.unique(lo * np.int64(n_vertices) + hi, return_inverse=True)
+    else:
+        inverse = np.asarray(face_edges, dtype=np.int64).reshape(-1)
+    n_ids = int(inverse.max()) + 1 if len(inverse) else 0
+    net = np.bincount(inverse, weights=np.where(forward_sign, 1.0, -1.0), minlength=n_ids)
+    net = np.rint(net).astype(np.int64)
+    open_ids = np.flatnonzero(net)
+    if len(open_ids) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    # Any half-edge of an id gives its two vertices; the last one written will do.
+    representative = np.empty(n_ids, dtype=np.int64)
+    representative[inverse] = np.arange(len(inverse))
+    rep = representative[open_ids]
+    ulo, uhi, mult = lo[rep], hi[rep], net[open_ids]
+    forward = np.repeat(np.stack([ulo, uhi], axis=1), np.maximum(mult, 0), axis=0)
+    backward = np.repeat(np.stack([uhi, ulo], axis=1), np.maximum(-mult, 0), axis=0)
     return np.concatenate([forward, backward])
+
+
+def is_closed(faces, n_vertices, face_edges=None):
+    """True when the faces ``(m, 3)`` form a 2-cycle: every edge is met as often in one
+    direction as in the other (a closed, consistently oriented surface)."""
+    if face_edges is None:
+        return len(boundary_edges(faces, n_vertices)) == 0
+    forward = (faces < np.roll(faces, -1, axis=1)).reshape(-1)
+    net = np.bincount(np.asarray(face_edges).reshape(-1), weights=np.where(forward, 1.0, -1.0))
+    return not np.any(np.abs(net) > 0.5)
 
 
 def chain_loops(edges, n_vertices):

@@ -61,16 +61,17 @@ class UMBRA_OT_ground_shadow(bpy.types.Operator):
         wm = context.window_manager
         wm.progress_begin(0, len(casters) + 1)
         try:
-            light = scene_read.light_of(light_obj)
+            light = scene_read.light_of(light_obj, depsgraph)
             plane, ground_points = scene_read.ground_plane(ground, depsgraph)
             hull = convex_hull(plane.to_2d(ground_points)) if settings.clip_to_ground else None
             # Everything is computed before anything is written: a failure leaves the
             # scene as it was.
             results = []
             for i, caster in enumerate(casters):
-                vertices, faces = scene_read.world_triangles(caster, depsgraph)
+                vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
                 try:
-                    shadow = ground_shadow(vertices, faces, plane, light, lift=settings.shadow_offset,
+                    shadow = ground_shadow(vertices, faces, plane, light, face_edges=face_edges,
+                                           lift=settings.shadow_offset,
                                            horizon_limit_deg=np.degrees(settings.horizon_limit),
                                            ground_hull=hull)
                 except UmbraError as err:

@@ -1,0 +1,37 @@
+"""The extension zip installs like Blender's "Install from Disk" would load it."""
+import os
+import subprocess
+import sys
+import tomllib
+import zipfile
+
+from pipeline.extension import build_zip
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_zip_has_the_manifest_at_its_root_and_registers(tmp_path):
+    path = build_zip(str(tmp_path / "dist"))
+    assert os.path.basename(path).startswith("umbra-") and path.endswith(".zip")
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        info = tomllib.loads(z.read("blender_manifest.toml").decode())
+        assert "__init__.py" in names and "core/raster.py" in names
+        assert not any("__pycache__" in n for n in names)
+        # Installed extensions live under their id as the package name.
+        z.extractall(tmp_path / "extensions" / info["id"])
+    assert info["id"] == "umbra" and info["type"] == "add-on" and info["schema_version"] == "1.0.0"
+    assert tuple(int(x) for x in info["blender_version_min"].split(".")) >= (4, 2, 0)
+    assert os.path.basename(path) == f"umbra-{info['version']}.zip"
+    # A fresh Blender process, without the repository on its path, loads the package.
+    code = (
+        "import sys, bpy, addon_utils; sys.path.insert(0, sys.argv[1]); "
+        "mod = addon_utils.enable('umbra', default_set=True, persistent=False); "
+        "assert mod is not None and hasattr(bpy.types.Scene, 'umbra'); "
+        "assert hasattr(bpy.types, 'UMBRA_OT_ground_shadow') and hasattr(bpy.types, 'UMBRA_PT_main'); "
+        "print('registered', mod.__file__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "extensions")], cwd=str(tmp_path),
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "registered" in out.stdout and str(tmp_path) in out.stdout

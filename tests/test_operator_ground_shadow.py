@@ -1,0 +1,185 @@
+"""``umbra.ground_shadow`` inside Blender: outputs, reruns, failures, poll messages."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from pipeline import scene_build as sb
+
+
+def _vertices(obj):
+    co = np.empty(len(obj.data.vertices) * 3)
+    obj.data.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def _basic(scene, elevation=50.0):
+    ground = sb.plane(scene, "Ground", 10.0)
+    sphere = sb.uv_sphere(scene, "Ball", 24, 12, 1.0, (0, 0, 1.5))
+    sun = sb.sun(scene, "Sun", elevation, 20.0)
+    return ground, sphere, sun
+
+
+def _shadows(bpy):
+    coll = bpy.data.collections.get("Umbra Shadows")
+    return [] if coll is None else list(coll.objects)
+
+
+def test_creates_one_outline_shadow_per_caster_above_the_ground(bpy_module, scene):
+    bpy = bpy_module
+    ground, sphere, _ = _basic(scene)
+    cube_v, cube_f = __import__("tests.helpers", fromlist=["cube_arrays"]).cube_arrays(1.0, (3, 0, 1))
+    sb.mesh_object(scene, "Box", cube_v, cube_f)
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    shadows = _shadows(bpy)
+    assert sorted(o.name for o in shadows) == ["Ball Shadow", "Box Shadow"]
+    for obj in shadows:
+        assert len(obj.data.polygons) == 1  # the outline, not one polygon per caster face
+        z = _vertices(obj)[:, 2]
+        np.testing.assert_allclose(z, scene.umbra.shadow_offset, atol=1e-6)
+        assert obj.data.materials[0].name == "Umbra Shadow"
+        assert obj.visible_shadow is False
+        assert obj["umbra_kind"] == "ground_shadow"
+
+
+def test_rerun_replaces_and_never_changes_the_casters(bpy_module, scene):
+    bpy = bpy_module
+    _, sphere, sun = _basic(scene)
+    before = _vertices(sphere).copy()
+    n_faces, n_objects = len(sphere.data.polygons), len(bpy.data.objects)
+    bpy.ops.umbra.ground_shadow()
+    first = _vertices(_shadows(bpy)[0]).copy()
+    sun.rotation_mode = 'XYZ'
+    sun.rotation_euler = (0.3, 0.2, 0.0)
+    bpy.ops.umbra.ground_shadow()
+    bpy.ops.umbra.ground_shadow()
+    assert len(_shadows(bpy)) == 1 and len(bpy.data.objects) == n_objects + 1
+    assert len([m for m in bpy.data.meshes if m.name.startswith("Ball Shadow")]) == 1
+    assert not np.allclose(_vertices(_shadows(bpy)[0]).mean(axis=0), first.mean(axis=0))
+    np.testing.assert_array_equal(_vertices(sphere), before)
+    assert len(sphere.data.polygons) == n_faces and sphere.name == "Ball"
+
+
+def test_selected_casters_only(bpy_module, scene):
+    bpy = bpy_module
+    _, sphere, _ = _basic(scene)
+    other = sb.uv_sphere(scene, "Other", 12, 6, 0.5, (3, 3, 1))
+    other.select_set(True)
+    bpy.ops.umbra.ground_shadow()
+    assert [o["umbra_source"] for o in _shadows(bpy)] == ["Other"]
+
+
+def test_undo_safe_after_the_file_is_restored(bpy_module, scene, tmp_path):
+    """Undo restores the file's datablocks; the operator keeps no references across runs."""
+    bpy = bpy_module
+    assert {'REGISTER', 'UNDO'} <= set(bpy.types.UMBRA_OT_ground_shadow.bl_options)
+    _basic(scene)
+    bpy.ops.umbra.ground_shadow()
+    path = str(tmp_path / "restored.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    bpy.ops.umbra.ground_shadow()
+    assert len(_shadows(bpy)) == 1
+    # Deleting the output by hand (or undoing its creation) leaves a rerun working.
+    bpy.data.objects.remove(_shadows(bpy)[0])
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'} and len(_shadows(bpy)) == 1
+
+
+def test_general_ground_plane_a_tilted_wall(bpy_module, scene):
+    bpy = bpy_module
+    wall = sb.mesh_object(scene, "Wall", [[5, -4, -1], [5, 4, -1], [5, 4, 5], [5, -4, 5]], [[0, 3, 2, 1]])
+    wall.rotation_euler = (0.0, math.radians(-10), 0.0)
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (2, 0, 2))
+    sb.point_light(scene, "Lamp", (-2.0, 0.5, 2.5))
+    scene.umbra.ground = wall
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    pts = _vertices(_shadows(bpy)[0])
+    matrix = np.array(wall.matrix_world)
+    normal = matrix[:3, :3] @ np.array([-1.0, 0.0, 0.0])
+    normal /= np.linalg.norm(normal)
+    heights = (pts - matrix[:3, 3]) @ normal - (np.array([5, 0, 0]) @ np.array([-1.0, 0, 0]))
+    np.testing.assert_allclose(heights, scene.umbra.shadow_offset, atol=1e-5)
+
+
+def test_default_ground_is_the_lowest_flat_upward_mesh(bpy_module, scene):
+    from addon.scene_read import default_ground
+    sb.plane(scene, "High", 4.0, (0, 0, 2))
+    low = sb.plane(scene, "Low", 4.0, (0, 0, -1))
+    sb.uv_sphere(scene, "Ball", 8, 4, 0.5, (0, 0, 4))
+    down = sb.mesh_object(scene, "Ceiling", [[-1, -1, -3], [-1, 1, -3], [1, 1, -3], [1, -1, -3]], [[0, 1, 2, 3]])
+    assert down.data.polygons[0].normal.z < 0
+    assert default_ground(scene, bpy_module.context.evaluated_depsgraph_get()) == low
+
+
+@pytest.mark.parametrize("what, message", [
+    ("light", "no light"), ("ground", "No ground"), ("caster", "No caster"),
+])
+def test_missing_inputs_give_a_poll_message(bpy_module, scene, what, message):
+    bpy = bpy_module
+    if what != "ground":
+        sb.plane(scene, "Ground", 10.0)
+    if what != "light":
+        sb.sun(scene, "Sun", 45, 0)
+    if what != "caster":
+        sb.uv_sphere(scene, "Ball", 8, 4, 1.0, (0, 0, 2))
+    if what == "ground":
+        sb.uv_sphere(scene, "Ball 2", 8, 4, 1.0, (3, 0, 2))
+    assert not bpy.ops.umbra.ground_shadow.poll()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.umbra.ground_shadow()
+
+
+@pytest.mark.parametrize("elevation, message", [(-10.0, "below the ground's horizon"),
+                                                (1.0, r"1\.00° above .*2° limit")])
+def test_sun_at_or_near_the_horizon_is_an_error_and_creates_nothing(bpy_module, scene, elevation, message):
+    bpy = bpy_module
+    _basic(scene, elevation)
+    n = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.umbra.ground_shadow()
+    assert len(bpy.data.objects) == n and not _shadows(bpy)
+
+
+def test_horizon_limit_is_configurable(bpy_module, scene):
+    bpy = bpy_module
+    _basic(scene, 1.0)
+    scene.umbra.horizon_limit = math.radians(0.5)
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    assert not _shadows(bpy)  # the long shadow falls beyond the 10 m ground: cut away
+    scene.umbra.clip_to_ground = False
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    pts = _vertices(_shadows(bpy)[0])
+    assert np.all(np.isfinite(pts)) and np.ptp(pts[:, 0]) > 50.0
+
+
+def test_point_light_under_the_ground_is_an_error(bpy_module, scene):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    sb.uv_sphere(scene, "Ball", 8, 4, 1.0, (0, 0, 2))
+    sb.point_light(scene, "Lamp", (0, 0, -1))
+    with pytest.raises(RuntimeError, match="below the ground plane"):
+        bpy.ops.umbra.ground_shadow()
+    assert not _shadows(bpy)
+
+
+def test_not_flat_ground_is_a_clear_error(bpy_module, scene):
+    bpy = bpy_module
+    bumpy = sb.mesh_object(scene, "Bumpy", [[-2, -2, 0], [2, -2, 0.5], [2, 2, 0], [-2, 2, 0.3]], [[0, 1, 2], [0, 2, 3]])
+    sb.uv_sphere(scene, "Ball", 8, 4, 1.0, (0, 0, 2))
+    sb.sun(scene, "Sun", 45, 0)
+    scene.umbra.ground = bumpy
+    with pytest.raises(RuntimeError, match="not flat"):
+        bpy.ops.umbra.ground_shadow()
+
+
+def test_unregister_leaves_nothing_behind():
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = ("import bpy, addon; addon.register(); addon.unregister(); "
+            "assert not hasattr(bpy.types.Scene, 'umbra'); "
+            "assert not any(n.startswith(('UMBRA_', 'UmbraSettings')) for n in dir(bpy.types)); "
+            "addon.register(); addon.unregister(); print('clean')")
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True)
+    assert "clean" in out.stdout

@@ -1,0 +1,104 @@
+"""The comparison harness against Cycles, on small images so the suite stays quick."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline import scene_build as sb
+from pipeline.images import read_png_rgb
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FIELDS = {"method", "params", "status", "reason", "seconds_build", "seconds_mask", "iou",
+          "wrong_fraction", "max_edge_distance_px", "mask"}
+
+
+@pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons"])
+def test_ground_plane_matches_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
+    from pipeline.compare import compare
+    results = compare(name, str(tmp_path), ["ground_plane"], resolution=(64, 64), log=lambda *_: None)
+    row = results["methods"][0]
+    assert row["status"] == "ok", row["reason"]
+    assert row["iou"] >= 0.98
+    assert set(row) == FIELDS
+    assert results["reference"]["engine"] == "CYCLES" and results["reference"]["seconds"] > 0
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    assert on_disk["scene"] == name and on_disk["resolution"] == [64, 64]
+    for f in ("reference.png", "ground_plane.png", "diff_ground_plane.png", "chart.png", "report.html"):
+        assert (tmp_path / f).stat().st_size > 0
+    ref = read_png_rgb(str(tmp_path / "reference.png"))
+    assert ref.shape == (64, 64, 3)
+    # Some shadow, some lit, some outside the domain: the reference is not trivial.
+    colours = {tuple(c) for c in ref.reshape(-1, 3)}
+    assert {(0, 0, 0), (255, 255, 255)} <= colours
+
+
+def test_cycles_reference_shadow_is_where_the_geometry_says(bpy_module, scene):
+    """The reference itself: a ball's shadow under a sun is the analytic ellipse."""
+    from addon.camera_view import camera_raster
+    from addon.scene_read import camera_matrix
+    from pipeline.reference import render_visibility
+    ground = sb.plane(scene, "Ground", 8.0)
+    ball = sb.uv_sphere(scene, "Ball", 64, 32, 1.0, (0, 0, 2))
+    elevation = np.radians(60.0)
+    sun = sb.sun(scene, "Sun", 60.0, 0.0)
+    sb.camera(scene, (0, -0.01, 14), (0, 0, 0), lens=50, size=(64, 64))
+    ref = render_visibility(scene, sun, (64, 64))
+    depsgraph = bpy_module.context.evaluated_depsgraph_get()
+    raster, owner = camera_raster(scene, depsgraph, [ground, ball])
+    rows, cols = np.nonzero(owner == 0)
+    inv = np.linalg.inv(camera_matrix(scene, depsgraph, (64, 64)))
+    ndc = np.column_stack([(cols + 0.5) / 32 - 1, 1 - (rows + 0.5) / 32, raster.depth[rows, cols], np.ones(len(rows))])
+    world = ndc @ inv.T
+    world = world[:, :3] / world[:, 3:]
+    np.testing.assert_allclose(world[:, 2], 0.0, atol=1e-6)
+    cx, a = -2.0 / np.tan(elevation), 1.0 / np.sin(elevation)
+    e = np.sqrt(((world[:, 0] - cx) / a) ** 2 + world[:, 1] ** 2)
+    clear = np.abs(e - 1.0) > 0.05  # away from the rim, where faceting decides
+    shadow = ref.shadow[rows, cols]
+    assert shadow.sum() > 50
+    assert np.all(shadow[clear] == (e[clear] < 1.0))
+
+
+def test_method_that_does_not_apply_is_unsupported_and_the_run_goes_on(bpy_module, scene, tmp_path):
+    from pipeline.compare import compare
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 0))
+    sb.uv_sphere(scene, "Ball 2", 16, 8, 1.0, (0, 3, 0))
+    sb.sun(scene, "Sun", 45, 0)
+    sb.camera(scene, (0, -8, 2), (0, 0, 0), size=(32, 32))
+    path = str(tmp_path / "no_ground.blend")
+    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    results = compare(path, str(tmp_path / "out"), ["ground_plane"], log=lambda *_: None)
+    row = results["methods"][0]
+    assert row["status"] == "unsupported" and "ground" in row["reason"].lower()
+    assert row["iou"] is None and row["mask"] is None
+    assert (tmp_path / "out" / "report.html").exists()
+
+
+def test_failed_method_reports_why(bpy_module, scene, tmp_path):
+    from pipeline.compare import compare
+    sb.plane(scene, "Ground", 10.0)
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2))
+    sb.sun(scene, "Sun", 1.0, 0)
+    sb.camera(scene, (0, -8, 4), (0, 0, 0), size=(32, 32))
+    path = str(tmp_path / "low_sun.blend")
+    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    row = compare(path, str(tmp_path / "out"), ["ground_plane"], log=lambda *_: None)["methods"][0]
+    assert row["status"] == "failed" and "limit" in row["reason"]
+
+
+def test_command_line_as_blender_would_run_it(tmp_path):
+    """``blender --background --python pipeline/run.py -- compare ...`` runs the same main()."""
+    out = tmp_path / "cli"
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "pipeline", "run.py"), "--", "compare",
+                           "two_polygons", "--out", str(out), "--methods", "ground_plane",
+                           "--resolution", "40", "30"], cwd=str(tmp_path), capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "report.html" in proc.stdout
+    results = json.loads((out / "results.json").read_text())
+    assert results["resolution"] == [40, 30] and results["methods"][0]["status"] == "ok"
+    bad = subprocess.run([sys.executable, "-m", "pipeline", "compare", "no_such_scene", "--out", str(out)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "Unknown scene" in bad.stderr
