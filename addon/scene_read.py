@@ -34,7 +34,7 @@ def _attribute(mesh, name, dtype, width=1):
 def mesh_triangles(mesh):
     """Triangles of a Mesh datablock, as Blender itself triangulates it.
 
-    Returns ``(positions (n, 3) float64 object space, faces (m, 3) int64,
+    Returns ``(positions (n, 3) float32 or float64 object space, faces (m, 3) int64,
     face_edges (m, 3) int64 or None)``.  ``face_edges`` are the ids of the triangle
     sides' edges (mesh edges, and one id per quad diagonal), which make outline
     searches linear; they are None for meshes with faces of more than four corners,
@@ -48,7 +48,7 @@ def mesh_triangles(mesh):
     positions = positions.reshape(-1, 3)
     n_faces, n_corners = len(mesh.polygons), len(corner_vert)
     if n_corners == 3 * n_faces:
-        return (positions.astype(np.float64), corner_vert.reshape(-1, 3).astype(np.int64),
+        return (positions, corner_vert.reshape(-1, 3).astype(np.int64),
                 corner_edge.reshape(-1, 3).astype(np.int64))
     if n_corners > 4 * n_faces:
         return _loop_triangles(mesh)
@@ -80,7 +80,7 @@ def _tris_and_quads(positions, corner_vert, corner_edge, starts, sizes, n_edges)
     face_edges = np.concatenate([corner_edge[t].astype(np.int64),
                                  np.column_stack([e[:, 0], e[:, 1], diagonal]),
                                  np.column_stack([diagonal, e[:, 2], e[:, 3]])])
-    return positions.astype(np.float64), faces, face_edges
+    return positions, faces, face_edges
 
 
 def _loop_triangles(mesh):
@@ -106,8 +106,9 @@ def world_mesh(obj, depsgraph):
             positions, faces, face_edges = mesh_triangles(mesh)
         finally:
             evaluated.to_mesh_clear()
+    from .core.projection import apply_homogeneous
     matrix = matrix_to_numpy(evaluated.matrix_world)
-    vertices = positions @ matrix[:3, :3].T + matrix[:3, 3]
+    vertices = apply_homogeneous(matrix[:3], positions)
     if np.linalg.det(matrix[:3, :3]) < 0:
         # A mirroring transform turns the faces inside out; turn them back.
         faces = faces[:, ::-1]
@@ -180,31 +181,27 @@ def chosen_light(scene):
     return light if light is not None and light.name in scene.objects else first_light(scene)
 
 
-def world_positions(obj, depsgraph):
-    """World-space vertex positions ``(n, 3) float64`` of ``obj``'s evaluated mesh."""
-    evaluated = obj.evaluated_get(depsgraph)
-    positions = _attribute(evaluated.data, "position", np.float32, 3) if evaluated.type == 'MESH' else None
-    if positions is None:
-        return world_triangles(obj, depsgraph)[0]
-    matrix = matrix_to_numpy(evaluated.matrix_world)
-    return positions.reshape(-1, 3).astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
-
-
 def flat_upward_plane(obj, depsgraph):
     """The world plane of a flat mesh whose faces look up (+Z), else None."""
     from .core.errors import UmbraError
-    from .core.geometry import fit_plane, scene_scale
+    from .core.geometry import fit_plane
     from .core.tolerance import TOL
-    positions = world_positions(obj, depsgraph)
-    if len(positions) < 3:
-        return None
-    # A cheap test first, so that dense non-flat meshes (the casters) cost one pass over
-    # their vertices: a plane through a sample of them must hold all the others.
-    sample = positions[:: max(1, len(positions) // 256)]
-    centre = sample.mean(axis=0)
-    normal = np.linalg.svd(sample - centre, full_matrices=False)[2][2]
-    if np.abs((positions - centre) @ normal).max() > 10 * TOL.planar * scene_scale(positions):
-        return None
+    evaluated = obj.evaluated_get(depsgraph)
+    positions = _attribute(evaluated.data, "position", np.float32, 3) if evaluated.type == 'MESH' else None
+    if positions is not None:
+        # A cheap test first, in object space (an affine map keeps planes planar), so that
+        # dense casters cost one pass over their vertices: a plane through a sample of
+        # the vertices must hold all the others.
+        positions = positions.reshape(-1, 3)
+        if len(positions) < 3:
+            return None
+        sample = positions[:: max(1, len(positions) // 256)].astype(np.float64)
+        centre = sample.mean(axis=0)
+        normal = np.linalg.svd(sample - centre, full_matrices=False)[2][2]
+        size = float(np.linalg.norm(np.ptp(positions, axis=0)))
+        heights = positions @ normal.astype(np.float32) - np.float32(centre @ normal)
+        if np.abs(heights).max() > 10 * TOL.planar * max(size, 1e-30):
+            return None
     vertices, faces = world_triangles(obj, depsgraph)
     if len(faces) == 0:
         return None

@@ -189,16 +189,20 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
             below_light = light_height - plane.heights(vertices) - tol.clip * scale
             vertices, faces, _ = clip_triangles(vertices, faces, below_light)
 
-    # Project every vertex: after clipping each has w > 0, so its shadow is finite.
-    projected = apply_homogeneous(shadow_matrix(plane, light), vertices)
-    coords = plane.to_2d(projected[:, :3] / projected[:, 3:4])
+    # Project every vertex: after clipping each has w > 0, so its shadow is finite.  The
+    # plane's 2-D frame is folded into the shadow matrix, so one pass gives (u, v, w).
+    origin, u, v = plane.basis()
+    to_plane = np.array([np.append(u, -u @ origin), np.append(v, -v @ origin), [0.0, 0.0, 0.0, 1.0]])
+    uvw = apply_homogeneous(to_plane @ shadow_matrix(plane, light), vertices)
+    x, y = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2]
+    coords = np.column_stack([x, y])
     # A face turns to the light exactly when its shadow is counter-clockwise about the
     # plane's normal (both projections keep the orientation of faces that see the
     # light), so the sign of the projected area tells front from back, and edge-on faces
     # are those whose shadow has no area.
-    x, y = coords[:, 0], coords[:, 1]
     f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
-    area2 = (x[f1] - x[f0]) * (y[f2] - y[f0]) - (x[f2] - x[f0]) * (y[f1] - y[f0])
+    x0, y0 = x[f0], y[f0]
+    area2 = (x[f1] - x0) * (y[f2] - y0) - (x[f2] - x0) * (y[f1] - y0)
     eps = tol.clip * scale
     front = area2 > eps * eps
     lit = faces[front]

@@ -28,11 +28,12 @@ def drop_repeated_corners(poly, eps):
     return poly[keep]
 
 
-def is_simple(poly, tol: Tolerance = TOL, chunk=256):
+def is_simple(poly, tol: Tolerance = TOL):
     """True when the closed polyline ``poly`` ``(k, 2)`` has no two non-adjacent edges that touch.
 
     Touching and collinear overlaps count as intersections, so a True answer is safe to
-    fill as one polygon.  Cost is O(k^2) in chunks, after a bounding-box test.
+    fill as one polygon.  A sweep along x pairs only the edges whose x-ranges overlap:
+    about O(k log k) for outlines, whose edges rarely share an x-range with many others.
     """
     k = len(poly)
     if k < 3:
@@ -41,25 +42,31 @@ def is_simple(poly, tol: Tolerance = TOL, chunk=256):
     eps = tol.clip * scale * scale
     a, b = poly, np.roll(poly, -1, axis=0)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    idx = np.arange(k)
-    for start in range(0, k, chunk):
-        i = idx[start:start + chunk, None]
-        overlap = np.all((lo[i] <= hi[None, :]) & (lo[None, :] <= hi[i]), axis=2)
-        adjacent = (idx[None, :] == i) | (idx[None, :] == (i + 1) % k) | (idx[None, :] == (i - 1) % k)
-        ii, jj = np.nonzero(overlap & ~adjacent & (idx[None, :] > i))
-        if len(ii) == 0:
-            continue
-        ii = ii + start
-        d1 = _cross(a[ii], b[ii], a[jj])
-        d2 = _cross(a[ii], b[ii], b[jj])
-        d3 = _cross(a[jj], b[jj], a[ii])
-        d4 = _cross(a[jj], b[jj], b[ii])
-        # Two segments meet unless one lies strictly on one side of the other's line.
-        apart_j = (np.abs(d1) > eps) & (np.abs(d2) > eps) & (np.sign(d1) == np.sign(d2))
-        apart_i = (np.abs(d3) > eps) & (np.abs(d4) > eps) & (np.sign(d3) == np.sign(d4))
-        if np.any(~apart_j & ~apart_i):
-            return False
-    return True
+    order = np.argsort(lo[:, 0], kind="stable")
+    xmin = lo[order, 0]
+    # For the i-th edge in x order, the candidates are the next ones starting before it ends.
+    stop = np.searchsorted(xmin, hi[order, 0], side="right")
+    count = np.maximum(stop - np.arange(k) - 1, 0)
+    total = int(count.sum())
+    if total == 0:
+        return True
+    first = np.repeat(np.arange(k), count)
+    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    ii, jj = order[first], order[first + 1 + within]
+    near = (lo[ii, 1] <= hi[jj, 1]) & (lo[jj, 1] <= hi[ii, 1])
+    gap = np.abs(ii - jj)
+    near &= (gap != 1) & (gap != k - 1)
+    ii, jj = ii[near], jj[near]
+    if len(ii) == 0:
+        return True
+    d1 = _cross(a[ii], b[ii], a[jj])
+    d2 = _cross(a[ii], b[ii], b[jj])
+    d3 = _cross(a[jj], b[jj], a[ii])
+    d4 = _cross(a[jj], b[jj], b[ii])
+    # Two segments meet unless one lies strictly on one side of the other's line.
+    apart_j = (np.abs(d1) > eps) & (np.abs(d2) > eps) & (np.sign(d1) == np.sign(d2))
+    apart_i = (np.abs(d3) > eps) & (np.abs(d4) > eps) & (np.sign(d3) == np.sign(d4))
+    return not np.any(~apart_j & ~apart_i)
 
 
 def convex_hull(points):

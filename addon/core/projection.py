@@ -23,6 +23,14 @@ def shadow_matrix(plane: Plane, light: Light):
 
 
 def apply_homogeneous(matrix, points):
-    """Transform ``points`` ``(n, 3)`` by ``matrix`` ``(4, 4)``; returns ``(n, 4)`` homogeneous points."""
+    """Transform ``points`` ``(n, 3)`` by ``matrix`` ``(r, 4)``; returns ``(n, r)`` homogeneous points.
+
+    Written column by column: for a handful of rows this is several times faster than
+    a matrix product with an inner dimension of three.
+    """
     points = np.asarray(points, dtype=np.float64)
-    return points @ matrix[:, :3].T + matrix[:, 3]
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    out = np.empty((len(points), len(matrix)))
+    for r, row in enumerate(np.asarray(matrix, dtype=np.float64)):
+        out[:, r] = x * row[0] + y * row[1] + z * row[2] + row[3]
+    return out

@@ -14,6 +14,8 @@ from .tolerance import TOL, Tolerance
 
 #: Candidate pixels evaluated at once; bounds the rasterizer's working memory.
 _BATCH = 1 << 22
+#: Triangles whose pixel box is wider than 2**_BIG_LEVEL are drawn one at a time.
+_BIG_LEVEL = 5
 
 
 @dataclass
@@ -35,8 +37,8 @@ class Raster:
 
 def to_clip(matrix, points):
     """Clip-space coordinates ``(n, 4)`` of world ``points`` ``(n, 3)`` under ``matrix`` ``(4, 4)``."""
-    points = np.asarray(points, dtype=np.float64)
-    return points @ matrix[:, :3].T + matrix[:, 3]
+    from .projection import apply_homogeneous
+    return apply_homogeneous(matrix, points)
 
 
 def clip_near(clip, faces):
@@ -103,37 +105,44 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     if len(faces) == 0:
         return Raster(np.ones((height, width)), fbuf.reshape(height, width))
 
-    cols = _screen_columns(clip, faces, width, height, tol)
-    if cols is None:
+    screen = _screen_vertices(clip, faces, width, height, tol)
+    if screen is None:
         return Raster(np.ones((height, width)), fbuf.reshape(height, width))
-    sx, sy, sz, face_id = cols
+    vx, vy, vz, faces, face_id = screen
 
-    col0 = np.ceil(np.minimum(np.minimum(sx[0], sx[1]), sx[2]))
-    col1 = np.floor(np.maximum(np.maximum(sx[0], sx[1]), sx[2]))
-    # Most triangles of a dense mesh hold no pixel centre at all; drop them on x alone
-    # before any other work is done on them.
+    # Most triangles of a dense mesh hold no pixel centre at all: drop them on x alone,
+    # before anything else of them is gathered.
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    x0, x1, x2 = vx[f0], vx[f1], vx[f2]
+    col0 = np.ceil(np.minimum(np.minimum(x0, x1), x2))
+    col1 = np.floor(np.maximum(np.maximum(x0, x1), x2))
     keep = np.flatnonzero((col0 <= col1) & (col1 >= 0) & (col0 <= width - 1))
-    sx, sy, sz = sx[:, keep], sy[:, keep], sz[:, keep]
-    col0, col1, face_id = col0[keep], col1[keep], face_id[keep]
-    row0 = np.ceil(np.minimum(np.minimum(sy[0], sy[1]), sy[2]))
-    row1 = np.floor(np.maximum(np.maximum(sy[0], sy[1]), sy[2]))
+    faces, face_id, col0, col1 = faces[keep], face_id[keep], col0[keep], col1[keep]
+    sx = np.stack([x0[keep], x1[keep], x2[keep]])
+    sy = vy[faces.T]
+    row0 = np.ceil(sy.min(axis=0))
+    row1 = np.floor(sy.max(axis=0))
     area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
     live = (row0 <= row1) & (row1 >= 0) & (row0 <= height - 1) & (np.abs(area) > tol.zero)
     keep = np.flatnonzero(live)
     if len(keep) == 0:
         return Raster(np.ones((height, width)), fbuf.reshape(height, width))
-    sx, sy, sz, area, face_id = sx[:, keep], sy[:, keep], sz[:, keep], area[keep], face_id[keep]
+    sx, sy, area, face_id = sx[:, keep], sy[:, keep], area[keep], face_id[keep]
+    sz = vz[faces[keep].T]
     col0 = np.clip(col0[keep], 0, width - 1).astype(np.int64)
     col1 = np.clip(col1[keep], 0, width - 1).astype(np.int64)
     row0 = np.clip(row0[keep], 0, height - 1).astype(np.int64)
     row1 = np.clip(row1[keep], 0, height - 1).astype(np.int64)
     span = np.maximum(col1 - col0 + 1, row1 - row0 + 1)
 
-    # Triangles are grouped by the power of two that bounds their pixel box, so each group
-    # is tested against a fixed grid of candidate pixels in one vectorised step.
+    # Small triangles are grouped by the power of two that bounds their pixel box, so each
+    # group is tested against a fixed grid of candidate pixels in one vectorised step;
+    # large ones are drawn one by one over their own box.
     level = np.ceil(np.log2(span)).astype(np.int64)
     box = (col0, col1, row0, row1)
-    for lv in np.unique(level):
+    for t in np.flatnonzero(level > _BIG_LEVEL):
+        _raster_big(t, sx, sy, sz, area, box, face_id, width, height, zbuf, fbuf, tol)
+    for lv in np.unique(level[level <= _BIG_LEVEL]):
         side = 1 << int(lv)
         ids = np.flatnonzero(level == lv)
         offsets = np.arange(side * side)
@@ -147,42 +156,37 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     return Raster(zbuf.reshape(height, width), fbuf.reshape(height, width))
 
 
-def _screen_columns(clip, faces, width, height, tol):
-    """Screen x, y (pixel units, centres on integers) and NDC z of each triangle corner.
+def _screen_vertices(clip, faces, width, height, tol):
+    """Screen positions of the vertices, with faces cut by the near plane.
 
-    Returns ``(sx, sy, sz, face_id)`` with ``sx`` etc. ``(3, t)`` (one row per corner),
-    or None when nothing is in front of the near plane.
+    Returns ``(vx, vy, vz, faces, face_id)``: pixel x and y (pixel centres on integers)
+    and NDC z of each vertex ``(n',)``, triangles ``(t, 3)`` indexing them, and the input
+    face of each triangle ``(t,)``; or None when nothing is in front of the near plane.
+    Faces across the near plane are cut in clip space and their pieces get vertices of
+    their own, appended after the input's.
     """
     w = clip[:, 3]
     front = (clip[:, 2] + w >= 0) & (w > tol.zero)
     whole = front[faces[:, 0]] & front[faces[:, 1]] & front[faces[:, 2]]
-    # Faces wholly in front of the near plane: project each vertex once, then gather.
+    face_id = np.arange(len(faces))
+    if not whole.all():
+        tri, sub = clip_near(clip, faces[~whole])
+        ok = np.all(tri[:, :, 3] > tol.zero, axis=1)
+        tri, sub = tri[ok], sub[ok]
+        first = len(clip)
+        clip = np.concatenate([clip, tri.reshape(-1, 4)])
+        front = np.concatenate([front, np.ones(3 * len(tri), dtype=bool)])
+        new_faces = first + np.arange(3 * len(tri)).reshape(-1, 3)
+        face_id = np.concatenate([face_id[whole], np.flatnonzero(~whole)[sub]])
+        faces = np.concatenate([faces[whole], new_faces])
+        w = clip[:, 3]
+    if len(faces) == 0:
+        return None
     safe_w = np.where(front, w, 1.0)
     vx = (clip[:, 0] / safe_w * 0.5 + 0.5) * width - 0.5
     vy = (0.5 - clip[:, 1] / safe_w * 0.5) * height - 0.5
     vz = clip[:, 2] / safe_w
-    if whole.all():
-        f = faces.T
-        return vx[f], vy[f], vz[f], np.arange(len(faces))
-    ids = np.flatnonzero(whole)
-    f = faces[ids].T
-    parts = [(vx[f], vy[f], vz[f], ids)]
-    # Faces across the near plane are cut in clip space.
-    crossing = np.flatnonzero(~whole)
-    tri, sub = clip_near(clip, faces[crossing])
-    tw = tri[:, :, 3]
-    ok = np.all(tw > tol.zero, axis=1)
-    tri, sub, tw = tri[ok], sub[ok], tw[ok]
-    parts.append((((tri[:, :, 0] / tw * 0.5 + 0.5) * width - 0.5).T,
-                  ((0.5 - tri[:, :, 1] / tw * 0.5) * height - 0.5).T,
-                  (tri[:, :, 2] / tw).T, crossing[sub]))
-    sx = np.concatenate([p[0] for p in parts], axis=1)
-    sy = np.concatenate([p[1] for p in parts], axis=1)
-    sz = np.concatenate([p[2] for p in parts], axis=1)
-    face_id = np.concatenate([p[3] for p in parts])
-    if len(face_id) == 0:
-        return None
-    return sx, sy, sz, face_id
+    return vx, vy, vz, faces, face_id
 
 
 def _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, tol):
@@ -212,3 +216,28 @@ def _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, 
     np.minimum.at(zbuf, pix, z)
     win = z <= zbuf[pix]
     fbuf[pix[win]] = face_id[tt[win]]
+
+
+def _raster_big(t, sx, sy, sz, area, box, face_id, width, height, zbuf, fbuf, tol):
+    """One large triangle over its pixel box: edge functions and depth are affine in the
+    pixel position, so each is an outer sum of a column term and a row term."""
+    col0, col1, row0, row1 = (b[t] for b in box)
+    xs = np.arange(col0, col1 + 1, dtype=np.float64)
+    ys = np.arange(row0, row1 + 1, dtype=np.float64)[:, None]
+    x, y, z, a = sx[:, t], sy[:, t], sz[:, t], area[t]
+    inside = np.ones((len(ys), len(xs)), dtype=bool)
+    bary = []
+    for i, j in ((1, 2), (2, 0)):
+        # Weight of corner k = (3 - i - j): the edge function of edge (i, j) over the area.
+        b = ((x[i] - xs) * (y[j] - ys) - (x[j] - xs) * (y[i] - ys)) / a
+        bary.append(b)
+        inside &= b >= -tol.raster_edge
+    b2 = 1.0 - bary[0] - bary[1]
+    inside &= b2 >= -tol.raster_edge
+    depth = bary[0] * z[0] + bary[1] * z[1] + b2 * z[2]
+    inside &= (depth >= -1.0) & (depth <= 1.0)
+    zview = zbuf.reshape(height, width)[row0:row1 + 1, col0:col1 + 1]
+    fview = fbuf.reshape(height, width)[row0:row1 + 1, col0:col1 + 1]
+    nearer = inside & (depth < zview)
+    zview[nearer] = depth[nearer]
+    fview[nearer] = face_id[t]

@@ -58,7 +58,7 @@ def boundary_edges(faces, n_vertices, face_edges=None):
         Directed edges ``(from, to)``.
     """
     start = faces.reshape(-1)
-    end = np.roll(faces, -1, axis=1).reshape(-1)
+    end = np.column_stack([faces[:, 1], faces[:, 2], faces[:, 0]]).reshape(-1)
     forward_sign = start < end
     lo = np.where(forward_sign, start, end)
     hi = np.where(forward_sign, end, start)
@@ -87,8 +87,10 @@ def is_closed(faces, n_vertices, face_edges=None):
     direction as in the other (a closed, consistently oriented surface)."""
     if face_edges is None:
         return len(boundary_edges(faces, n_vertices)) == 0
-    forward = (faces < np.roll(faces, -1, axis=1)).reshape(-1)
-    net = np.bincount(np.asarray(face_edges).reshape(-1), weights=np.where(forward, 1.0, -1.0))
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    forward = np.column_stack([f0 < f1, f1 < f2, f2 < f0]).reshape(-1)
+    weights = forward.astype(np.float64) * 2.0 - 1.0
+    net = np.bincount(np.asarray(face_edges).reshape(-1), weights=weights)
     return not np.any(np.abs(net) > 0.5)
 
 
