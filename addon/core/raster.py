@@ -97,17 +97,47 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     Raster
         ``depth`` and ``face``, each ``(height, width)``.
     """
+    zbuf = np.full(width * height, np.inf)
+    fbuf = np.full(width * height, -1, dtype=np.int64)
+    for pix, z, face, _ in fragment_batches(clip, faces, width, height, tol=tol):
+        np.minimum.at(zbuf, pix, z)
+        win = z <= zbuf[pix]
+        fbuf[pix[win]] = face[win]
+    zbuf[fbuf < 0] = 1.0
+    return Raster(zbuf.reshape(height, width), fbuf.reshape(height, width))
+
+
+def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance = TOL):
+    """Every pixel centre that every triangle covers, in batches.
+
+    Parameters
+    ----------
+    clip : (n, 4) float64
+        Clip-space vertices; points at infinity (w = 0) are allowed.
+    faces : (m, 3) int64
+    width, height : int
+    far_clip : bool
+        Drop fragments beyond the far plane (NDC z > 1).  Counting passes that must see
+        geometry at infinity turn it off.
+
+    Yields
+    ------
+    pix : (k,) int64
+        Pixel index ``row * width + col``.
+    z : (k,) float64
+        NDC depth of the fragment.
+    face : (k,) int64
+        The input face.
+    front : (k,) bool
+        True where the face is counter-clockwise on screen (OpenGL's front face).
+    """
     clip = np.asarray(clip, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    n_pix = width * height
-    zbuf = np.full(n_pix, np.inf)
-    fbuf = np.full(n_pix, -1, dtype=np.int64)
     if len(faces) == 0:
-        return Raster(np.ones((height, width)), fbuf.reshape(height, width))
-
+        return
     screen = _screen_vertices(clip, faces, width, height, tol)
     if screen is None:
-        return Raster(np.ones((height, width)), fbuf.reshape(height, width))
+        return
     vx, vy, vz, faces, face_id = screen
 
     # Most triangles of a dense mesh hold no pixel centre at all: drop them on x alone,
@@ -126,7 +156,7 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     live = (row0 <= row1) & (row1 >= 0) & (row0 <= height - 1) & (np.abs(area) > tol.zero)
     keep = np.flatnonzero(live)
     if len(keep) == 0:
-        return Raster(np.ones((height, width)), fbuf.reshape(height, width))
+        return
     sx, sy, area, face_id = sx[:, keep], sy[:, keep], area[keep], face_id[keep]
     sz = vz[faces[keep].T]
     col0 = np.clip(col0[keep], 0, width - 1).astype(np.int64)
@@ -134,6 +164,9 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     row0 = np.clip(row0[keep], 0, height - 1).astype(np.int64)
     row1 = np.clip(row1[keep], 0, height - 1).astype(np.int64)
     span = np.maximum(col1 - col0 + 1, row1 - row0 + 1)
+    # Pixel rows grow downwards, so a counter-clockwise face in NDC has negative area here.
+    front = area < 0
+    z_max = 1.0 if far_clip else np.inf
 
     # Small triangles are grouped by the power of two that bounds their pixel box, so each
     # group is tested against a fixed grid of candidate pixels in one vectorised step;
@@ -141,7 +174,8 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     level = np.ceil(np.log2(span)).astype(np.int64)
     box = (col0, col1, row0, row1)
     for t in np.flatnonzero(level > _BIG_LEVEL):
-        _raster_big(t, sx, sy, sz, area, box, face_id, width, height, zbuf, fbuf, tol)
+        pix, z = _cover_big(t, sx, sy, sz, area, box, width, z_max, tol)
+        yield pix, z, np.full(len(pix), face_id[t]), np.full(len(pix), front[t])
     for lv in np.unique(level[level <= _BIG_LEVEL]):
         side = 1 << int(lv)
         ids = np.flatnonzero(level == lv)
@@ -150,10 +184,8 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
         per_batch = max(1, _BATCH // (side * side))
         for start in range(0, len(ids), per_batch):
             t = ids[start:start + per_batch]
-            _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, tol)
-    empty = fbuf < 0
-    zbuf[empty] = 1.0
-    return Raster(zbuf.reshape(height, width), fbuf.reshape(height, width))
+            pix, z, tt = _cover_group(t, dx, dy, sx, sy, sz, area, box, width, z_max, tol)
+            yield pix, z, face_id[tt], front[tt]
 
 
 def _screen_vertices(clip, faces, width, height, tol):
@@ -189,7 +221,7 @@ def _screen_vertices(clip, faces, width, height, tol):
     return vx, vy, vz, faces, face_id
 
 
-def _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, tol):
+def _cover_group(t, dx, dy, sx, sy, sz, area, box, width, z_max, tol):
     col0, col1, row0, row1 = box
     cols = col0[t, None] + dx[None, :]
     rows = row0[t, None] + dy[None, :]
@@ -209,16 +241,12 @@ def _raster_group(t, dx, dy, sx, sy, sz, area, box, face_id, width, zbuf, fbuf, 
     e = tol.raster_edge
     inside = (b0 >= -e) & (b1 >= -e) & (b2 >= -e)
     z = b0 * sz[0, tt] + b1 * sz[1, tt] + b2 * sz[2, tt]
-    inside &= (z >= -1.0) & (z <= 1.0)
+    inside &= (z >= -1.0) & (z <= z_max)
     pix = (rows[ti, ci] * width + cols[ti, ci])[inside]
-    z = z[inside]
-    tt = tt[inside]
-    np.minimum.at(zbuf, pix, z)
-    win = z <= zbuf[pix]
-    fbuf[pix[win]] = face_id[tt[win]]
+    return pix, z[inside], tt[inside]
 
 
-def _raster_big(t, sx, sy, sz, area, box, face_id, width, height, zbuf, fbuf, tol):
+def _cover_big(t, sx, sy, sz, area, box, width, z_max, tol):
     """One large triangle over its pixel box: edge functions and depth are affine in the
     pixel position, so each is an outer sum of a column term and a row term."""
     col0, col1, row0, row1 = (b[t] for b in box)
@@ -235,9 +263,6 @@ def _raster_big(t, sx, sy, sz, area, box, face_id, width, height, zbuf, fbuf, to
     b2 = 1.0 - bary[0] - bary[1]
     inside &= b2 >= -tol.raster_edge
     depth = bary[0] * z[0] + bary[1] * z[1] + b2 * z[2]
-    inside &= (depth >= -1.0) & (depth <= 1.0)
-    zview = zbuf.reshape(height, width)[row0:row1 + 1, col0:col1 + 1]
-    fview = fbuf.reshape(height, width)[row0:row1 + 1, col0:col1 + 1]
-    nearer = inside & (depth < zview)
-    zview[nearer] = depth[nearer]
-    fview[nearer] = face_id[t]
+    inside &= (depth >= -1.0) & (depth <= z_max)
+    rr, cc = np.nonzero(inside)
+    return (rr + row0) * width + (cc + col0), depth[rr, cc]
