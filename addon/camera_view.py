@@ -19,10 +19,3 @@ def camera_raster(scene, depsgraph, objects, size=None):
     owner = np.where(raster.covered, owners[np.maximum(raster.face, 0)] if len(owners) else -1, -1)
     return raster, owner
 
-
-def output_mask(scene, depsgraph, output_objects, size=None):
-    """``(h, w) bool``: pixels where the camera sees one of Umbra's ``output_objects``
-    in front of the rendered scene (the mask of a method whose output is geometry)."""
-    objects = scene_read.render_meshes(scene) + list(output_objects)
-    _, owner = camera_raster(scene, depsgraph, objects, size)
-    return owner >= len(objects) - len(output_objects)

@@ -28,8 +28,11 @@ def remove_outputs(collection, kind, sources=None):
                 bpy.data.meshes.remove(mesh)
 
 
-def polygon_mesh(name, mesh):
-    """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``."""
+def polygon_mesh(name, mesh, validate=True):
+    """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``.
+
+    ``validate=False`` keeps repeated faces, which a shadow volume's count needs.
+    """
     import bpy
     data = bpy.data.meshes.new(name)
     data.vertices.add(len(mesh.vertices))
@@ -40,8 +43,16 @@ def polygon_mesh(name, mesh):
     starts = np.concatenate([[0], np.cumsum(mesh.sizes)[:-1]]).astype(np.int32)
     data.polygons.foreach_set("loop_start", starts)
     data.update(calc_edges=True)
-    data.validate(clean_customdata=False)
+    if validate:
+        data.validate(clean_customdata=False)
     return data
+
+
+def point_attribute(data, name, kind, values):
+    """Store ``values`` as a POINT attribute ``name`` ('FLOAT' or 'FLOAT_VECTOR') of ``data``."""
+    attr = data.attributes.get(name) or data.attributes.new(name, kind, 'POINT')
+    attr.data.foreach_set("vector" if kind == 'FLOAT_VECTOR' else "value",
+                          np.ascontiguousarray(values, dtype=np.float32).ravel())
 
 
 def dark_material(name, color):

@@ -34,3 +34,28 @@ class UMBRA_PT_ground_shadow(_UmbraPanel, bpy.types.Panel):
         col.prop(settings, "clip_to_ground")
         col.prop(settings, "shadow_color")
         self.layout.operator("umbra.ground_shadow", icon='LIGHT_SUN')
+
+
+class UMBRA_PT_shadow_volume(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Shadow Volumes"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        settings = context.scene.umbra
+        col = self.layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        col.prop(settings, "volume_infinite")
+        col.prop(settings, "volume_count")
+        self.layout.operator("umbra.shadow_volume", icon='MOD_SOLIDIFY')
+
+
+class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Mask"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        row = self.layout.row(align=True)
+        row.operator("umbra.render_mask", text="Ground Plane Mask").method = 'GROUND_PLANE'
+        row.operator("umbra.render_mask", text="Volume Mask").method = 'SHADOW_VOLUME'
+        self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")

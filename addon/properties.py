@@ -2,7 +2,7 @@
 import math
 
 import bpy
-from bpy.props import BoolProperty, FloatProperty, FloatVectorProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty
 
 
 def _is_light(_self, obj):
@@ -35,3 +35,13 @@ class UmbraSettings(bpy.types.PropertyGroup):
     shadow_color: FloatVectorProperty(
         name="Shadow Color", subtype='COLOR', size=4, min=0.0, max=1.0,
         default=(0.02, 0.02, 0.02, 1.0), description="Colour of the shadow material")
+    volume_infinite: BoolProperty(
+        name="To Infinity", default=False,
+        description="Extrude shadow volumes to infinity in homogeneous coordinates "
+                    "instead of to a distance that covers the scene")
+    volume_count: EnumProperty(
+        name="Count", default='AUTO',
+        items=[('AUTO', "Auto", "z-pass where the volume lies in front of the camera, z-fail elsewhere"),
+               ('ZPASS', "z-pass", "Count volume faces between the eye and the point (wrong with the eye inside a volume)"),
+               ('ZFAIL', "z-fail", "Count volume faces behind the point (needs closed volumes)")],
+        description="How the +1/-1 count of shadow-volume faces is taken")

@@ -2,7 +2,7 @@
 import numpy as np
 
 #: Names of the collections that hold Umbra's outputs; scene readers skip them.
-OUTPUT_COLLECTIONS = ("Umbra Shadows",)
+OUTPUT_COLLECTIONS = ("Umbra Shadows", "Umbra Volumes")
 
 
 def matrix_to_numpy(matrix):
@@ -138,6 +138,17 @@ def merged_triangles(objects, depsgraph):
     if not objects:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
     return np.concatenate(vertices), np.concatenate(faces), np.concatenate(owner)
+
+
+def scene_points(scene, depsgraph):
+    """World bounding-box corners ``(8 k, 3)`` of every rendered mesh: the scene's extent."""
+    corners = []
+    for obj in render_meshes(scene):
+        evaluated = obj.evaluated_get(depsgraph)
+        box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
+        matrix = matrix_to_numpy(evaluated.matrix_world)
+        corners.append(box @ matrix[:3, :3].T + matrix[:3, 3])
+    return np.concatenate(corners) if corners else np.zeros((0, 3))
 
 
 def light_of(obj, depsgraph):

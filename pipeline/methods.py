@@ -27,8 +27,8 @@ def ground_plane(context, size):
     """Ground-plane shadows: ``umbra.ground_shadow``, then its shadow meshes from the camera."""
     import bpy
 
-    from addon.camera_view import output_mask
-    from addon.operators.ground_shadow import SHADOW_COLLECTION, SHADOW_KIND, ground_inputs
+    from addon.masks import ground_plane_mask
+    from addon.operators.ground_shadow import ground_inputs
     scene = context.scene
     settings = scene.umbra
     run = MethodRun("ground_plane", {
@@ -50,12 +50,43 @@ def ground_plane(context, size):
         return run
     run.seconds_build = time.perf_counter() - start
     start = time.perf_counter()
-    shadows = [o for o in bpy.data.collections[SHADOW_COLLECTION].objects if o.get("umbra_kind") == SHADOW_KIND]
-    run.shadow = output_mask(scene, context.evaluated_depsgraph_get(), shadows, size)
+    run.shadow, _ = ground_plane_mask(scene, context.evaluated_depsgraph_get(), size)
     run.seconds_mask = time.perf_counter() - start
+    return run
+
+
+def shadow_volume(context, size):
+    """Shadow volumes: ``umbra.shadow_volume``, then the +1/-1 count from the camera."""
+    import bpy
+
+    from addon.masks import shadow_volume_mask
+    from addon.operators.shadow_volume import volume_inputs
+    scene = context.scene
+    settings = scene.umbra
+    run = MethodRun("shadow_volume", {"infinite": bool(settings.volume_infinite),
+                                      "count_setting": settings.volume_count.lower()})
+    _deselect_all(scene)
+    light, casters, problem = volume_inputs(context)
+    if problem:
+        run.status, run.reason = "unsupported", problem
+        return run
+    run.params["light"] = light.name
+    start = time.perf_counter()
+    try:
+        bpy.ops.umbra.shadow_volume()
+    except RuntimeError as err:
+        run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
+        return run
+    run.seconds_build = time.perf_counter() - start
+    start = time.perf_counter()
+    run.shadow, info = shadow_volume_mask(scene, context.evaluated_depsgraph_get(), size,
+                                          settings.volume_count.lower())
+    run.seconds_mask = time.perf_counter() - start
+    run.params.update(info)
     return run
 
 
 METHODS = {
     "ground_plane": ground_plane,
+    "shadow_volume": shadow_volume,
 }

@@ -28,9 +28,31 @@ def two_polygons():
     return scene
 
 
+def occluders():
+    """Overlapping casters, one concave (a torus), over a ground and a back wall, one point light."""
+    import bpy
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 12.0)
+    sb.mesh_object(scene, "Back Wall", [[-6, 3, 0], [6, 3, 0], [6, 3, 6], [-6, 3, 6]], [[0, 1, 2, 3]])
+    bpy.ops.mesh.primitive_cube_add(size=1.2, location=(-1.4, 0.4, 0.9), rotation=(0.3, 0.2, 0.6))
+    bpy.context.active_object.name = "Box"
+    sb.uv_sphere(scene, "Ball", 32, 16, radius=0.65, centre=(-0.6, -0.4, 1.7))
+    bpy.ops.mesh.primitive_torus_add(major_radius=0.8, minor_radius=0.25, major_segments=32, minor_segments=12,
+                                     location=(1.3, 0.2, 1.1), rotation=(1.1, 0.3, 0.0))
+    bpy.context.active_object.name = "Ring"
+    bpy.ops.mesh.primitive_cone_add(vertices=16, radius1=0.5, depth=1.4, location=(0.4, 1.4, 0.7))
+    bpy.context.active_object.name = "Cone"
+    for obj in scene.objects:
+        obj.select_set(False)
+    sb.point_light(scene, "Lamp", (1.2, -2.8, 4.6), power=1500.0)
+    sb.camera(scene, (0.4, -4.6, 2.6), (0.0, 0.6, 0.9), lens=26.0)
+    return scene
+
+
 BUILTIN = {
     "sphere_on_plane": sphere_on_plane,
     "two_polygons": two_polygons,
+    "occluders": occluders,
 }
 
 

@@ -15,18 +15,26 @@ FIELDS = {"method", "params", "status", "reason", "seconds_build", "seconds_mask
           "wrong_fraction", "max_edge_distance_px", "mask"}
 
 
-@pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons"])
-def test_ground_plane_matches_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
+@pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons", "occluders"])
+def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     from pipeline.compare import compare
-    results = compare(name, str(tmp_path), ["ground_plane"], resolution=(64, 64), log=lambda *_: None)
-    row = results["methods"][0]
-    assert row["status"] == "ok", row["reason"]
-    assert row["iou"] >= 0.98
-    assert set(row) == FIELDS
+    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume"], resolution=(64, 64),
+                      log=lambda *_: None)
+    rows = {r["method"]: r for r in results["methods"]}
+    for row in rows.values():
+        assert row["status"] == "ok", row["reason"]
+        assert set(row) == FIELDS
+    # The ground-plane method shadows only the ground; occluders has shadows on a wall
+    # and on the casters, which it does not claim.
+    if name != "occluders":
+        assert rows["ground_plane"]["iou"] >= 0.98
+    assert rows["shadow_volume"]["iou"] >= 0.99
+    assert rows["shadow_volume"]["params"]["count"] in ("zpass", "zfail", "zfail+zpass")
     assert results["reference"]["engine"] == "CYCLES" and results["reference"]["seconds"] > 0
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert on_disk["scene"] == name and on_disk["resolution"] == [64, 64]
-    for f in ("reference.png", "ground_plane.png", "diff_ground_plane.png", "chart.png", "report.html"):
+    for f in ("reference.png", "ground_plane.png", "diff_ground_plane.png", "shadow_volume.png",
+              "diff_shadow_volume.png", "chart.png", "report.html"):
         assert (tmp_path / f).stat().st_size > 0
     ref = read_png_rgb(str(tmp_path / "reference.png"))
     assert ref.shape == (64, 64, 3)

@@ -121,6 +121,34 @@ def _check_grazing(plane, light, points, horizon_limit_deg):
         )
 
 
+def _beyond_ground_cut(plane, light, vertices, ground_hull, light_height):
+    """How far below a point light's height caster parts only throw shadow past the ground.
+
+    A point at height h and at horizontal distance r from the light's foot on the plane
+    lands at distance r h_L / (h_L - h) from it.  Every part of the caster is at least
+    r_c from the foot (the distance to the convex hull of its footprint), and the ground
+    lies within R of it; so whatever is higher than h_L (1 - r_c / R) lands past the
+    ground and can be cut away, instead of being refused as grazing.  0 when nothing can
+    be cut (no ground outline, or the caster surrounds the light's foot).
+    """
+    from .polygon2d import convex_hull, points_in_polygon
+    if ground_hull is None or len(ground_hull) < 3:
+        return 0.0
+    foot = plane.to_2d(light.vector[None])[0]
+    reach = float(np.linalg.norm(np.asarray(ground_hull) - foot, axis=1).max())
+    footprint = convex_hull(plane.to_2d(vertices))
+    if len(footprint) >= 3 and points_in_polygon(foot[None], footprint)[0]:
+        return 0.0
+    # A flat footprint (a wall seen from above) has a hull of one segment or one point.
+    a, b = footprint, np.roll(footprint, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", foot - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+    nearest = float(np.linalg.norm(a + t[:, None] * ab - foot, axis=1).min())
+    if nearest >= reach:
+        return light_height
+    return light_height * nearest / reach
+
+
 def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=None, lift=0.0,
                   horizon_limit_deg=2.0, ground_hull=None, max_outline_edges=20000,
                   tol: Tolerance = TOL):
@@ -178,7 +206,8 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     outside = keep_above < 0
     if light.kind == "POINT":
         light_height = float(plane.heights(light.vector[None])[0])
-        outside |= light_height - heights - tol.clip * scale < 0
+        ceiling = light_height - _beyond_ground_cut(plane, light, vertices, ground_hull, light_height)
+        outside |= ceiling - heights - tol.clip * scale < 0
     n_clipped = 0
     if outside.any():
         n_clipped = int(np.count_nonzero(outside[faces[:, 0]] | outside[faces[:, 1]] | outside[faces[:, 2]]))
@@ -186,7 +215,7 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
         face_edges = None
         vertices, faces, _ = clip_triangles(vertices, faces, keep_above)
         if light.kind == "POINT":
-            below_light = light_height - plane.heights(vertices) - tol.clip * scale
+            below_light = ceiling - plane.heights(vertices) - tol.clip * scale
             vertices, faces, _ = clip_triangles(vertices, faces, below_light)
 
     # Project every vertex: after clipping each has w > 0, so its shadow is finite.  The

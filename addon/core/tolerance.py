@@ -22,6 +22,9 @@ class Tolerance:
     sliver_area: float = 1e-12
     #: Tolerance of the rasterizer's inside test, in units of the doubled triangle area.
     raster_edge: float = 1e-9
+    #: NDC depths closer than this count as the same surface (a shadow volume's near cap
+    #: on the caster that made it, for instance).
+    depth: float = 1e-9
 
 
 TOL = Tolerance()

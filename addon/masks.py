@@ -1,0 +1,64 @@
+"""Each method's shadow mask from the scene camera, computed from the method's own
+outputs in the scene.  Shared by ``umbra.render_mask`` and the pipeline."""
+import numpy as np
+
+from . import scene_read
+from .camera_view import camera_raster
+
+
+def _outputs(kind):
+    import bpy
+    return [o for o in bpy.data.objects if o.get("umbra_kind") == kind]
+
+
+def ground_plane_mask(scene, depsgraph, size=None):
+    """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene."""
+    from .operators.ground_shadow import SHADOW_KIND
+    shadows = [o for o in _outputs(SHADOW_KIND) if o.name in scene.objects]
+    objects = scene_read.render_meshes(scene) + shadows
+    _, owner = camera_raster(scene, depsgraph, objects, size)
+    return owner >= len(objects) - len(shadows), {}
+
+
+def read_volume(obj, depsgraph):
+    """The ``ShadowVolume`` an ``umbra.shadow_volume`` output object holds."""
+    from .core.shadow_volume import ShadowVolume
+    data = obj.data
+    n = len(data.vertices)
+    xyz = np.empty(n * 3, dtype=np.float32)
+    w = np.empty(n, dtype=np.float32)
+    data.attributes["umbra_xyz"].data.foreach_get("vector", xyz)
+    data.attributes["umbra_w"].data.foreach_get("value", w)
+    _, faces, _ = scene_read.mesh_triangles(data)
+    homogeneous = np.column_stack([xyz.reshape(-1, 3), w]).astype(np.float64)
+    matrix = scene_read.matrix_to_numpy(obj.matrix_world)
+    if not np.allclose(matrix, np.eye(4)):
+        homogeneous = homogeneous @ matrix.T
+    return ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")), 0)
+
+
+def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
+    """``(h, w) bool``: visible points inside some shadow volume, by the +1/-1 count.
+
+    Returns the mask and ``{"count": ...}``, the count each volume was given.
+    """
+    from .core.raster import rasterize, to_clip
+    from .core.shadow_volume import count_volumes, self_shadow_skip
+    from .core.silhouette import facing_sign
+    from .operators.shadow_volume import VOLUME_KIND
+    size = size or scene_read.render_size(scene)
+    outputs = [o for o in _outputs(VOLUME_KIND) if o.name in scene.objects]
+    volumes = [read_volume(o, depsgraph) for o in outputs]
+    meshes = scene_read.render_meshes(scene)
+    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
+    matrix = scene_read.camera_matrix(scene, depsgraph, size)
+    raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
+    owner = np.where(raster.covered, owners[np.maximum(raster.face, 0)] if len(owners) else -1, -1)
+    light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
+    facing = facing_sign(vertices, faces, light)
+    names = [m.name for m in meshes]
+    skip = [self_shadow_skip(owner, facing, raster.face, names.index(o["umbra_source"]))
+            if o.get("umbra_source") in names else None for o in outputs]
+    count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
+    kinds = sorted(set(used) - {"none"})
+    return raster.covered & (count > 0), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none"}

@@ -1,0 +1,75 @@
+"""``umbra.render_mask``: a method's shadow mask from the scene camera, as an image."""
+import bpy
+
+METHODS = [
+    ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
+    ('SHADOW_VOLUME', "Shadow Volume", "Shadow volumes and the +1/-1 count"),
+]
+MASK_IMAGE = "Umbra Mask"
+
+
+class UMBRA_OT_render_mask(bpy.types.Operator):
+    """Compute the chosen method's shadow mask from the scene camera into the image "Umbra Mask" """
+
+    bl_idname = "umbra.render_mask"
+    bl_label = "Render Mask"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    method: bpy.props.EnumProperty(name="Method", items=METHODS, default='SHADOW_VOLUME')
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None or context.scene.camera is None:
+            cls.poll_message_set("The scene has no camera to render the mask from")
+            return False
+        return True
+
+    def execute(self, context):
+        import numpy as np
+
+        from .. import masks, scene_read
+        wm = context.window_manager
+        wm.progress_begin(0, 3)
+        try:
+            # The mask is of the method's own outputs: build them first, as the button would.
+            build = bpy.ops.umbra.ground_shadow if self.method == 'GROUND_PLANE' else bpy.ops.umbra.shadow_volume
+            try:
+                build()
+            except RuntimeError as err:
+                self.report({'ERROR'}, str(err).removeprefix("Error: ").strip())
+                return {'CANCELLED'}
+            wm.progress_update(1)
+            depsgraph = context.evaluated_depsgraph_get()
+            size = scene_read.render_size(context.scene)
+            if self.method == 'GROUND_PLANE':
+                shadow, info = masks.ground_plane_mask(context.scene, depsgraph, size)
+            else:
+                shadow, info = masks.shadow_volume_mask(context.scene, depsgraph, size,
+                                                        context.scene.umbra.volume_count.lower())
+            wm.progress_update(2)
+            write_mask_image(shadow)
+        finally:
+            wm.progress_end()
+        extra = f", {info['count']}" if info.get("count") else ""
+        self.report({'INFO'}, f"{MASK_IMAGE}: {int(shadow.sum())} of {shadow.size} pixels in shadow "
+                              f"({self.method.replace('_', ' ').lower()}{extra})")
+        return {'FINISHED'}
+
+
+def write_mask_image(shadow):
+    """Write ``shadow`` ``(h, w) bool`` (top row first) as the image "Umbra Mask": 1 lit, 0 shadow."""
+    import numpy as np
+    height, width = shadow.shape
+    image = bpy.data.images.get(MASK_IMAGE)
+    if image is not None and tuple(image.size) != (width, height):
+        bpy.data.images.remove(image)
+        image = None
+    if image is None:
+        image = bpy.data.images.new(MASK_IMAGE, width, height, alpha=False, float_buffer=True)
+    grey = np.where(shadow, 0.0, 1.0)[::-1].astype(np.float32)  # Blender's rows run bottom-up
+    rgba = np.empty((height, width, 4), dtype=np.float32)
+    rgba[..., :3] = grey[..., None]
+    rgba[..., 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    return image

@@ -1,0 +1,103 @@
+"""``umbra.shadow_volume``: one closed shadow-volume mesh per caster."""
+import bpy
+
+VOLUME_COLLECTION = "Umbra Volumes"
+VOLUME_KIND = "shadow_volume"
+
+
+def volume_inputs(context):
+    """``(light, casters, problem)``: the light and the meshes that get volumes."""
+    from .. import scene_read
+    scene = context.scene
+    light = scene_read.chosen_light(scene)
+    if light is None:
+        return None, [], "The scene has no light: add a sun or a point light"
+    selected = [o for o in getattr(context, "selected_objects", []) or []
+                if o.type == 'MESH' and not scene_read.is_umbra_output(o)]
+    # Every rendered mesh can hide the light from another, receivers included.
+    casters = selected or scene_read.render_meshes(scene, context.view_layer)
+    if not casters:
+        return light, [], "No mesh to cast shadows: add or select meshes"
+    return light, casters, ""
+
+
+class UMBRA_OT_shadow_volume(bpy.types.Operator):
+    """Build the shadow volume of each caster: silhouette sides, near and far caps"""
+
+    bl_idname = "umbra.shadow_volume"
+    bl_label = "Shadow Volumes"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        problem = volume_inputs(context)[2]
+        if problem:
+            cls.poll_message_set(problem)
+            return False
+        return True
+
+    def execute(self, context):
+        from .. import mesh_write, scene_read
+        from ..core.errors import UmbraError
+        from ..core.shadow_volume import scene_reach, shadow_volume
+
+        settings = context.scene.umbra
+        light_obj, casters, problem = volume_inputs(context)
+        if problem:
+            self.report({'ERROR'}, problem)
+            return {'CANCELLED'}
+        depsgraph = context.evaluated_depsgraph_get()
+        wm = context.window_manager
+        wm.progress_begin(0, len(casters))
+        results = []
+        try:
+            light = scene_read.light_of(light_obj, depsgraph)
+            reach = scene_reach(light, scene_read.scene_points(context.scene, depsgraph))
+            for i, caster in enumerate(casters):
+                vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
+                try:
+                    volume = shadow_volume(vertices, faces, light, reach=reach,
+                                           infinite=settings.volume_infinite, face_edges=face_edges)
+                except UmbraError as err:
+                    raise UmbraError(f"{caster.name}: {err}") from err
+                results.append((caster, volume))
+                wm.progress_update(i + 1)
+        except UmbraError as err:
+            self.report({'ERROR'}, str(err))
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+
+        collection = mesh_write.output_collection(context.scene, VOLUME_COLLECTION)
+        mesh_write.remove_outputs(collection, VOLUME_KIND, {c.name for c in casters})
+        paths = []
+        for caster, volume in results:
+            if volume.empty:
+                paths.append(f"{caster.name}: no face sees the light")
+                continue
+            obj = write_volume(collection, caster.name, volume, reach)
+            obj.display_type = 'WIRE'
+            obj.hide_render = True
+            paths.append(f"{caster.name}: {volume.path} ({volume.silhouette_edges} silhouette edges, "
+                         f"{len(volume.faces)} faces)")
+        self.report({'INFO'}, f"Shadow volumes of {len(casters)} mesh(es) from '{light_obj.name}'"
+                              f"{' to infinity' if settings.volume_infinite else ''}: " + "; ".join(paths))
+        return {'FINISHED'}
+
+
+def write_volume(collection, source, volume, reach):
+    """A mesh object for ``volume``: displayable positions, plus the exact homogeneous
+    coordinates (points at infinity included) as the attributes ``umbra_xyz``/``umbra_w``."""
+    from .. import mesh_write
+    from ..core.ground_shadow import PolygonMesh
+    import numpy as np
+    mesh = PolygonMesh(volume.finite_vertices(reach), volume.faces.reshape(-1),
+                       np.full(len(volume.faces), 3, dtype=np.int64))
+    data = mesh_write.polygon_mesh(f"{source} Volume", mesh, validate=False)
+    mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', volume.vertices[:, :3])
+    mesh_write.point_attribute(data, "umbra_w", 'FLOAT', volume.vertices[:, 3])
+    data["umbra_n_cap"] = int(volume.n_cap)
+    data["umbra_path"] = volume.path
+    return mesh_write.link_output(collection, f"{source} Volume", data, VOLUME_KIND, source)

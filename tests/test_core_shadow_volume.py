@@ -1,0 +1,160 @@
+"""Shadow volumes and the +1/-1 count, against analytic shadows, without bpy."""
+import numpy as np
+import pytest
+
+from addon.core.geometry import Light
+from addon.core.raster import rasterize, to_clip
+from addon.core.shadow_volume import count_volumes, scene_reach, shadow_volume
+from addon.core.silhouette import is_closed
+from tests.helpers import cube_arrays, uv_sphere_arrays
+from tests.volume_helpers import look_at, sphere_hit, unproject
+
+SIZE = 80
+GROUND_V = np.array([[-8, -8, 0], [8, -8, 0], [8, 8, 0], [-8, 8, 0]], float)
+GROUND_F = np.array([[0, 1, 2], [0, 2, 3]])
+LIGHTS = [Light.sun((0.5, 0.2, 1.0)), Light.point((1.0, 0.5, 5.0))]
+
+
+def signed_volume(vertices, faces):
+    tri = vertices[faces]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
+
+
+def _scene(extra_v, extra_f):
+    return np.vstack([GROUND_V, extra_v]), np.vstack([GROUND_F, extra_f + len(GROUND_V)])
+
+
+def _count(volumes, eye, vertices, faces, mode="auto", target=(0, 0, 0.5)):
+    matrix = look_at(eye, target)
+    raster = rasterize(to_clip(matrix, vertices), faces, SIZE, SIZE)
+    count, used = count_volumes(volumes, matrix, raster.depth, SIZE, SIZE, mode)
+    return raster, count, used, unproject(matrix, raster.depth, SIZE, SIZE)
+
+
+@pytest.mark.parametrize("light", LIGHTS, ids=["sun", "point"])
+@pytest.mark.parametrize("infinite", [False, True])
+def test_volumes_are_closed_and_face_outwards(light, infinite):
+    for v, f in (uv_sphere_arrays(24, 12, 1.0, (0, 0, 2)), cube_arrays(1.5, (1, 0, 2))):
+        vol = shadow_volume(v, f, light, reach=30.0, infinite=infinite)
+        assert vol.path == "silhouette"
+        assert is_closed(vol.faces, len(vol.vertices))
+        assert np.all(np.isfinite(vol.vertices))
+        if not infinite:
+            assert signed_volume(vol.finite_vertices(30.0), vol.faces) > 0
+
+
+@pytest.mark.parametrize("light", LIGHTS, ids=["sun", "point"])
+def test_ball_shadow_matches_the_analytic_one_and_the_camera_inside_needs_zfail(light):
+    sv, sf = uv_sphere_arrays(64, 32, 1.0, (0, 0, 1.5))
+    v, f = _scene(sv, sf)
+    vol = shadow_volume(sv, sf, light, reach=scene_reach(light, v))
+    for eye, expect in (((5, -6, 5), "zpass"), ((0.3, -0.2, 0.6), "zfail")):
+        raster, count, used, points = _count([vol], eye, v, f)
+        assert used == [expect]
+        on_ground = raster.covered & (raster.face < 2)
+        to_light = light.directions_to_light(points.reshape(-1, 3)).reshape(points.shape)
+        truth = sphere_hit(points, to_light, np.array([0, 0, 1.5]), 1.0)
+        wrong = ((count > 0) != truth) & on_ground
+        assert wrong.sum() <= 0.003 * on_ground.sum()
+        if expect == "zfail":
+            # Under the ball, inside its volume: z-pass alone gets every pixel wrong.
+            assert truth[on_ground].mean() > 0.9
+            _, zpass, _, _ = _count([vol], eye, v, f, mode="zpass")
+            assert (((zpass > 0) != truth) & on_ground).sum() > 0.9 * on_ground.sum()
+
+
+def test_lit_side_of_a_caster_is_not_shadowed_by_its_own_near_cap():
+    sv, sf = uv_sphere_arrays(32, 16, 1.0, (0, 0, 1.5))
+    light = Light.sun((0.0, 0.0, 1.0))
+    v, f = _scene(sv, sf)
+    raster, count, _, _ = _count([shadow_volume(sv, sf, light, reach=20.0)], (0, -5, 6), v, f)
+    ball = raster.covered & (raster.face >= 2)
+    normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    lit_face = (normals @ light.vector) > 1e-3 * np.linalg.norm(normals, axis=1)
+    lit_pixels = ball & lit_face[np.maximum(raster.face, 0)]
+    assert lit_pixels.sum() > 100 and not np.any(count[lit_pixels] > 0)
+
+
+def test_open_caster_both_windings_and_border_edges():
+    quad = np.array([[-1, -1, 2], [1, -1, 2], [1, 1, 2], [-1, 1, 2]], float)
+    light = Light.sun((0, 0, 1))
+    v, f = _scene(quad, np.array([[0, 1, 2], [0, 2, 3]]))
+    for faces in ([[0, 1, 2], [0, 2, 3]], [[0, 2, 1], [0, 3, 2]]):
+        vol = shadow_volume(quad, np.array(faces), light, reach=10.0)
+        assert vol.path == "open" and vol.silhouette_edges == 4 and is_closed(vol.faces, len(vol.vertices))
+        raster, count, _, points = _count([vol], (0.5, -5, 6), v, f)
+        ground = raster.covered & (raster.face < 2)
+        truth = (np.abs(points[..., 0]) < 1) & (np.abs(points[..., 1]) < 1)
+        rim = (np.abs(np.abs(points[..., 0]) - 1) < 0.05) | (np.abs(np.abs(points[..., 1]) - 1) < 0.05)
+        assert np.all(((count > 0) == truth)[ground & ~rim])
+
+
+def test_non_manifold_edge_shared_by_three_faces():
+    # Three fins on one edge: every fin blocks light; the count stays a count.
+    v = np.array([[0, -1, 2], [0, 1, 2], [1, 0, 2.2], [-1, 0, 2.2], [0, 0, 3]], float)
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    vol = shadow_volume(v, f, Light.sun((0.1, 0.0, 1.0)), reach=10.0)
+    assert vol.path == "open" and is_closed(vol.faces, len(vol.vertices))
+    sv, sf = _scene(v, f)
+    _, count, _, _ = _count([vol], (0.5, -6, 5), sv, sf)
+    assert count.min() >= 0 and count.max() >= 1
+
+
+def test_edge_on_and_zero_area_faces_and_a_caster_touching_the_ground():
+    v, f = cube_arrays(1.0, (0, 0, 0.5))  # resting on the ground
+    f = np.vstack([f, [[0, 0, 1]], [[1, 1, 1]]])
+    light = Light.sun((0.0, 0.0, 1.0))  # the cube's four sides are edge-on
+    vol = shadow_volume(v, f, light, reach=10.0)
+    assert np.all(np.isfinite(vol.vertices)) and len(vol.faces) > 0
+    gv, gf = _scene(v, f)
+    raster, count, _, points = _count([vol], (3, -4, 5), gv, gf)
+    assert count.min() >= 0
+    ground = raster.covered & (raster.face < 2)
+    # Straight down, the cube hides only its own footprint.
+    outside = (np.abs(points[..., 0]) > 0.55) | (np.abs(points[..., 1]) > 0.55)
+    assert not np.any((count > 0) & ground & outside)
+
+
+def test_point_light_inside_a_casters_bounding_box():
+    # A lampshade: an open cylinder around the light; light escapes only up and down.
+    n = 24
+    angle = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(angle), np.sin(angle)])
+    v = np.vstack([np.column_stack([ring, np.full(n, 1.5)]), np.column_stack([ring, np.full(n, 2.5)])])
+    j = np.arange(n)
+    f = np.vstack([np.column_stack([j, (j + 1) % n, n + (j + 1) % n]), np.column_stack([j, n + (j + 1) % n, n + j])])
+    light = Light.point((0.0, 0.0, 2.0))
+    vol = shadow_volume(v, f, light, reach=40.0)
+    assert vol.path == "open" and np.all(np.isfinite(vol.vertices))
+    gv, gf = _scene(v, f)
+    raster, count, _, points = _count([vol], (0.5, -7, 6), gv, gf, target=(0, 0, 0))
+    ground = raster.covered & (raster.face < 2)
+    r = np.hypot(points[..., 0], points[..., 1])
+    # The ground is lit inside the cone through the shade's bottom rim (radius 1 at 0.5
+    # below the light, so radius 4 on the ground two below it) and shadowed outside it.
+    assert np.all((count == 0)[ground & (r < 3.8)]) and np.all((count > 0)[ground & (r > 4.2)])
+    assert np.count_nonzero(ground & (r > 4.2)) > 100
+
+
+def test_concave_caster_shadows_itself():
+    # An L-shaped block: the tall part shadows the top of the low part.
+    low, _ = cube_arrays(1.0, (0, 0, 0.5))
+    v1, f1 = cube_arrays(1.0, (0, 0, 0.5))
+    v2, f2 = cube_arrays(1.0, (-1.0, 0, 1.0))
+    v2[:, 2] = np.where(v2[:, 2] > 1.0, 2.0, 0.0)
+    v, f = np.vstack([v1, v2]), np.vstack([f1, f2 + 8])
+    light = Light.sun((-1.0, 0.0, 1.0))  # from the tall side
+    vol = shadow_volume(v, f, light, reach=20.0)
+    gv, gf = _scene(v, f)
+    raster, count, _, points = _count([vol], (2.5, -3.0, 4.0), gv, gf, target=(0, 0, 0.8))
+    top_of_low = raster.covered & (np.abs(points[..., 2] - 1.0) < 1e-6) & (points[..., 0] > -0.45) & (points[..., 0] < 0.45)
+    assert top_of_low.sum() > 20
+    # The tall part's top edge is at x = -0.5, z = 2: its shadow on z = 1 reaches x = 0.5.
+    assert np.all(count[top_of_low] > 0)
+
+
+def test_degenerate_reach_is_a_clear_error():
+    from addon.core.errors import DegenerateInputError
+    v, f = cube_arrays()
+    with pytest.raises(DegenerateInputError, match="reach"):
+        shadow_volume(v, f, LIGHTS[0], reach=0.0)
