@@ -22,6 +22,7 @@ def _parser():
     b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")
     b.add_argument("--triangles", default="10000,100000,1000000", help="comma-separated caster sizes")
     b.add_argument("--resolution", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
+    b.add_argument("--methods", default="ground_plane,shadow_volume", help="comma-separated method names")
     b.add_argument("--out", help="also write the table as JSON here")
 
     e = sub.add_parser("extension", help="build the installable extension zip")
@@ -50,7 +51,8 @@ def main(argv=None):
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
         elif args.command == "bench":
             from .bench import bench
-            bench([int(float(t)) for t in args.triangles.split(",")], tuple(args.resolution), args.out)
+            bench([int(float(t)) for t in args.triangles.split(",")], tuple(args.resolution), args.out,
+                  tuple(args.methods.split(",")))
     except UmbraError as err:
         print(f"umbra: {err}", file=sys.stderr)
         return 2

@@ -86,7 +86,13 @@ def shadow_volume(context, size):
     return run
 
 
+def _workbench(context, size):
+    from .engines import workbench
+    return workbench(context, size)
+
+
 METHODS = {
     "ground_plane": ground_plane,
     "shadow_volume": shadow_volume,
+    "workbench": _workbench,
 }

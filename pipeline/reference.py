@@ -24,7 +24,7 @@ class Reference:
 
 
 @contextlib.contextmanager
-def _temporarily(pairs):
+def temporarily(pairs):
     """Set ``(owner, attribute, value)`` triples, and put the old values back afterwards."""
     old = [(owner, name, getattr(owner, name)) for owner, name, _ in pairs]
     try:
@@ -54,7 +54,7 @@ def _plain_world_and_material():
     return world, mat
 
 
-def _read_exr(path, width, height):
+def read_exr(path, width, height):
     import bpy
     image = bpy.data.images.load(path)
     try:
@@ -102,14 +102,14 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     settings.append((light, "hide_render", False))
     for obj in hidden:
         settings.append((obj, "hide_render", True))
-    with tempfile.TemporaryDirectory(prefix="umbra_cycles_") as tmp, _temporarily(settings):
+    with tempfile.TemporaryDirectory(prefix="umbra_cycles_") as tmp, temporarily(settings):
         start = time.perf_counter()
         images = {}
         for shadows in (True, False):
             path = os.path.join(tmp, f"shadow_{int(shadows)}.exr")
-            with _temporarily([(light.data, "use_shadow", shadows), (render, "filepath", path)]):
+            with temporarily([(light.data, "use_shadow", shadows), (render, "filepath", path)]):
                 bpy.ops.render.render(write_still=True)
-            images[shadows] = _read_exr(path, width, height)
+            images[shadows] = read_exr(path, width, height)
         seconds = time.perf_counter() - start
     lit, unshadowed = images[True], images[False]
     domain = unshadowed > 1e-6

@@ -40,8 +40,23 @@ def test_pixel_centres_and_top_row_first():
     v = clip_of([[-1, 1, 0], [0, 1, 0], [-1, 0, 0]])
     r = rasterize(v, np.array([[0, 1, 2]]), 8, 8)
     assert r.covered[0, 0] and not r.covered[7, 7] and not r.covered[0, 7]
-    # Pixel (row 3, col 0) has its centre at x = -0.875, y = 0.125: inside; (3, 4) is not.
-    assert r.covered[3, 0] and not r.covered[3, 4]
+    # Pixel (row 2, col 0) has its centre at x = -0.875, y = 0.375, inside the edge
+    # y = x + 1; (row 3, col 0) lies on that edge, which the half-open fill rule leaves
+    # to the neighbour on the other side; (3, 4) is outside.
+    assert r.covered[2, 0] and not r.covered[3, 0] and not r.covered[3, 4]
+
+
+def test_shared_edges_through_pixel_centres_are_covered_exactly_once():
+    from addon.core.raster import fragment_batches
+    # A fan of triangles whose edges run through pixel centres, horizontally, vertically
+    # and diagonally: every covered centre must be covered once.
+    pts = clip_of([[-0.75, -0.75, 0], [0.75, -0.75, 0], [0.75, 0.75, 0], [-0.75, 0.75, 0], [0.0, 0.0, 0]])
+    fan = np.array([[4, 0, 1], [4, 1, 2], [4, 2, 3], [4, 3, 0]])
+    for w, h in ((8, 8), (16, 16), (9, 7)):
+        hits = np.zeros(w * h, int)
+        for pix, _, _, _ in fragment_batches(pts, fan, w, h):
+            np.add.at(hits, pix, 1)
+        assert hits.max() == 1 and hits.sum() > 0
 
 
 def test_perspective_near_plane_clipping_keeps_the_visible_part():

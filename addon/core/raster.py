@@ -14,8 +14,6 @@ from .tolerance import TOL, Tolerance
 
 #: Candidate pixels evaluated at once; bounds the rasterizer's working memory.
 _BATCH = 1 << 22
-#: Triangles whose pixel box is wider than 2**_BIG_LEVEL are drawn one at a time.
-_BIG_LEVEL = 5
 
 
 @dataclass
@@ -140,18 +138,21 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
         return
     vx, vy, vz, faces, face_id = screen
 
-    # Most triangles of a dense mesh hold no pixel centre at all: drop them on x alone,
-    # before anything else of them is gathered.
+    # Fill rule: a pixel centre (col, row) is covered when ymin <= row < ymax on the
+    # triangle's edges and xa <= col < xb on its span, half-open both ways, so a centre
+    # on an edge two triangles share is covered by exactly one of them (counting passes
+    # need that).  Most triangles of a dense mesh hold no pixel centre at all: drop them
+    # on x alone, before anything else of them is gathered.
     f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
     x0, x1, x2 = vx[f0], vx[f1], vx[f2]
     col0 = np.ceil(np.minimum(np.minimum(x0, x1), x2))
-    col1 = np.floor(np.maximum(np.maximum(x0, x1), x2))
+    col1 = np.ceil(np.maximum(np.maximum(x0, x1), x2)) - 1
     keep = np.flatnonzero((col0 <= col1) & (col1 >= 0) & (col0 <= width - 1))
     faces, face_id, col0, col1 = faces[keep], face_id[keep], col0[keep], col1[keep]
     sx = np.stack([x0[keep], x1[keep], x2[keep]])
     sy = vy[faces.T]
     row0 = np.ceil(sy.min(axis=0))
-    row1 = np.floor(sy.max(axis=0))
+    row1 = np.ceil(sy.max(axis=0)) - 1
     area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
     live = (row0 <= row1) & (row1 >= 0) & (row0 <= height - 1) & (np.abs(area) > tol.zero)
     keep = np.flatnonzero(live)
@@ -159,33 +160,60 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
         return
     sx, sy, area, face_id = sx[:, keep], sy[:, keep], area[keep], face_id[keep]
     sz = vz[faces[keep].T]
-    col0 = np.clip(col0[keep], 0, width - 1).astype(np.int64)
-    col1 = np.clip(col1[keep], 0, width - 1).astype(np.int64)
     row0 = np.clip(row0[keep], 0, height - 1).astype(np.int64)
     row1 = np.clip(row1[keep], 0, height - 1).astype(np.int64)
-    span = np.maximum(col1 - col0 + 1, row1 - row0 + 1)
+    # NDC depth is affine in screen position: z = z0 + gx (x - x0) + gy (y - y0).
+    gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / area
+    gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / area
     # Pixel rows grow downwards, so a counter-clockwise face in NDC has negative area here.
     front = area < 0
     z_max = 1.0 if far_clip else np.inf
 
-    # Small triangles are grouped by the power of two that bounds their pixel box, so each
-    # group is tested against a fixed grid of candidate pixels in one vectorised step;
-    # large ones are drawn one by one over their own box.
-    level = np.ceil(np.log2(span)).astype(np.int64)
-    box = (col0, col1, row0, row1)
-    for t in np.flatnonzero(level > _BIG_LEVEL):
-        pix, z = _cover_big(t, sx, sy, sz, area, box, width, z_max, tol)
-        yield pix, z, np.full(len(pix), face_id[t]), np.full(len(pix), front[t])
-    for lv in np.unique(level[level <= _BIG_LEVEL]):
-        side = 1 << int(lv)
-        ids = np.flatnonzero(level == lv)
-        offsets = np.arange(side * side)
-        dx, dy = offsets % side, offsets // side
-        per_batch = max(1, _BATCH // (side * side))
-        for start in range(0, len(ids), per_batch):
-            t = ids[start:start + per_batch]
-            pix, z, tt = _cover_group(t, dx, dy, sx, sy, sz, area, box, width, z_max, tol)
-            yield pix, z, face_id[tt], front[tt]
+    # Batches of triangles whose pixel boxes add up to about _BATCH candidates.
+    rows = row1 - row0 + 1
+    work = np.cumsum(rows * (np.clip(col1[keep], 0, width - 1) - np.clip(col0[keep], 0, width - 1) + 2))
+    bounds = np.searchsorted(work, np.arange(_BATCH, work[-1] + _BATCH, _BATCH), side="left")
+    start = 0
+    for stop in np.unique(np.append(np.minimum(bounds + 1, len(work)), len(work))):
+        if stop <= start:
+            continue
+        t = np.arange(start, stop)
+        start = stop
+        pix, z, tt = _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max)
+        yield pix, z, face_id[tt], front[tt]
+
+
+def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
+    """The covered pixel centres of triangles ``t``, row by row (see the fill rule above)."""
+    tt = np.repeat(t, rows[t])
+    first = np.repeat(np.cumsum(rows[t]) - rows[t], rows[t])
+    y = (row0[tt] + np.arange(len(tt)) - first).astype(np.float64)
+    xa = np.full(len(tt), np.inf)
+    xb = np.full(len(tt), -np.inf)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        yi, yj = sy[i, tt], sy[j, tt]
+        xi, xj = sx[i, tt], sx[j, tt]
+        # Walk every edge from its upper end, so the two triangles that share it compute
+        # the same crossing, bit for bit.
+        down = yi <= yj
+        ya, yb = np.where(down, yi, yj), np.where(down, yj, yi)
+        xs, xe = np.where(down, xi, xj), np.where(down, xj, xi)
+        crosses = (ya <= y) & (y < yb)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = xs + (y - ya) * (xe - xs) / (yb - ya)
+        xa = np.where(crosses, np.minimum(xa, x), xa)
+        xb = np.where(crosses, np.maximum(xb, x), xb)
+    c0 = np.maximum(np.ceil(xa), 0)
+    c1 = np.minimum(np.ceil(xb) - 1, width - 1)
+    n = np.where(np.isfinite(c0) & np.isfinite(c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)
+    frag = np.repeat(np.arange(len(tt)), n)
+    col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
+    tri = tt[frag]
+    yy = y[frag]
+    z = sz[0, tri] + gx[tri] * (col - sx[0, tri]) + gy[tri] * (yy - sy[0, tri])
+    ok = (z >= -1.0) & (z <= z_max)
+    pix = (yy.astype(np.int64) * width + col.astype(np.int64))[ok]
+    return pix, z[ok], tri[ok]
 
 
 def _screen_vertices(clip, faces, width, height, tol):
@@ -219,50 +247,3 @@ def _screen_vertices(clip, faces, width, height, tol):
     vy = (0.5 - clip[:, 1] / safe_w * 0.5) * height - 0.5
     vz = clip[:, 2] / safe_w
     return vx, vy, vz, faces, face_id
-
-
-def _cover_group(t, dx, dy, sx, sy, sz, area, box, width, z_max, tol):
-    col0, col1, row0, row1 = box
-    cols = col0[t, None] + dx[None, :]
-    rows = row0[t, None] + dy[None, :]
-    inbox = (cols <= col1[t, None]) & (rows <= row1[t, None])
-    ti, ci = np.nonzero(inbox)
-    tt = t[ti]
-    px = cols[ti, ci].astype(np.float64)
-    py = rows[ti, ci].astype(np.float64)
-    x0, x1, x2 = sx[0, tt], sx[1, tt], sx[2, tt]
-    y0, y1, y2 = sy[0, tt], sy[1, tt], sy[2, tt]
-    a = area[tt]
-    # Barycentric weights from the edge functions; inclusive edges (tolerance scaled by
-    # the area) so that a pixel centre on a shared edge is covered by at least one face.
-    b0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / a
-    b1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / a
-    b2 = 1.0 - b0 - b1
-    e = tol.raster_edge
-    inside = (b0 >= -e) & (b1 >= -e) & (b2 >= -e)
-    z = b0 * sz[0, tt] + b1 * sz[1, tt] + b2 * sz[2, tt]
-    inside &= (z >= -1.0) & (z <= z_max)
-    pix = (rows[ti, ci] * width + cols[ti, ci])[inside]
-    return pix, z[inside], tt[inside]
-
-
-def _cover_big(t, sx, sy, sz, area, box, width, z_max, tol):
-    """One large triangle over its pixel box: edge functions and depth are affine in the
-    pixel position, so each is an outer sum of a column term and a row term."""
-    col0, col1, row0, row1 = (b[t] for b in box)
-    xs = np.arange(col0, col1 + 1, dtype=np.float64)
-    ys = np.arange(row0, row1 + 1, dtype=np.float64)[:, None]
-    x, y, z, a = sx[:, t], sy[:, t], sz[:, t], area[t]
-    inside = np.ones((len(ys), len(xs)), dtype=bool)
-    bary = []
-    for i, j in ((1, 2), (2, 0)):
-        # Weight of corner k = (3 - i - j): the edge function of edge (i, j) over the area.
-        b = ((x[i] - xs) * (y[j] - ys) - (x[j] - xs) * (y[i] - ys)) / a
-        bary.append(b)
-        inside &= b >= -tol.raster_edge
-    b2 = 1.0 - bary[0] - bary[1]
-    inside &= b2 >= -tol.raster_edge
-    depth = bary[0] * z[0] + bary[1] * z[1] + b2 * z[2]
-    inside &= (depth >= -1.0) & (depth <= z_max)
-    rr, cc = np.nonzero(inside)
-    return (rr + row0) * width + (cc + col0), depth[rr, cc]

@@ -181,10 +181,10 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         if volume.empty:
             used.append("none")
             continue
-        own = np.zeros(width * height)
         how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol) else "zpass")
         used.append(how)
         clip = volume.vertices @ matrix.T
+        pixels, weights = [], []
         # The near cap is the caster's own light-facing surface, which the camera sees
         # (or sees something nearer than): it is never in front of the visible point.  So
         # z-pass can leave it out and z-fail counts all of it, with no depth test to get
@@ -192,17 +192,18 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         if how == "zfail":
             for pix, _, _, front in fragment_batches(clip, volume.faces[:volume.n_cap], width, height,
                                                      far_clip=False, tol=tol):
-                own += np.bincount(pix, weights=np.where(front, -1.0, 1.0), minlength=width * height)
+                pixels.append(pix)
+                weights.append(np.where(front, -1.0, 1.0))
         rest = volume.faces[volume.n_cap:]
         for pix, z, _, front in fragment_batches(clip, rest, width, height, far_clip=False, tol=tol):
             behind = z >= flat_depth[pix] - tol.depth
-            if how == "zpass":
-                sel = ~behind
-                weight = np.where(front[sel], 1.0, -1.0)
-            else:
-                sel = behind
-                weight = np.where(front[sel], -1.0, 1.0)
-            own += np.bincount(pix[sel], weights=weight, minlength=width * height)
+            sel = behind if how == "zfail" else ~behind
+            entering = front[sel]
+            pixels.append(pix[sel])
+            weights.append(np.where(entering, -1.0, 1.0) if how == "zfail" else np.where(entering, 1.0, -1.0))
+        own = np.zeros(width * height)
+        if pixels:
+            own = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
         if skip is not None and skip[i] is not None:
             own[np.asarray(skip[i]).reshape(-1)] = 0.0
         count += own
