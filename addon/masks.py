@@ -55,7 +55,10 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     owner = np.where(raster.covered, owners[np.maximum(raster.face, 0)] if len(owners) else -1, -1)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    facing = facing_sign(vertices, faces, light)
+    # Only the faces the camera sees need their facing.
+    seen = np.unique(raster.face[raster.covered])
+    facing = np.ones(len(faces), dtype=np.int8)
+    facing[seen] = facing_sign(vertices, faces[seen], light)
     names = [m.name for m in meshes]
     skip = [self_shadow_skip(owner, facing, raster.face, names.index(o["umbra_source"]))
             if o.get("umbra_source") in names else None for o in outputs]

@@ -140,15 +140,15 @@ def merged_triangles(objects, depsgraph):
     return np.concatenate(vertices), np.concatenate(faces), np.concatenate(owner)
 
 
-def scene_points(scene, depsgraph):
-    """World bounding-box corners ``(8 k, 3)`` of every rendered mesh: the scene's extent."""
-    corners = []
+def scene_boxes(scene, depsgraph):
+    """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name."""
+    boxes = {}
     for obj in render_meshes(scene):
         evaluated = obj.evaluated_get(depsgraph)
         box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
         matrix = matrix_to_numpy(evaluated.matrix_world)
-        corners.append(box @ matrix[:3, :3].T + matrix[:3, 3])
-    return np.concatenate(corners) if corners else np.zeros((0, 3))
+        boxes[obj.name] = box @ matrix[:3, :3].T + matrix[:3, 3]
+    return boxes
 
 
 def light_of(obj, depsgraph):

@@ -26,13 +26,24 @@ def test_volumes_are_wire_unrendered_replaced_and_casters_untouched(bpy_module, 
     assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
     bpy.ops.umbra.shadow_volume()
     vols = _volumes(bpy)
-    assert sorted(o.name for o in vols) == ["Ball Volume", "Ground Volume"]
+    # The ground is flat with everything on its lit side: it would shadow nothing.
+    assert sorted(o.name for o in vols) == ["Ball Volume"]
     for obj in vols:
         assert obj.display_type == 'WIRE' and obj.hide_render and obj["umbra_kind"] == "shadow_volume"
         assert np.all(np.isfinite(_vertices(obj)))
     assert _volumes(bpy)[0].data.get("umbra_path") in ("silhouette", "open")
     np.testing.assert_array_equal(_vertices(ball), before)
     assert len([m for m in bpy.data.meshes if m.name.startswith("Ball Volume")]) == 1
+
+
+def test_flat_caster_with_something_behind_it_gets_a_volume(bpy_module, scene):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    sb.plane(scene, "Shelf", 2.0, (0, 0, 3))
+    sb.uv_sphere(scene, "Ball", 8, 4, 0.5, (0, 0, 1))
+    sb.sun(scene, "Sun", 80, 0)
+    bpy.ops.umbra.shadow_volume()
+    assert sorted(o.name for o in _volumes(bpy)) == ["Ball Volume", "Shelf Volume"]
 
 
 def test_volume_without_light_has_a_poll_message(bpy_module, scene):

@@ -148,3 +148,24 @@ def fit_plane(vertices, tol: Tolerance = TOL, up=None):
             f"({deviation / scale:.2%} of its size)."
         )
     return plane
+
+
+def flat_plane(vertices, tol: Tolerance = TOL):
+    """The plane of ``vertices`` ``(n, 3)`` if they are flat (see :func:`fit_plane`), else None.
+
+    A plane through a sample of the vertices is tried first, so that a dense mesh that is
+    far from flat costs one pass over its vertices, not a full fit.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if len(vertices) < 3:
+        return None
+    scale = scene_scale(vertices)
+    sample = vertices[:: max(1, len(vertices) // 256)]
+    centre = sample.mean(axis=0)
+    normal = np.linalg.svd(sample - centre, full_matrices=False)[2][2]
+    if np.abs((vertices - centre) @ normal).max() > 10 * tol.planar * scale:
+        return None
+    try:
+        return fit_plane(vertices, tol)
+    except (NotPlanarError, DegenerateInputError):
+        return None

@@ -120,6 +120,34 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
     return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim))
 
 
+def shadows_nothing(vertices, light: Light, others, tol: Tolerance = TOL):
+    """True when a flat caster's volume can hold no point of the scene but its own.
+
+    A flat caster (a ground, a wall) shadows only what lies on the far side of its plane
+    from the light.  When every one of ``others`` ``(k, 3)`` (the other objects' bounding
+    boxes) is on the light's side, its volume would be modelled for nothing.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    light : Light
+    others : (k, 3) float64
+    """
+    from .geometry import flat_plane
+    plane = flat_plane(vertices, tol)
+    if plane is None:
+        return False
+    size = scene_scale(np.vstack([vertices, others])) if len(others) else scene_scale(vertices)
+    if light.kind == "SUN":
+        side = float(plane.normal @ light.vector)
+    else:
+        side = float(plane.heights(light.vector[None])[0])
+    if abs(side) <= tol.clip * size:
+        return False
+    heights = plane.heights(others) * np.sign(side) if len(others) else np.zeros(0)
+    return bool(np.all(heights >= -tol.planar * size))
+
+
 def _extrude(points, light, reach, infinite):
     if light.kind == "SUN":
         away = np.broadcast_to(-light.vector, points.shape)

@@ -39,9 +39,11 @@ class UMBRA_OT_shadow_volume(bpy.types.Operator):
         return True
 
     def execute(self, context):
+        import numpy as np
+
         from .. import mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.shadow_volume import scene_reach, shadow_volume
+        from ..core.shadow_volume import scene_reach, shadow_volume, shadows_nothing
 
         settings = context.scene.umbra
         light_obj, casters, problem = volume_inputs(context)
@@ -54,9 +56,16 @@ class UMBRA_OT_shadow_volume(bpy.types.Operator):
         results = []
         try:
             light = scene_read.light_of(light_obj, depsgraph)
-            reach = scene_reach(light, scene_read.scene_points(context.scene, depsgraph))
+            boxes = scene_read.scene_boxes(context.scene, depsgraph)
+            reach = scene_reach(light, np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3)))
             for i, caster in enumerate(casters):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
+                others = [b for name, b in boxes.items() if name != caster.name]
+                if shadows_nothing(vertices, light, np.concatenate(others) if others else np.zeros((0, 3))):
+                    # Model no more than the scene needs: a flat receiver with everything
+                    # on its lit side would get a volume that holds nothing.
+                    results.append((caster, None))
+                    continue
                 try:
                     volume = shadow_volume(vertices, faces, light, reach=reach,
                                            infinite=settings.volume_infinite, face_edges=face_edges)
@@ -74,6 +83,9 @@ class UMBRA_OT_shadow_volume(bpy.types.Operator):
         mesh_write.remove_outputs(collection, VOLUME_KIND, {c.name for c in casters})
         paths = []
         for caster, volume in results:
+            if volume is None:
+                paths.append(f"{caster.name}: flat, nothing behind it, no volume needed")
+                continue
             if volume.empty:
                 paths.append(f"{caster.name}: no face sees the light")
                 continue
