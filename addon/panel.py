@@ -7,17 +7,19 @@ class _UmbraPanel:
     bl_region_type = 'UI'
     bl_category = "Umbra"
 
+    def draw_settings(self, context, names):
+        col = self.layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        for name in names:
+            col.prop(context.scene.umbra, name)
+
 
 class UMBRA_PT_main(_UmbraPanel, bpy.types.Panel):
     bl_label = "Umbra"
 
     def draw(self, context):
-        settings = context.scene.umbra
-        col = self.layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
-        col.prop(settings, "light")
-        col.prop(settings, "ground")
+        self.draw_settings(context, ("light", "ground"))
 
 
 class UMBRA_PT_ground_shadow(_UmbraPanel, bpy.types.Panel):
@@ -25,14 +27,7 @@ class UMBRA_PT_ground_shadow(_UmbraPanel, bpy.types.Panel):
     bl_parent_id = "UMBRA_PT_main"
 
     def draw(self, context):
-        settings = context.scene.umbra
-        col = self.layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
-        col.prop(settings, "shadow_offset")
-        col.prop(settings, "horizon_limit")
-        col.prop(settings, "clip_to_ground")
-        col.prop(settings, "shadow_color")
+        self.draw_settings(context, ("shadow_offset", "horizon_limit", "clip_to_ground", "shadow_color"))
         self.layout.operator("umbra.ground_shadow", icon='LIGHT_SUN')
 
 
@@ -41,12 +36,7 @@ class UMBRA_PT_shadow_volume(_UmbraPanel, bpy.types.Panel):
     bl_parent_id = "UMBRA_PT_main"
 
     def draw(self, context):
-        settings = context.scene.umbra
-        col = self.layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
-        col.prop(settings, "volume_infinite")
-        col.prop(settings, "volume_count")
+        self.draw_settings(context, ("volume_infinite", "volume_count"))
         self.layout.operator("umbra.shadow_volume", icon='MOD_SOLIDIFY')
 
 

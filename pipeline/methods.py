@@ -23,36 +23,43 @@ def _deselect_all(scene):
         obj.select_set(False)
 
 
+def _run_operator_method(run, context, problem, build, mask):
+    """Time ``build()`` (an Umbra operator) and ``mask()``; fill ``run``'s status."""
+    if problem:
+        run.status, run.reason = "unsupported", problem
+        return run
+    start = time.perf_counter()
+    try:
+        build()
+    except RuntimeError as err:
+        run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
+        return run
+    run.seconds_build = time.perf_counter() - start
+    start = time.perf_counter()
+    run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
+    run.seconds_mask = time.perf_counter() - start
+    run.params.update(info)
+    return run
+
+
 def ground_plane(context, size):
     """Ground-plane shadows: ``umbra.ground_shadow``, then its shadow meshes from the camera."""
     import bpy
 
     from addon.masks import ground_plane_mask
     from addon.operators.ground_shadow import ground_inputs
-    scene = context.scene
-    settings = scene.umbra
+    settings = context.scene.umbra
     run = MethodRun("ground_plane", {
         "offset": round(settings.shadow_offset, 6),
         "horizon_limit_deg": round(float(np.degrees(settings.horizon_limit)), 4),
         "clip_to_ground": bool(settings.clip_to_ground),
     })
-    _deselect_all(scene)
-    light, ground, casters, problem = ground_inputs(context)
-    if problem:
-        run.status, run.reason = "unsupported", problem
-        return run
-    run.params.update(light=light.name, ground=ground.name)
-    start = time.perf_counter()
-    try:
-        bpy.ops.umbra.ground_shadow()
-    except RuntimeError as err:
-        run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
-        return run
-    run.seconds_build = time.perf_counter() - start
-    start = time.perf_counter()
-    run.shadow, _ = ground_plane_mask(scene, context.evaluated_depsgraph_get(), size)
-    run.seconds_mask = time.perf_counter() - start
-    return run
+    _deselect_all(context.scene)
+    light, ground, _, problem = ground_inputs(context)
+    if not problem:
+        run.params.update(light=light.name, ground=ground.name)
+    return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
+                                lambda scene, dg: ground_plane_mask(scene, dg, size))
 
 
 def shadow_volume(context, size):
@@ -61,29 +68,16 @@ def shadow_volume(context, size):
 
     from addon.masks import shadow_volume_mask
     from addon.operators.shadow_volume import volume_inputs
-    scene = context.scene
-    settings = scene.umbra
+    settings = context.scene.umbra
     run = MethodRun("shadow_volume", {"infinite": bool(settings.volume_infinite),
                                       "count_setting": settings.volume_count.lower()})
-    _deselect_all(scene)
-    light, casters, problem = volume_inputs(context)
-    if problem:
-        run.status, run.reason = "unsupported", problem
-        return run
-    run.params["light"] = light.name
-    start = time.perf_counter()
-    try:
-        bpy.ops.umbra.shadow_volume()
-    except RuntimeError as err:
-        run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
-        return run
-    run.seconds_build = time.perf_counter() - start
-    start = time.perf_counter()
-    run.shadow, info = shadow_volume_mask(scene, context.evaluated_depsgraph_get(), size,
-                                          settings.volume_count.lower())
-    run.seconds_mask = time.perf_counter() - start
-    run.params.update(info)
-    return run
+    _deselect_all(context.scene)
+    light, _, problem = volume_inputs(context)
+    if not problem:
+        run.params["light"] = light.name
+    return _run_operator_method(run, context, problem, bpy.ops.umbra.shadow_volume,
+                                lambda scene, dg: shadow_volume_mask(scene, dg, size,
+                                                                     settings.volume_count.lower()))
 
 
 def _workbench(context, size):

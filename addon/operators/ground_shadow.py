@@ -1,6 +1,8 @@
 """``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
 import bpy
 
+from .common import InputsPollMixin, per_caster
+
 SHADOW_COLLECTION = "Umbra Shadows"
 SHADOW_KIND = "ground_shadow"
 
@@ -27,22 +29,16 @@ def ground_inputs(context):
     return light, ground, casters, ""
 
 
-class UMBRA_OT_ground_shadow(bpy.types.Operator):
+class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
     """Project the casters onto the ground through the homogeneous shadow matrix"""
 
     bl_idname = "umbra.ground_shadow"
     bl_label = "Ground Shadows"
     bl_options = {'REGISTER', 'UNDO'}
 
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None:
-            return False
-        problem = ground_inputs(context)[3]
-        if problem:
-            cls.poll_message_set(problem)
-            return False
-        return True
+    @staticmethod
+    def problem(context):
+        return ground_inputs(context)[3]
 
     def execute(self, context):
         import numpy as np
@@ -58,31 +54,21 @@ class UMBRA_OT_ground_shadow(bpy.types.Operator):
             self.report({'ERROR'}, problem)
             return {'CANCELLED'}
         depsgraph = context.evaluated_depsgraph_get()
-        wm = context.window_manager
-        wm.progress_begin(0, len(casters) + 1)
         try:
             light = scene_read.light_of(light_obj, depsgraph)
             plane, ground_points = scene_read.ground_plane(ground, depsgraph)
             hull = convex_hull(plane.to_2d(ground_points)) if settings.clip_to_ground else None
-            # Everything is computed before anything is written: a failure leaves the
-            # scene as it was.
-            results = []
-            for i, caster in enumerate(casters):
+
+            def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
-                try:
-                    shadow = ground_shadow(vertices, faces, plane, light, face_edges=face_edges,
-                                           lift=settings.shadow_offset,
-                                           horizon_limit_deg=np.degrees(settings.horizon_limit),
-                                           ground_hull=hull)
-                except UmbraError as err:
-                    raise UmbraError(f"{caster.name}: {err}") from err
-                results.append((caster, shadow))
-                wm.progress_update(i + 1)
+                return ground_shadow(vertices, faces, plane, light, face_edges=face_edges,
+                                     lift=settings.shadow_offset,
+                                     horizon_limit_deg=np.degrees(settings.horizon_limit), ground_hull=hull)
+
+            results = per_caster(context, casters, compute)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
-        finally:
-            wm.progress_end()
 
         collection = mesh_write.output_collection(context.scene, SHADOW_COLLECTION)
         mesh_write.remove_outputs(collection, SHADOW_KIND, {c.name for c in casters})

@@ -1,6 +1,8 @@
 """``umbra.shadow_volume``: one closed shadow-volume mesh per caster."""
 import bpy
 
+from .common import InputsPollMixin, per_caster
+
 VOLUME_COLLECTION = "Umbra Volumes"
 VOLUME_KIND = "shadow_volume"
 
@@ -21,22 +23,16 @@ def volume_inputs(context):
     return light, casters, ""
 
 
-class UMBRA_OT_shadow_volume(bpy.types.Operator):
+class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
     """Build the shadow volume of each caster: silhouette sides, near and far caps"""
 
     bl_idname = "umbra.shadow_volume"
     bl_label = "Shadow Volumes"
     bl_options = {'REGISTER', 'UNDO'}
 
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None:
-            return False
-        problem = volume_inputs(context)[2]
-        if problem:
-            cls.poll_message_set(problem)
-            return False
-        return True
+    @staticmethod
+    def problem(context):
+        return volume_inputs(context)[2]
 
     def execute(self, context):
         import numpy as np
@@ -51,33 +47,25 @@ class UMBRA_OT_shadow_volume(bpy.types.Operator):
             self.report({'ERROR'}, problem)
             return {'CANCELLED'}
         depsgraph = context.evaluated_depsgraph_get()
-        wm = context.window_manager
-        wm.progress_begin(0, len(casters))
-        results = []
         try:
             light = scene_read.light_of(light_obj, depsgraph)
             boxes = scene_read.scene_boxes(context.scene, depsgraph)
             reach = scene_reach(light, np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3)))
-            for i, caster in enumerate(casters):
+
+            def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
                 others = [b for name, b in boxes.items() if name != caster.name]
                 if shadows_nothing(vertices, light, np.concatenate(others) if others else np.zeros((0, 3))):
                     # Model no more than the scene needs: a flat receiver with everything
                     # on its lit side would get a volume that holds nothing.
-                    results.append((caster, None))
-                    continue
-                try:
-                    volume = shadow_volume(vertices, faces, light, reach=reach,
-                                           infinite=settings.volume_infinite, face_edges=face_edges)
-                except UmbraError as err:
-                    raise UmbraError(f"{caster.name}: {err}") from err
-                results.append((caster, volume))
-                wm.progress_update(i + 1)
+                    return None
+                return shadow_volume(vertices, faces, light, reach=reach,
+                                     infinite=settings.volume_infinite, face_edges=face_edges)
+
+            results = per_caster(context, casters, compute)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
-        finally:
-            wm.progress_end()
 
         collection = mesh_write.output_collection(context.scene, VOLUME_COLLECTION)
         mesh_write.remove_outputs(collection, VOLUME_KIND, {c.name for c in casters})

@@ -1,0 +1,39 @@
+"""What Umbra's build operators share: a poll that says what is missing, and a
+per-caster loop with progress whose errors name the caster."""
+
+
+class InputsPollMixin:
+    """Operators whose ``problem(context)`` returns a sentence for the user when their
+    inputs are missing, "" otherwise; the poll shows it as the button's tooltip."""
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        problem = cls.problem(context)
+        if problem:
+            cls.poll_message_set(problem)
+            return False
+        return True
+
+
+def per_caster(context, casters, compute):
+    """``[(caster, compute(caster))]`` with the window manager's progress shown.
+
+    Everything is computed before the caller writes anything, so a failure leaves the
+    scene as it was; an UmbraError is raised again with the caster's name in front.
+    """
+    from ..core.errors import UmbraError
+    wm = context.window_manager
+    wm.progress_begin(0, max(len(casters), 1))
+    results = []
+    try:
+        for i, caster in enumerate(casters):
+            try:
+                results.append((caster, compute(caster)))
+            except UmbraError as err:
+                raise UmbraError(f"{caster.name}: {err}") from err
+            wm.progress_update(i + 1)
+    finally:
+        wm.progress_end()
+    return results
