@@ -13,7 +13,7 @@ import numpy as np
 from .tolerance import TOL, Tolerance
 
 #: Candidate pixels evaluated at once; bounds the rasterizer's working memory.
-_BATCH = 1 << 22
+_BATCH = 1 << 20
 
 
 @dataclass
@@ -179,8 +179,8 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
             continue
         t = np.arange(start, stop)
         start = stop
-        pix, z, tt = _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max)
-        yield pix, z, face_id[tt], front[tt]
+        for pix, z, tt in _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
+            yield pix, z, face_id[tt], front[tt]
 
 
 def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
@@ -206,14 +206,24 @@ def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
     c0 = np.maximum(np.ceil(xa), 0)
     c1 = np.minimum(np.ceil(xb) - 1, width - 1)
     n = np.where(np.isfinite(c0) & np.isfinite(c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)
-    frag = np.repeat(np.arange(len(tt)), n)
-    col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
-    tri = tt[frag]
-    yy = y[frag]
-    z = sz[0, tri] + gx[tri] * (col - sx[0, tri]) + gy[tri] * (yy - sy[0, tri])
-    ok = (z >= -1.0) & (z <= z_max)
-    pix = (yy.astype(np.int64) * width + col.astype(np.int64))[ok]
-    return pix, z[ok], tri[ok]
+    live = n > 0
+    tt, y, c0, n = tt[live], y[live], c0[live], n[live]
+    # Along a span, the pixel index and the depth both step by a constant per column.
+    z0 = sz[0, tt] + gx[tt] * (c0 - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
+    p0 = y.astype(np.int64) * width + c0.astype(np.int64)
+    g = gx[tt]
+    # Spans in chunks of about _BATCH pixels, so that large triangles reuse memory.
+    ends = np.cumsum(n)
+    cuts = np.searchsorted(ends, np.arange(_BATCH, ends[-1], _BATCH), side="right") if len(ends) else []
+    for lo, hi in zip(np.concatenate([[0], cuts]).astype(int), np.concatenate([cuts, [len(n)]]).astype(int)):
+        if hi <= lo:
+            continue
+        m = n[lo:hi]
+        frag = np.repeat(np.arange(lo, hi), m)
+        step = np.arange(len(frag)) - np.repeat(np.cumsum(m) - m, m)
+        z = z0[frag] + g[frag] * step
+        ok = (z >= -1.0) & (z <= z_max)
+        yield (p0[frag] + step)[ok], z[ok], tt[frag][ok]
 
 
 def _screen_vertices(clip, faces, width, height, tol):

@@ -1,0 +1,221 @@
+"""Two-pass z-buffer shadow maps (lesson section 1.3.3).
+
+Pass 1 renders the scene's depth from the light with Umbra's rasterizer: one
+orthographic view fitted to the scene for a sun, one perspective view for a spot, six
+(a cube map) for a point light.  Pass 2 takes each visible camera point into the light's
+view and compares its depth with the map's: lit when it is not farther than the stored
+depth plus the bias.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DegenerateInputError
+from .geometry import Light, scene_scale
+from .projection import apply_homogeneous
+from .raster import rasterize
+from .tolerance import TOL, Tolerance
+
+#: The six cube faces: view axis and up vector (OpenGL's cube-map convention).
+CUBE_FACES = (
+    ("+X", (1, 0, 0), (0, -1, 0)), ("-X", (-1, 0, 0), (0, -1, 0)),
+    ("+Y", (0, 1, 0), (0, 0, 1)), ("-Y", (0, -1, 0), (0, 0, -1)),
+    ("+Z", (0, 0, 1), (0, -1, 0)), ("-Z", (0, 0, -1), (0, -1, 0)),
+)
+
+
+@dataclass
+class LightView:
+    """One view of the light: ``matrix`` ``(4, 4)`` world to clip, ``near``/``far`` the
+    clip distances along the view axis, ``texel`` the world size of a texel (at unit
+    distance for a perspective view), ``label`` a name for the face."""
+
+    matrix: np.ndarray
+    view: np.ndarray
+    near: float
+    far: float
+    ortho: bool
+    resolution: int
+    texel: float
+    label: str = ""
+
+
+@dataclass
+class ShadowMap:
+    """Pass 1's result: the views and, per view, the linear depth along the view axis of
+    the nearest surface at each texel centre, ``(r, r) float64`` (+inf where empty)."""
+
+    views: list
+    depths: list
+
+    def image(self):
+        """The depth as a grey image ``(h, w)`` in [0, 1] (1 far or empty); a cube map is laid
+        out as a cross (+Y on top; -X, +Z, +X, -Z across; -Y below)."""
+        tiles = []
+        for d in self.depths:
+            finite = np.isfinite(d)
+            lo, hi = (d[finite].min(), d[finite].max()) if finite.any() else (0.0, 1.0)
+            tiles.append(np.where(finite, (d - lo) / max(hi - lo, 1e-300), 1.0))
+        if len(tiles) == 1:
+            return tiles[0]
+        r = self.views[0].resolution
+        out = np.full((3 * r, 4 * r), 0.5)
+        place = {"+Y": (0, 1), "-X": (1, 0), "+Z": (1, 1), "+X": (1, 2), "-Z": (1, 3), "-Y": (2, 1)}
+        for view, tile in zip(self.views, tiles):
+            row, col = place[view.label]
+            out[row * r:(row + 1) * r, col * r:(col + 1) * r] = tile
+        return out
+
+
+def _look(eye, forward, up):
+    """World-to-eye matrix ``(4, 4)`` looking along ``forward`` (eye space looks down -z)."""
+    f = np.asarray(forward, dtype=np.float64)
+    f = f / np.linalg.norm(f)
+    u = np.asarray(up, dtype=np.float64)
+    right = np.cross(f, u)
+    if np.linalg.norm(right) < 1e-9:
+        right = np.cross(f, [1.0, 0.0, 0.0] if abs(f[0]) < 0.9 else [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = right, up, -f
+    view[:3, 3] = -view[:3, :3] @ np.asarray(eye, dtype=np.float64)
+    return view
+
+
+def _perspective(half_angle, near, far):
+    t = 1.0 / np.tan(half_angle)
+    return np.array([[t, 0, 0, 0], [0, t, 0, 0],
+                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
+
+
+def sun_view(light: Light, points, resolution, margin=0.01):
+    """The orthographic view of a sun fitted around ``points`` ``(n, 3)`` (the casters'
+    and receivers' bounds as the light sees them)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        raise DegenerateInputError("There is nothing for the shadow map to see.")
+    view = _look(points.mean(axis=0) + light.vector, -light.vector, [0.0, 0.0, 1.0])
+    eye = apply_homogeneous(view, points)[:, :3]
+    size = scene_scale(points)
+    lo, hi = eye.min(axis=0) - margin * size, eye.max(axis=0) + margin * size
+    # Square texels: the map spans the larger of the two extents.
+    half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1])
+    cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
+    near, far = -hi[2], -lo[2]
+    proj = np.array([[1 / half, 0, 0, -cx / half], [0, 1 / half, 0, -cy / half],
+                     [0, 0, -2 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1]])
+    return LightView(proj @ view, view, near, far, True, resolution, 2 * half / resolution, "sun")
+
+
+def _range(light: Light, points, near_limit):
+    dist = np.linalg.norm(np.asarray(points, dtype=np.float64).reshape(-1, 3) - light.vector, axis=1)
+    far = 1.05 * float(dist.max(initial=1.0)) + 1e-9
+    near = near_limit if near_limit is not None else max(far * 1e-4, 1e-6)
+    return near, far
+
+
+def spot_view(light: Light, direction, half_angle, points, resolution, near=None):
+    """The perspective view of a spot light with cone half-angle ``half_angle`` (radians)."""
+    n, f = _range(light, points, near)
+    half = min(float(half_angle) * 1.02, np.radians(85.0))
+    view = _look(light.vector, direction, [0.0, 0.0, 1.0])
+    return LightView(_perspective(half, n, f) @ view, view, n, f, False, resolution,
+                     2 * np.tan(half) / resolution, "spot")
+
+
+def cube_views(light: Light, points, resolution, near=None):
+    """The six 90-degree views of a point light's cube map."""
+    n, f = _range(light, points, near)
+    proj = _perspective(np.pi / 4, n, f)
+    views = []
+    for label, axis, up in CUBE_FACES:
+        view = _look(light.vector, axis, up)
+        views.append(LightView(proj @ view, view, n, f, False, resolution, 2.0 / resolution, label))
+    return views
+
+
+def render_map(views, vertices, faces):
+    """Pass 1: the depth of ``faces`` ``(m, 3)`` over ``vertices`` ``(n, 3)`` from each view."""
+    depths = []
+    for v in views:
+        raster = rasterize(apply_homogeneous(v.matrix, vertices), faces, v.resolution, v.resolution)
+        depths.append(np.where(raster.covered, _linear_depth(v, raster.depth), np.inf))
+    return ShadowMap(list(views), depths)
+
+
+def _linear_depth(view, ndc_z):
+    if view.ortho:
+        return 0.5 * (ndc_z + 1.0) * (view.far - view.near) + view.near
+    n, f = view.near, view.far
+    return 2.0 * f * n / ((f + n) - ndc_z * (f - n))
+
+
+def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, slope=2.0, kernel=1,
+           tol: Tolerance = TOL):
+    """Pass 2: which ``points`` ``(k, 3)`` the light reaches, by the map.
+
+    Parameters
+    ----------
+    points : (k, 3) float64
+        Visible camera points, world space.
+    normals : (k, 3) float64
+        Their surfaces' normals (any length; zero where unknown), for the slope bias.
+    bias : float
+        Constant bias, in texels of the map at the point.
+    slope : float
+        Slope-scaled bias: texels per unit of tan(angle between the normal and the light),
+        tan clamped at 10 for grazing surfaces.
+    kernel : int
+        Percentage-closer filtering over a ``kernel`` x ``kernel`` block of texels (1: none);
+        lit where at least half of the block is.
+
+    Returns
+    -------
+    (k,) float64
+        Fraction of the kernel's texels that find the point lit; points outside every
+        view (or beyond its far plane) count as lit, since the map says nothing of them.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    lit = np.ones(len(points))
+    if len(points) == 0:
+        return lit
+    to_light = light.directions_to_light(points)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n_len = np.linalg.norm(n, axis=1)
+    cos = np.abs(np.einsum("ij,ij->i", n, to_light)) / np.maximum(n_len, tol.zero)
+    tan = np.where(n_len > tol.zero, np.sqrt(np.maximum(1 - cos * cos, 0.0)) / np.maximum(cos, 0.1), 0.0)
+    face = _choose_view(shadow_map.views, points, light)
+    half = kernel // 2
+    offsets = [(dy, dx) for dy in range(-half, kernel - half) for dx in range(-half, kernel - half)]
+    for i, view in enumerate(shadow_map.views):
+        sel = np.flatnonzero(face == i)
+        if len(sel) == 0:
+            continue
+        clip = apply_homogeneous(view.matrix, points[sel])
+        w = clip[:, 3]
+        inside = w > tol.zero
+        ndc = clip[:, :3] / np.where(inside, w, 1.0)[:, None]
+        depth = -apply_homogeneous(view.view, points[sel])[:, 2]
+        inside &= (np.abs(ndc[:, 0]) <= 1) & (np.abs(ndc[:, 1]) <= 1) & (depth >= view.near) & (depth <= view.far)
+        r = view.resolution
+        col = np.rint((ndc[:, 0] * 0.5 + 0.5) * r - 0.5).astype(np.int64)
+        row = np.rint((0.5 - ndc[:, 1] * 0.5) * r - 0.5).astype(np.int64)
+        texel = view.texel if view.ortho else view.texel * depth
+        allowed = depth - texel * (bias + slope * np.minimum(tan[sel], 10.0))
+        hits = np.zeros(len(sel))
+        for dy, dx in offsets:
+            rr, cc = np.clip(row + dy, 0, r - 1), np.clip(col + dx, 0, r - 1)
+            hits += allowed <= shadow_map.depths[i][rr, cc]
+        lit[sel] = np.where(inside, hits / len(offsets), 1.0)
+    return lit
+
+
+def _choose_view(views, points, light):
+    """Index of the view each point falls in: the cube face of its major axis, else 0."""
+    if len(views) == 1:
+        return np.zeros(len(points), dtype=np.int64)
+    d = points - light.vector
+    axis = np.argmax(np.abs(d), axis=1)
+    sign = np.take_along_axis(d, axis[:, None], axis=1)[:, 0] < 0
+    return axis * 2 + sign.astype(np.int64)
