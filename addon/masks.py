@@ -4,6 +4,7 @@ import numpy as np
 
 from . import scene_read
 from .camera_view import camera_raster
+from .core.raster import rasterize, to_clip
 
 
 def _outputs(kind):
@@ -42,7 +43,6 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
 
     Returns the mask and ``{"count": ...}``, the count each volume was given.
     """
-    from .core.raster import rasterize, to_clip
     from .core.shadow_volume import count_volumes, self_shadow_skip
     from .core.silhouette import facing_sign
     from .operators.shadow_volume import VOLUME_KIND
@@ -65,3 +65,59 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
     kinds = sorted(set(used) - {"none"})
     return raster.covered & (count > 0), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none"}
+
+
+def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
+    """Pass 1 of the shadow map of the chosen light: ``(light, ShadowMap)``.
+
+    Orthographic and fitted to the scene's bounds for a sun, perspective for a spot
+    (narrower than 160 degrees), a cube map for a point light (or a wider spot).
+    """
+    from .core.shadow_map import cube_views, render_map, spot_view, sun_view
+    light_obj = scene_read.chosen_light(scene)
+    light = scene_read.light_of(light_obj, depsgraph)
+    resolution = resolution or scene.umbra.map_resolution
+    meshes = scene_read.render_meshes(scene)
+    boxes = scene_read.scene_boxes(scene, depsgraph)
+    points = np.concatenate(list(boxes.values()))
+    cone = scene_read.spot_cone(light_obj, depsgraph)
+    if light.kind == "SUN":
+        views = [sun_view(light, points, resolution)]
+    elif cone is not None and cone[1] < np.radians(80.0):
+        views = [spot_view(light, cone[0], cone[1], points, resolution, near)]
+    else:
+        views = cube_views(light, points, resolution, near)
+    vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
+    return light, render_map(views, vertices, faces)
+
+
+def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
+    """``(h, w) bool``: pass 2, each visible camera point looked up in ``shadow_map``."""
+    from .core.shadow_map import lookup
+    size = size or scene_read.render_size(scene)
+    settings = scene.umbra
+    meshes = scene_read.render_meshes(scene)
+    vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
+    matrix = scene_read.camera_matrix(scene, depsgraph, size)
+    raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
+    covered = raster.covered.reshape(-1)
+    points = _unproject(matrix, raster.depth, size)[covered]
+    f = faces[raster.face.reshape(-1)[covered]]
+    normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])
+    lit = lookup(shadow_map, points, normals, light, bias=settings.map_bias,
+                 slope=settings.map_slope_bias, kernel=settings.map_kernel)
+    shadow = np.zeros(size[0] * size[1], dtype=bool)
+    shadow[covered] = lit < 0.5
+    views = shadow_map.views
+    kind = "ortho" if views[0].ortho else ("cube" if len(views) == 6 else "perspective")
+    return shadow.reshape(size[1], size[0]), {"map": kind}
+
+
+def _unproject(matrix, depth, size):
+    """World points ``(h * w, 3)`` of every pixel centre at its depth."""
+    width, height = size
+    rows, cols = np.divmod(np.arange(width * height), width)
+    ndc = np.column_stack([(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2,
+                           np.asarray(depth).reshape(-1), np.ones(width * height)])
+    world = ndc @ np.linalg.inv(matrix).T
+    return world[:, :3] / world[:, 3:]

@@ -40,6 +40,15 @@ class UMBRA_PT_shadow_volume(_UmbraPanel, bpy.types.Panel):
         self.layout.operator("umbra.shadow_volume", icon='MOD_SOLIDIFY')
 
 
+class UMBRA_PT_shadow_map(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Shadow Maps"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        self.draw_settings(context, ("map_resolution", "map_bias", "map_slope_bias", "map_kernel"))
+        self.layout.operator("umbra.shadow_map", icon='IMAGE_ZDEPTH')
+
+
 class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
     bl_label = "Mask"
     bl_parent_id = "UMBRA_PT_main"
@@ -48,4 +57,5 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         row = self.layout.row(align=True)
         row.operator("umbra.render_mask", text="Ground Plane Mask").method = 'GROUND_PLANE'
         row.operator("umbra.render_mask", text="Volume Mask").method = 'SHADOW_VOLUME'
+        row.operator("umbra.render_mask", text="Map Mask").method = 'SHADOW_MAP'
         self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")

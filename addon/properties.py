@@ -2,7 +2,8 @@
 import math
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
+                       PointerProperty)
 
 
 def _is_light(_self, obj):
@@ -45,3 +46,17 @@ class UmbraSettings(bpy.types.PropertyGroup):
                ('ZPASS', "z-pass", "Count volume faces between the eye and the point (wrong with the eye inside a volume)"),
                ('ZFAIL', "z-fail", "Count volume faces behind the point (needs closed volumes)")],
         description="How the +1/-1 count of shadow-volume faces is taken")
+    map_resolution: IntProperty(
+        name="Resolution", default=1024, min=256, max=4096,
+        description="Shadow map size in texels (each face of a point light's cube map)")
+    map_bias: FloatProperty(
+        name="Bias", default=1.0, min=0.0, soft_max=20.0,
+        description="Constant depth bias, in texels of the map: too little gives shadow acne, "
+                    "too much detaches shadows from their casters (peter panning)")
+    map_slope_bias: FloatProperty(
+        name="Slope Bias", default=2.0, min=0.0, soft_max=20.0,
+        description="Extra bias in texels per unit of tan(angle to the light), for surfaces "
+                    "the light grazes")
+    map_kernel: IntProperty(
+        name="PCF Kernel", default=1, min=1, max=9,
+        description="Percentage-closer filtering over a k x k block of texels (1: none)")

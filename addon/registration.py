@@ -3,18 +3,22 @@ import bpy
 
 from .operators.ground_shadow import UMBRA_OT_ground_shadow
 from .operators.render_mask import UMBRA_OT_render_mask
+from .operators.shadow_map import UMBRA_OT_shadow_map
 from .operators.shadow_volume import UMBRA_OT_shadow_volume
-from .panel import UMBRA_PT_ground_shadow, UMBRA_PT_main, UMBRA_PT_mask, UMBRA_PT_shadow_volume
+from .panel import (UMBRA_PT_ground_shadow, UMBRA_PT_main, UMBRA_PT_mask, UMBRA_PT_shadow_map,
+                    UMBRA_PT_shadow_volume)
 from .properties import UmbraSettings
 
 _classes = (
     UmbraSettings,
     UMBRA_OT_ground_shadow,
     UMBRA_OT_shadow_volume,
+    UMBRA_OT_shadow_map,
     UMBRA_OT_render_mask,
     UMBRA_PT_main,
     UMBRA_PT_ground_shadow,
     UMBRA_PT_shadow_volume,
+    UMBRA_PT_shadow_map,
     UMBRA_PT_mask,
 )
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)

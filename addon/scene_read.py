@@ -161,6 +161,14 @@ def light_of(obj, depsgraph):
     return Light.point(matrix[:3, 3])
 
 
+def spot_cone(obj, depsgraph):
+    """``(direction (3,), half_angle)`` of a spot light, None for other lights."""
+    if obj.data.type != 'SPOT':
+        return None
+    matrix = matrix_to_numpy(obj.evaluated_get(depsgraph).matrix_world)
+    return -matrix[:3, 2], float(obj.data.spot_size) / 2.0
+
+
 def render_size(scene):
     """Pixel size ``(width, height)`` of the scene's render."""
     r = scene.render

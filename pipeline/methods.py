@@ -80,6 +80,37 @@ def shadow_volume(context, size):
                                                                      settings.volume_count.lower()))
 
 
+def shadow_map(context, size):
+    """Shadow maps: pass 1 (the light's depth, as ``umbra.shadow_map`` renders it) is the
+    build, pass 2 (each camera point against the map) the mask."""
+    from addon.core.errors import UmbraError
+    from addon.masks import shadow_map_mask, shadow_map_pass1
+    from addon.operators.shadow_map import map_inputs
+    scene = context.scene
+    settings = scene.umbra
+    run = MethodRun("shadow_map", {"resolution": int(settings.map_resolution), "bias": round(settings.map_bias, 4),
+                                   "slope_bias": round(settings.map_slope_bias, 4),
+                                   "kernel": int(settings.map_kernel)})
+    light_obj, problem = map_inputs(context)
+    if problem:
+        run.status, run.reason = "unsupported", problem
+        return run
+    run.params["light"] = light_obj.name
+    depsgraph = context.evaluated_depsgraph_get()
+    try:
+        start = time.perf_counter()
+        light, built = shadow_map_pass1(scene, depsgraph)
+        run.seconds_build = time.perf_counter() - start
+        start = time.perf_counter()
+        run.shadow, info = shadow_map_mask(scene, depsgraph, light, built, size)
+        run.seconds_mask = time.perf_counter() - start
+    except UmbraError as err:
+        run.status, run.reason = "failed", str(err)
+        return run
+    run.params.update(info)
+    return run
+
+
 def _workbench(context, size):
     from .engines import workbench
     return workbench(context, size)
@@ -88,5 +119,6 @@ def _workbench(context, size):
 METHODS = {
     "ground_plane": ground_plane,
     "shadow_volume": shadow_volume,
+    "shadow_map": shadow_map,
     "workbench": _workbench,
 }

@@ -48,23 +48,22 @@ class ShadowMap:
     views: list
     depths: list
 
-    def image(self):
-        """The depth as a grey image ``(h, w)`` in [0, 1] (1 far or empty); a cube map is laid
-        out as a cross (+Y on top; -X, +Z, +X, -Z across; -Y below)."""
-        tiles = []
-        for d in self.depths:
-            finite = np.isfinite(d)
-            lo, hi = (d[finite].min(), d[finite].max()) if finite.any() else (0.0, 1.0)
-            tiles.append(np.where(finite, (d - lo) / max(hi - lo, 1e-300), 1.0))
-        if len(tiles) == 1:
-            return tiles[0]
-        r = self.views[0].resolution
-        out = np.full((3 * r, 4 * r), 0.5)
-        place = {"+Y": (0, 1), "-X": (1, 0), "+Z": (1, 1), "+X": (1, 2), "-Z": (1, 3), "-Y": (2, 1)}
-        for view, tile in zip(self.views, tiles):
-            row, col = place[view.label]
-            out[row * r:(row + 1) * r, col * r:(col + 1) * r] = tile
-        return out
+
+#: Where each cube face sits in the cross layout, in tiles (row, column).
+_CROSS = {"+Y": (0, 1), "-X": (1, 0), "+Z": (1, 1), "+X": (1, 2), "-Z": (1, 3), "-Y": (2, 1)}
+
+
+def cross_layout(tiles, views):
+    """One image ``(h, w)`` of the views' tiles: a single view as it is, a cube map as a
+    cross (+Y on top; -X, +Z, +X, -Z across; -Y below), grey 0.5 between the arms."""
+    if len(tiles) == 1:
+        return tiles[0]
+    r = views[0].resolution
+    out = np.full((3 * r, 4 * r), 0.5)
+    for view, tile in zip(views, tiles):
+        row, col = _CROSS[view.label]
+        out[row * r:(row + 1) * r, col * r:(col + 1) * r] = tile
+    return out
 
 
 def _look(eye, forward, up):

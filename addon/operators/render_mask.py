@@ -4,7 +4,9 @@ import bpy
 METHODS = [
     ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
     ('SHADOW_VOLUME', "Shadow Volume", "Shadow volumes and the +1/-1 count"),
+    ('SHADOW_MAP', "Shadow Map", "Two-pass z-buffer shadow map"),
 ]
+_BUILD = {'GROUND_PLANE': "ground_shadow", 'SHADOW_VOLUME': "shadow_volume", 'SHADOW_MAP': "shadow_map"}
 MASK_IMAGE = "Umbra Mask"
 
 
@@ -32,7 +34,7 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
         wm.progress_begin(0, 3)
         try:
             # The mask is of the method's own outputs: build them first, as the button would.
-            build = bpy.ops.umbra.ground_shadow if self.method == 'GROUND_PLANE' else bpy.ops.umbra.shadow_volume
+            build = getattr(bpy.ops.umbra, _BUILD[self.method])
             try:
                 build()
             except RuntimeError as err:
@@ -43,6 +45,9 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
             size = scene_read.render_size(context.scene)
             if self.method == 'GROUND_PLANE':
                 shadow, info = masks.ground_plane_mask(context.scene, depsgraph, size)
+            elif self.method == 'SHADOW_MAP':
+                light, shadow_map = masks.shadow_map_pass1(context.scene, depsgraph)
+                shadow, info = masks.shadow_map_mask(context.scene, depsgraph, light, shadow_map, size)
             else:
                 shadow, info = masks.shadow_volume_mask(context.scene, depsgraph, size,
                                                         context.scene.umbra.volume_count.lower())
