@@ -25,6 +25,13 @@ def _parser():
     b.add_argument("--methods", default="ground_plane,shadow_volume", help="comma-separated method names")
     b.add_argument("--out", help="also write the table as JSON here")
 
+    w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")
+    w.add_argument("method", choices=["shadow_map"])
+    w.add_argument("--scene", required=True, help="a .blend path or a built-in scene name")
+    w.add_argument("--out", required=True, help="folder for sweep.json, sweep.md and the charts")
+    w.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="override the render size")
+    w.add_argument("--map-resolutions", default="256,512,1024,2048,4096", help="comma-separated map sizes")
+
     e = sub.add_parser("extension", help="build the installable extension zip")
     e.add_argument("--out", default="dist", help="folder for umbra-<version>.zip")
     return p
@@ -49,6 +56,12 @@ def main(argv=None):
             methods = args.methods.split(",") if args.methods else None
             compare(args.scene, args.out, methods, args.resolution, args.samples)
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
+        elif args.command == "sweep":
+            from .sweep import format_table, sweep_shadow_map
+            result = sweep_shadow_map(args.scene, args.out, args.resolution,
+                                      tuple(int(r) for r in args.map_resolutions.split(",")))
+            print(format_table(result["rows"]))
+            print(f"charts: {os.path.abspath(args.out)}")
         elif args.command == "bench":
             from .bench import bench
             bench([int(float(t)) for t in args.triangles.split(",")], tuple(args.resolution), args.out,
