@@ -16,10 +16,13 @@ def bench_scene(triangles, size):
     ball = sb.uv_sphere(scene, "Caster", 2 * rings, rings, 1.0, (0, 0, 1.5))
     sun = sb.sun(scene, "Sun", 50.0, -10.0)
     sb.camera(scene, (3.6, -4.4, 3.0), (-0.4, 0.3, 0.9), lens=30.0, size=size)
+    # The shadow-map benchmark is specified at a 2048 x 2048 map.
+    scene.umbra.map_resolution = 2048
     return scene, ball, sun
 
 
-def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane",), log=print):
+def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "shadow_volume", "shadow_map"),
+          log=print):
     """Time each method and the Cycles reference in the same run; print and return the table."""
     import bpy
 

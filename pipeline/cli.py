@@ -22,7 +22,8 @@ def _parser():
     b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")
     b.add_argument("--triangles", default="10000,100000,1000000", help="comma-separated caster sizes")
     b.add_argument("--resolution", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
-    b.add_argument("--methods", default="ground_plane,shadow_volume", help="comma-separated method names")
+    b.add_argument("--methods", default="ground_plane,shadow_volume,shadow_map",
+                   help="comma-separated method names")
     b.add_argument("--out", help="also write the table as JSON here")
 
     w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")

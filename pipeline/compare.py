@@ -4,7 +4,7 @@ import os
 
 from . import images, scenes
 from .blender_env import ensure_addon
-from .methods import METHODS
+from .methods import DEFAULT_METHODS, METHODS
 
 
 def _metrics_row(run, reference, out_dir):
@@ -37,7 +37,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     from pipeline.reference import render_visibility
 
     ensure_addon()
-    methods = list(methods or METHODS)
+    methods = list(methods or DEFAULT_METHODS)
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise UmbraError(f"Unknown method(s) {', '.join(unknown)}; known: {', '.join(METHODS)}.")

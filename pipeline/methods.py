@@ -116,9 +116,19 @@ def _workbench(context, size):
     return workbench(context, size)
 
 
+def _eevee(context, size):
+    from .engines import eevee
+    return eevee(context, size)
+
+
 METHODS = {
     "ground_plane": ground_plane,
     "shadow_volume": shadow_volume,
     "shadow_map": shadow_map,
     "workbench": _workbench,
+    "eevee": _eevee,
 }
+
+#: Methods run when none are named: all but EEVEE, whose first render compiles shaders
+#: for tens of seconds (ask for it with --methods ...,eevee).
+DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "workbench")

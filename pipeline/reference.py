@@ -75,23 +75,42 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     ``light`` on.  One render with the light's shadows on, one with them off; their
     ratio is the visibility.  ``hidden`` objects are left out of both renders.
     """
-    import bpy
     width, height = size
-    world, material = _plain_world_and_material()
     cycles, render = scene.cycles, scene.render
-    view_layer = scene.view_layers[0]
     settings = [
-        (render, "engine", 'CYCLES'), (render, "resolution_x", width), (render, "resolution_y", height),
-        (render, "resolution_percentage", 100), (render, "film_transparent", False),
-        (render, "use_persistent_data", False),
+        (render, "engine", 'CYCLES'), (render, "use_persistent_data", False),
         (cycles, "device", 'CPU'), (cycles, "samples", samples), (cycles, "use_adaptive_sampling", False),
         (cycles, "use_denoising", False), (cycles, "pixel_filter_type", 'BOX'), (cycles, "filter_width", 0.01),
         (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
-        (scene, "world", world), (view_layer, "material_override", material),
+    ]
+    visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden)
+    return Reference(visibility, domain, seconds, samples)
+
+
+def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False):
+    """Render twice with ``engine_settings``, the light's shadows on and off; the ratio.
+
+    Shared by the Cycles reference and the built-in engines compared against it: only
+    ``light`` on (hard: sun angle or radius 0), a black world, one white diffuse material
+    over everything, linear colour, 32-bit EXR.  ``toggle`` is the ``(owner, name)`` that
+    switches shadows (default: the light's own ``use_shadow``).  With ``warmup``, one
+    untimed render first (an engine's start-up, such as shader compilation).
+
+    Returns ``(visibility (h, w), domain (h, w) bool, seconds of the two renders,
+    warm-up seconds)``.
+    """
+    import bpy
+    width, height = size
+    world, material = _plain_world_and_material()
+    render = scene.render
+    settings = [
+        (render, "resolution_x", width), (render, "resolution_y", height),
+        (render, "resolution_percentage", 100), (render, "film_transparent", False),
+        (scene, "world", world), (scene.view_layers[0], "material_override", material),
         (scene.view_settings, "view_transform", 'Standard'), (scene.view_settings, "look", 'None'),
         (scene.view_settings, "exposure", 0.0), (scene.view_settings, "gamma", 1.0),
         (render.image_settings, "file_format", 'OPEN_EXR'), (render.image_settings, "color_depth", '32'),
-    ]
+    ] + list(engine_settings)
     if light.data.type == 'SUN':
         settings.append((light.data, "angle", 0.0))
     else:
@@ -102,12 +121,19 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     settings.append((light, "hide_render", False))
     for obj in hidden:
         settings.append((obj, "hide_render", True))
-    with tempfile.TemporaryDirectory(prefix="umbra_cycles_") as tmp, temporarily(settings):
+    owner, name = toggle or (light.data, "use_shadow")
+    warm = 0.0
+    with tempfile.TemporaryDirectory(prefix="umbra_render_") as tmp, temporarily(settings):
+        path = os.path.join(tmp, "render.exr")
+        if warmup:
+            start = time.perf_counter()
+            with temporarily([(owner, name, False), (render, "filepath", path)]):
+                bpy.ops.render.render(write_still=True)
+            warm = time.perf_counter() - start
         start = time.perf_counter()
         images = {}
         for shadows in (True, False):
-            path = os.path.join(tmp, f"shadow_{int(shadows)}.exr")
-            with temporarily([(light.data, "use_shadow", shadows), (render, "filepath", path)]):
+            with temporarily([(owner, name, shadows), (render, "filepath", path)]):
                 bpy.ops.render.render(write_still=True)
             images[shadows] = read_exr(path, width, height)
         seconds = time.perf_counter() - start
@@ -115,4 +141,4 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     domain = unshadowed > 1e-6
     visibility = np.zeros_like(lit)
     np.divide(lit, unshadowed, out=visibility, where=domain)
-    return Reference(np.clip(visibility, 0.0, 1.0), domain, seconds, samples)
+    return np.clip(visibility, 0.0, 1.0), domain, seconds, warm

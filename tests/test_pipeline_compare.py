@@ -18,7 +18,7 @@ FIELDS = {"method", "params", "status", "reason", "seconds_build", "seconds_mask
 @pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons", "occluders"])
 def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     from pipeline.compare import compare
-    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume"], resolution=(64, 64),
+    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume", "shadow_map"], resolution=(64, 64),
                       log=lambda *_: None)
     rows = {r["method"]: r for r in results["methods"]}
     for row in rows.values():
@@ -29,6 +29,7 @@ def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     if name != "occluders":
         assert rows["ground_plane"]["iou"] >= 0.98
     assert rows["shadow_volume"]["iou"] >= 0.99
+    assert rows["shadow_map"]["iou"] >= 0.98  # with the add-on's default parameters
     assert rows["shadow_volume"]["params"]["count"] in ("zpass", "zfail", "zfail+zpass")
     assert results["reference"]["engine"] == "CYCLES" and results["reference"]["seconds"] > 0
     on_disk = json.loads((tmp_path / "results.json").read_text())
@@ -41,6 +42,14 @@ def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     # Some shadow, some lit, some outside the domain: the reference is not trivial.
     colours = {tuple(c) for c in ref.reshape(-1, 3)}
     assert {(0, 0, 0), (255, 255, 255)} <= colours
+
+
+def test_eevee_shadow_maps_stand_beside_ours(bpy_module, tmp_path):
+    """EEVEE is slow to start (it compiles shaders), so one small image."""
+    from pipeline.compare import compare
+    rows = compare("sphere_on_plane", str(tmp_path), ["eevee"], resolution=(32, 32), log=lambda *_: None)["methods"]
+    assert rows[0]["status"] == "ok" and rows[0]["iou"] >= 0.9
+    assert rows[0]["params"]["warmup_seconds"] > 0
 
 
 def test_cycles_reference_shadow_is_where_the_geometry_says(bpy_module, scene):
