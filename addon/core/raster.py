@@ -14,6 +14,20 @@ from .tolerance import TOL, Tolerance
 
 #: Candidate pixels evaluated at once; bounds the rasterizer's working memory.
 _BATCH = 1 << 20
+#: Spans at least this long are z-tested as slices of the buffer by :func:`rasterize`.
+_RUN = 192
+
+
+@dataclass
+class SpanRuns:
+    """Long spans, each a run of ``length`` pixels from index ``start``, depth ``z0`` at
+    the first and ``step`` more at each next; arrays ``(r,)``."""
+
+    start: np.ndarray
+    length: np.ndarray
+    z0: np.ndarray
+    step: np.ndarray
+    face: np.ndarray
 
 
 @dataclass
@@ -95,17 +109,41 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     Raster
         ``depth`` and ``face``, each ``(height, width)``.
     """
-    zbuf = np.full(width * height, np.inf)
-    fbuf = np.full(width * height, -1, dtype=np.int64)
-    for pix, z, face, _ in fragment_batches(clip, faces, width, height, tol=tol):
-        np.minimum.at(zbuf, pix, z)
-        win = z <= zbuf[pix]
-        fbuf[pix[win]] = face[win]
+    zbuf, fbuf = _zbuffer(clip, faces, width, height, True, tol)
     zbuf[fbuf < 0] = 1.0
     return Raster(zbuf.reshape(height, width), fbuf.reshape(height, width))
 
 
-def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance = TOL):
+def depth_map(clip, faces, width, height, tol: Tolerance = TOL):
+    """The nearest NDC depth at every pixel centre, ``(h, w) float64``, +inf where empty:
+    :func:`rasterize` without the face ids, for a shadow map's pass 1."""
+    zbuf, _ = _zbuffer(clip, faces, width, height, False, tol)
+    return zbuf.reshape(height, width)
+
+
+def _zbuffer(clip, faces, width, height, want_face, tol):
+    zbuf = np.full(width * height, np.inf)
+    fbuf = np.full(width * height, -1, dtype=np.int64) if want_face else None
+    for batch in fragment_batches(clip, faces, width, height, tol=tol, runs_from=_RUN):
+        if isinstance(batch, SpanRuns):
+            # Long spans: the z-test on a contiguous slice of the buffer, no scatter.
+            for p0, n, z0, g, face in zip(batch.start, batch.length, batch.z0, batch.step, batch.face):
+                z = z0 + g * np.arange(n)
+                zs = zbuf[p0:p0 + n]
+                nearer = (z < zs) & (z >= -1.0) & (z <= 1.0)
+                zs[nearer] = z[nearer]
+                if want_face:
+                    fbuf[p0:p0 + n][nearer] = face
+            continue
+        pix, z, face, _ = batch
+        np.minimum.at(zbuf, pix, z)
+        if want_face:
+            win = z <= zbuf[pix]
+            fbuf[pix[win]] = face[win]
+    return zbuf, fbuf
+
+
+def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance = TOL, runs_from=None):
     """Every pixel centre that every triangle covers, in batches.
 
     Parameters
@@ -117,6 +155,9 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
     far_clip : bool
         Drop fragments beyond the far plane (NDC z > 1).  Counting passes that must see
         geometry at infinity turn it off.
+    runs_from : int, optional
+        Spans of at least this many pixels come as :class:`SpanRuns` batches instead
+        (depth not yet clipped to [-1, 1]), for consumers that can take them.
 
     Yields
     ------
@@ -179,11 +220,16 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
             continue
         t = np.arange(start, stop)
         start = stop
-        for pix, z, tt in _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
-            yield pix, z, face_id[tt], front[tt]
+        for batch in _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from):
+            if isinstance(batch, SpanRuns):
+                batch.face = face_id[batch.face]
+                yield batch
+            else:
+                pix, z, tt = batch
+                yield pix, z, face_id[tt], front[tt]
 
 
-def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
+def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from=None):
     """The covered pixel centres of triangles ``t``, row by row (see the fill rule above)."""
     tt = np.repeat(t, rows[t])
     first = np.repeat(np.cumsum(rows[t]) - rows[t], rows[t])
@@ -212,6 +258,14 @@ def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max):
     z0 = sz[0, tt] + gx[tt] * (c0 - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
     p0 = y.astype(np.int64) * width + c0.astype(np.int64)
     g = gx[tt]
+    if runs_from is not None:
+        long = n >= runs_from
+        if long.any():
+            yield SpanRuns(p0[long], n[long], z0[long], g[long], tt[long])
+            keep = ~long
+            tt, n, z0, p0, g = tt[keep], n[keep], z0[keep], p0[keep], g[keep]
+        if len(n) == 0:
+            return
     # Spans in chunks of about _BATCH pixels, so that large triangles reuse memory.
     ends = np.cumsum(n)
     cuts = np.searchsorted(ends, np.arange(_BATCH, ends[-1], _BATCH), side="right") if len(ends) else []

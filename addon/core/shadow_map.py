@@ -13,7 +13,7 @@ import numpy as np
 from .errors import DegenerateInputError
 from .geometry import Light, scene_scale
 from .projection import apply_homogeneous
-from .raster import rasterize
+from .raster import depth_map
 from .tolerance import TOL, Tolerance
 
 #: The six cube faces: view axis and up vector (OpenGL's cube-map convention).
@@ -138,16 +138,21 @@ def render_map(views, vertices, faces):
     """Pass 1: the depth of ``faces`` ``(m, 3)`` over ``vertices`` ``(n, 3)`` from each view."""
     depths = []
     for v in views:
-        raster = rasterize(apply_homogeneous(v.matrix, vertices), faces, v.resolution, v.resolution)
-        depths.append(np.where(raster.covered, _linear_depth(v, raster.depth), np.inf))
+        ndc = depth_map(apply_homogeneous(v.matrix, vertices), faces, v.resolution, v.resolution)
+        depths.append(_linear_depth(v, ndc))
     return ShadowMap(list(views), depths)
 
 
 def _linear_depth(view, ndc_z):
+    """Distance along the view axis of NDC depths ``ndc_z`` (+inf stays +inf)."""
+    finite = np.isfinite(ndc_z)
+    z = np.where(finite, ndc_z, 0.0)
     if view.ortho:
-        return 0.5 * (ndc_z + 1.0) * (view.far - view.near) + view.near
-    n, f = view.near, view.far
-    return 2.0 * f * n / ((f + n) - ndc_z * (f - n))
+        d = 0.5 * (z + 1.0) * (view.far - view.near) + view.near
+    else:
+        n, f = view.near, view.far
+        d = 2.0 * f * n / ((f + n) - z * (f - n))
+    return np.where(finite, d, np.inf)
 
 
 def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, slope=2.0, kernel=1,
