@@ -102,8 +102,10 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)
     points = _unproject(matrix, raster.depth, size)[covered]
-    f = faces[raster.face.reshape(-1)[covered]]
-    normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])
+    # Normals of the faces the camera sees, once per face rather than once per pixel.
+    seen, which = np.unique(raster.face.reshape(-1)[covered], return_inverse=True)
+    f = faces[seen]
+    normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])[which]
     lit = lookup(shadow_map, points, normals, light, bias=settings.map_bias,
                  slope=settings.map_slope_bias, kernel=settings.map_kernel)
     shadow = np.zeros(size[0] * size[1], dtype=bool)
@@ -115,9 +117,10 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
 
 def _unproject(matrix, depth, size):
     """World points ``(h * w, 3)`` of every pixel centre at its depth."""
+    from .core.projection import apply_homogeneous
     width, height = size
     rows, cols = np.divmod(np.arange(width * height), width)
     ndc = np.column_stack([(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2,
-                           np.asarray(depth).reshape(-1), np.ones(width * height)])
-    world = ndc @ np.linalg.inv(matrix).T
+                           np.asarray(depth).reshape(-1)])
+    world = apply_homogeneous(np.linalg.inv(matrix), ndc)
     return world[:, :3] / world[:, 3:]
