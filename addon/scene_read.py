@@ -14,11 +14,16 @@ def is_umbra_output(obj):
     return "umbra_kind" in obj.keys()
 
 
+#: Object types whose evaluated geometry is a mesh a render shows.
+GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'}
+
+
 def render_meshes(scene, view_layer=None):
-    """Mesh objects that a render of ``scene`` shows, Umbra's own outputs left out."""
+    """Objects with surface geometry that a render of ``scene`` shows (meshes, and curves,
+    surfaces, metaballs and text through their evaluated mesh), Umbra's outputs left out."""
     view_layer = view_layer or scene.view_layers[0]
     return [o for o in view_layer.objects
-            if o.type == 'MESH' and not o.hide_render and not is_umbra_output(o)]
+            if o.type in GEOMETRY_TYPES and not o.hide_render and not is_umbra_output(o)]
 
 
 def _attribute(mesh, name, dtype, width=1):
@@ -254,7 +259,7 @@ def default_ground(scene, depsgraph):
     """The lowest flat mesh facing up, or None."""
     best, best_height = None, np.inf
     for obj in render_meshes(scene):
-        if len(obj.data.polygons) == 0:
+        if obj.type != 'MESH' or len(obj.data.polygons) == 0:
             continue
         plane = flat_upward_plane(obj, depsgraph)
         if plane is None:
@@ -279,7 +284,7 @@ def chosen_casters(context, ground):
     """Selected meshes, or every rendered mesh but the ground."""
     scene = context.scene
     selected = [o for o in getattr(context, "selected_objects", []) or []
-                if o.type == 'MESH' and o != ground and not is_umbra_output(o)]
+                if o.type in GEOMETRY_TYPES and o != ground and not is_umbra_output(o)]
     if selected:
         return selected
     return [o for o in render_meshes(scene, context.view_layer) if o != ground]

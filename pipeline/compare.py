@@ -45,6 +45,9 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     scene = bpy.context.scene
     if scene.camera is None:
         raise UmbraError(f"The scene '{name}' has no camera to compare from.")
+    if scene.camera.data.type == 'PANO':
+        raise UmbraError(f"The scene '{name}' has a panoramic camera; Umbra's rasterizer draws "
+                         "perspective and orthographic cameras only.")
     light = scene_read.chosen_light(scene)
     if light is None:
         raise UmbraError(f"The scene '{name}' has no light.")

@@ -113,6 +113,9 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
     ] + list(engine_settings)
     if light.data.type == 'SUN':
         settings.append((light.data, "angle", 0.0))
+    elif light.data.type == 'AREA':
+        # An area light of size 0 emits nothing; a tiny one is a point light for shadows.
+        settings += [(light.data, "size", 1e-3), (light.data, "size_y", 1e-3)]
     else:
         settings.append((light.data, "shadow_soft_size", 0.0))
     for obj in scene.objects:

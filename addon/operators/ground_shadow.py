@@ -76,7 +76,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
         n_shadow = n_caster = 0
         modes = set()
         for caster, shadow in results:
-            n_caster += len(caster.data.polygons)
+            n_caster += len(caster.data.polygons) if caster.type == 'MESH' else shadow.caster_faces
             if shadow.mode == "empty":
                 continue
             data = mesh_write.polygon_mesh(f"{caster.name} Shadow", shadow.mesh)

@@ -24,6 +24,9 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
         if context.scene is None or context.scene.camera is None:
             cls.poll_message_set("The scene has no camera to render the mask from")
             return False
+        if context.scene.camera.type != 'CAMERA' or context.scene.camera.data.type == 'PANO':
+            cls.poll_message_set("The scene camera is panoramic; masks need a perspective or orthographic camera")
+            return False
         return True
 
     def execute(self, context):

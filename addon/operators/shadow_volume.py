@@ -15,7 +15,7 @@ def volume_inputs(context):
     if light is None:
         return None, [], "The scene has no light: add a sun or a point light"
     selected = [o for o in getattr(context, "selected_objects", []) or []
-                if o.type == 'MESH' and not scene_read.is_umbra_output(o)]
+                if o.type in scene_read.GEOMETRY_TYPES and not scene_read.is_umbra_output(o)]
     # Every rendered mesh can hide the light from another, receivers included.
     casters = selected or scene_read.render_meshes(scene, context.view_layer)
     if not casters:
