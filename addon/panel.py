@@ -59,3 +59,21 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         row.operator("umbra.render_mask", text="Volume Mask").method = 'SHADOW_VOLUME'
         row.operator("umbra.render_mask", text="Map Mask").method = 'SHADOW_MAP'
         self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")
+
+
+class UMBRA_PT_texture(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Two-Part Texture Mapping"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        from .operators.bake_uv import O_ITEMS, S_ITEMS
+        settings = context.scene.umbra
+        self.draw_settings(context, ("tex_s_map", "tex_o_map"))
+        col = self.layout.column(align=True)
+        col.scale_y = 0.8
+        col.label(text="S: " + dict((k, d) for k, _, d in S_ITEMS)[settings.tex_s_map])
+        col.label(text="O: " + dict((k, d) for k, _, d in O_ITEMS)[settings.tex_o_map])
+        row = self.layout.row(align=True)
+        op = row.operator("umbra.bake_uv", icon='UV')
+        op.s_map, op.o_map = settings.tex_s_map, settings.tex_o_map
+        row.operator("umbra.texture_material", icon='TEXTURE')

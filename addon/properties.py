@@ -5,6 +5,8 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
                        PointerProperty)
 
+from .operators import bake_uv
+
 
 def _is_light(_self, obj):
     return obj.type == 'LIGHT'
@@ -36,6 +38,10 @@ class UmbraSettings(bpy.types.PropertyGroup):
     shadow_color: FloatVectorProperty(
         name="Shadow Color", subtype='COLOR', size=4, min=0.0, max=1.0,
         default=(0.02, 0.02, 0.02, 1.0), description="Colour of the shadow material")
+    tex_s_map: EnumProperty(name="S Mapping", items=bake_uv.S_ITEMS, default='SPHERE',
+                            description="Texture to intermediate surface")
+    tex_o_map: EnumProperty(name="O Mapping", items=bake_uv.O_ITEMS, default='NORMAL',
+                            description="Intermediate surface to the object")
     volume_infinite: BoolProperty(
         name="To Infinity", default=False,
         description="Extrude shadow volumes to infinity in homogeneous coordinates "

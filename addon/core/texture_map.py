@@ -1,0 +1,313 @@
+"""Two-part texture mapping (lesson section 1.4; Bier and Sloan): an S mapping from the
+texture to a simple intermediate surface, and an O mapping from the object's surface to
+that intermediate surface.
+
+Conventions follow Cycles, so a baked UV layer shows a texture as Cycles' own projections
+do.  For a point ``q`` on the unit intermediate surface, in that surface's own frame
+(the coordinates Cycles' Image Texture node sees through Texture Coordinate > Object and
+a Mapping of scale 0.5 and location 0.5):
+
+* SPHERE, equirectangular: u = 0.5 - atan2(x, y) / 2 pi, v = 1 - acos(z / |q|) / pi.
+* SPHERE, Mercator: the same u; v = 0.5 + ln tan(pi/4 + lat/2) / (2 ln tan(pi/4 + L/2)),
+  the latitude clamped at +-L (``mercator_limit``), where Mercator diverges.
+* CYLINDER (Cycles TUBE): u = (1 - atan2(x, y) / pi) / 2, v = (z + 1) / 2.
+* PLANE (Cycles FLAT): u = (x + 1) / 2, v = (y + 1) / 2.
+* BOX: Cycles' BOX projection with no blending: the face of the box the O mapping lands
+  on picks the planar projection (x faces use (y, z), y faces (x, z), z faces (x, y)),
+  mirrored on the negative faces so that no face shows the texture backwards.  Each face
+  spans the whole texture, as in Cycles.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DegenerateInputError
+from .tolerance import TOL, Tolerance
+
+S_MAPS = ("PLANE", "CYLINDER", "SPHERE", "BOX")
+O_MAPS = ("REFLECTION", "NORMAL", "CENTROID", "INTERMEDIATE")
+
+
+@dataclass(frozen=True)
+class Surface:
+    """An intermediate surface: ``kind`` in S_MAPS, ``matrix`` ``(4, 4)`` from its unit frame
+    (unit sphere; cylinder of radius 1, z in [-1, 1]; cube [-1, 1]^3; plane z = 0 over
+    [-1, 1]^2) to world space, or ``infinite`` (directions only, world axes)."""
+
+    kind: str
+    matrix: np.ndarray = None
+    infinite: bool = False
+
+
+def enclosing_surface(kind, local_vertices, object_matrix, factor=1.1):
+    """The intermediate surface fitted around an object: its bounding sphere, cylinder (about
+    the object's z axis) or box, in the object's own frame, times ``factor``; for PLANE,
+    the plane just above the object (at its top, raised by ``factor - 1`` of its height),
+    spanning its bounding rectangle times ``factor``, looking down on it.
+
+    Parameters
+    ----------
+    kind : str
+    local_vertices : (n, 3) float64
+        The object's vertices in its own frame.
+    object_matrix : (4, 4) float64
+        The object's world matrix.
+    """
+    v = np.asarray(local_vertices, dtype=np.float64).reshape(-1, 3)
+    if len(v) == 0:
+        raise DegenerateInputError("The object has no vertices to fit a surface around.")
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    d = v - centre
+    size = max(float(np.linalg.norm(hi - lo)), 1e-12)
+    if kind == "SPHERE":
+        r = float(np.linalg.norm(d, axis=1).max())
+        scale = np.full(3, r)
+    elif kind == "CYLINDER":
+        scale = np.array([float(np.hypot(d[:, 0], d[:, 1]).max())] * 2 + [float(np.abs(d[:, 2]).max())])
+    else:  # BOX and PLANE: the half extents
+        scale = 0.5 * (hi - lo)
+    scale = np.maximum(scale * factor, 1e-6 * size)
+    local = np.diag(np.append(scale, 1.0))
+    local[:3, 3] = centre
+    if kind == "PLANE":
+        local[2, 2] = 1.0
+        local[2, 3] = hi[2] + (factor - 1.0) * (hi[2] - lo[2])
+    return Surface(kind, np.asarray(object_matrix, dtype=np.float64) @ local)
+
+
+def s_map(kind, q, face_axis=None, projection="EQUIRECTANGULAR", mercator_limit_deg=85.0):
+    """S mapping: (u, v) of points ``q`` ``(k, 3)`` on the unit intermediate surface.
+
+    ``face_axis`` ``(k,) int64`` is, for BOX, the face each point is on: 0..5 for
+    +x, -x, +y, -y, +z, -z.  Returns ``(k, 2) float64``; a point with no defined angle
+    (on a sphere's or a cylinder's axis) gets u = 0, as in Cycles.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    x, y, z = q[:, 0], q[:, 1], q[:, 2]
+    on_axis = (x == 0.0) & (y == 0.0)
+    if kind == "SPHERE":
+        r = np.linalg.norm(q, axis=1)
+        u = np.where(on_axis, 0.0, 0.5 - np.arctan2(x, y) / (2 * np.pi))
+        cos_polar = np.clip(np.divide(z, r, out=np.zeros_like(z), where=r > 0), -1.0, 1.0)
+        if projection == "MERCATOR":
+            limit = np.radians(mercator_limit_deg)
+            lat = np.clip(np.arcsin(cos_polar), -limit, limit)
+            v = 0.5 + np.log(np.tan(np.pi / 4 + lat / 2)) / (2 * np.log(np.tan(np.pi / 4 + limit / 2)))
+        else:
+            v = 1.0 - np.arccos(cos_polar) / np.pi
+        v = np.where(r > 0, v, 0.0)
+        u = np.where(r > 0, u, 0.0)
+    elif kind == "CYLINDER":
+        u = np.where(on_axis, 0.0, (1.0 - np.arctan2(x, y) / np.pi) / 2.0)
+        v = np.where(on_axis, 0.0, (z + 1.0) / 2.0)
+    elif kind == "PLANE":
+        u, v = (x + 1.0) / 2.0, (y + 1.0) / 2.0
+    elif kind == "BOX":
+        c = (q + 1.0) / 2.0
+        axis = np.zeros(len(q), dtype=np.int64) if face_axis is None else np.asarray(face_axis)
+        u = np.select([axis == 0, axis == 1, axis == 2, axis == 3, axis == 4],
+                      [c[:, 1], 1.0 - c[:, 1], 1.0 - c[:, 0], c[:, 0], c[:, 0]], 1.0 - c[:, 0])
+        v = np.select([axis < 4], [c[:, 2]], c[:, 1])
+    else:
+        raise DegenerateInputError(f"Unknown S mapping '{kind}'.")
+    return np.column_stack([u, v])
+
+
+def environment_u(u):
+    """u for images made for Cycles' Environment Texture node, which mirrors u against the
+    Image Texture node's SPHERE projection: u_env = 1 - u (modulo 1)."""
+    return np.mod(1.0 - np.asarray(u), 1.0)
+
+
+def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tolerance = TOL):
+    """O mapping: where each object point lands on the intermediate surface.
+
+    Parameters
+    ----------
+    kind : str
+        REFLECTION (the view ray from ``eye`` mirrored about the normal), NORMAL (the
+        normal), CENTROID (the line from ``centroid`` through the point), INTERMEDIATE
+        (the intermediate surface's normal line through the point).
+    surface : Surface
+    points, normals : (k, 3) float64
+        World-space surface points and their normals (any length).
+    centroid : (3,) float64
+    eye : (3,) float64
+        The camera's position, for REFLECTION.
+
+    Returns
+    -------
+    q : (k, 3) float64
+        Points on the unit surface in its own frame (for an infinite surface: unit
+        directions in world axes).
+    face_axis : (k,) int64
+        The box face each point is on (see :func:`s_map`); 0 for other surfaces.
+    missed : (k,) bool
+        Points whose line misses the finite surface (or is undefined: a zero normal, a
+        point at the centroid); they get the documented fallback, the nearest point on
+        the surface to the line's origin, radially.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n_len = np.linalg.norm(n, axis=1, keepdims=True)
+    n_hat = np.divide(n, n_len, out=np.zeros_like(n), where=n_len > tol.zero)
+    c = np.asarray(centroid, dtype=np.float64)
+    undefined = np.zeros(len(p), dtype=bool)
+    if kind == "NORMAL":
+        origin, direction = p, n_hat
+        undefined |= n_len[:, 0] <= tol.zero
+    elif kind == "REFLECTION":
+        if eye is None:
+            raise DegenerateInputError("Reflection mapping needs a camera position.")
+        view = p - np.asarray(eye, dtype=np.float64)
+        view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-300)
+        origin = p
+        direction = view - 2.0 * np.einsum("ij,ij->i", view, n_hat)[:, None] * n_hat
+        undefined |= n_len[:, 0] <= tol.zero
+    elif kind == "CENTROID":
+        origin, direction = np.broadcast_to(c, p.shape), p - c
+        undefined |= np.linalg.norm(direction, axis=1) <= tol.zero * max(1.0, float(np.abs(p).max(initial=1.0)))
+    elif kind == "INTERMEDIATE":
+        return _intermediate(surface, p, c, tol)
+    else:
+        raise DegenerateInputError(f"Unknown O mapping '{kind}'.")
+
+    if surface.infinite:
+        d = np.where(undefined[:, None], p - c, direction)
+        length = np.linalg.norm(d, axis=1, keepdims=True)
+        fallback = length[:, 0] <= tol.zero
+        d = np.where(fallback[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
+        return d, _box_face(d), undefined | fallback
+    inv = np.linalg.inv(surface.matrix)
+    o_local = origin @ inv[:3, :3].T + inv[:3, 3]
+    d_local = direction @ inv[:3, :3].T
+    q, missed = _exit_point(surface.kind, o_local, d_local, tol)
+    missed |= undefined
+    return q, _box_face(q), missed
+
+
+def _intermediate(surface, p, centroid, tol):
+    """The intermediate surface's own normal line through each point."""
+    if surface.infinite:
+        # A sphere at infinity: its normal lines all pass through the object, so the
+        # direction from the centroid stands for them.
+        d = p - centroid
+        length = np.linalg.norm(d, axis=1, keepdims=True)
+        missed = length[:, 0] <= tol.zero
+        d = np.where(missed[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
+        return d, _box_face(d), missed
+    inv = np.linalg.inv(surface.matrix)
+    o = p @ inv[:3, :3].T + inv[:3, 3]
+    kind = surface.kind
+    missed = np.zeros(len(o), dtype=bool)
+    if kind == "SPHERE":
+        r = np.linalg.norm(o, axis=1, keepdims=True)
+        missed = r[:, 0] <= tol.zero
+        q = np.where(missed[:, None], [0.0, 1.0, 0.0], o / np.maximum(r, 1e-300))
+    elif kind == "CYLINDER":
+        r = np.hypot(o[:, 0], o[:, 1])[:, None]
+        missed = (r[:, 0] <= tol.zero) | (np.abs(o[:, 2]) > 1.0)
+        xy = np.where(r > tol.zero, o[:, :2] / np.maximum(r, 1e-300), [0.0, 1.0])
+        q = np.column_stack([xy, np.clip(o[:, 2], -1.0, 1.0)])
+    elif kind == "BOX":
+        axis = np.argmax(np.abs(o), axis=1)
+        q = np.clip(o, -1.0, 1.0)
+        rows = np.arange(len(o))
+        q[rows, axis] = np.where(o[rows, axis] >= 0, 1.0, -1.0)
+        missed = np.any(np.abs(o) > 1.0, axis=1)
+    else:  # PLANE
+        q = np.column_stack([np.clip(o[:, 0], -1, 1), np.clip(o[:, 1], -1, 1), np.zeros(len(o))])
+        missed = (np.abs(o[:, 0]) > 1) | (np.abs(o[:, 1]) > 1)
+    return q, _box_face(q), missed
+
+
+def _exit_point(kind, o, d, tol):
+    """Where the line ``o + t d`` leaves the unit surface (largest t > 0), with fallbacks."""
+    k = len(o)
+    t = np.full(k, np.nan)
+    if kind == "SPHERE":
+        a = np.einsum("ij,ij->i", d, d)
+        b = np.einsum("ij,ij->i", o, d)
+        cc = np.einsum("ij,ij->i", o, o) - 1.0
+        disc = b * b - a * cc
+        ok = (a > tol.zero) & (disc >= 0)
+        root = (-b + np.sqrt(np.where(ok, disc, 0.0))) / np.where(ok, a, 1.0)
+        t = np.where(ok & (root > 0), root, np.nan)
+    elif kind == "CYLINDER":
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]
+        cc = o[:, 0] ** 2 + o[:, 1] ** 2 - 1.0
+        disc = b * b - a * cc
+        ok = (a > tol.zero) & (disc >= 0)
+        root = (-b + np.sqrt(np.where(ok, disc, 0.0))) / np.where(ok, a, 1.0)
+        t = np.where(ok & (root > 0), root, np.nan)
+    elif kind == "BOX":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = np.where(d > 0, 1.0, -1.0)
+            ts = np.where(np.abs(d) > tol.zero, (bound - o) / d, np.inf)
+        root = ts.min(axis=1)
+        t = np.where(np.isfinite(root) & (root > 0), root, np.nan)
+    else:  # PLANE
+        ok = np.abs(d[:, 2]) > tol.zero
+        root = -o[:, 2] / np.where(ok, d[:, 2], 1.0)
+        t = np.where(ok & (root > 0), root, np.nan)
+    hit = np.isfinite(t)
+    q = o + np.where(hit, t, 0.0)[:, None] * d
+    missed = ~hit
+    if kind == "CYLINDER":
+        missed |= hit & (np.abs(q[:, 2]) > 1.0 + tol.clip)
+    elif kind == "PLANE":
+        missed |= hit & ((np.abs(q[:, 0]) > 1.0 + tol.clip) | (np.abs(q[:, 1]) > 1.0 + tol.clip))
+    # Fallback for a miss: the nearest point of the surface to the line's origin.
+    fallback, _, _ = _intermediate(Surface(kind, np.eye(4)), np.where(hit[:, None], q, o), np.zeros(3), tol)
+    q = np.where(missed[:, None], fallback, q)
+    if kind == "BOX":
+        q = np.clip(q, -1.0, 1.0)
+    return q, missed
+
+
+def _box_face(q):
+    """0..5 for the +x, -x, +y, -y, +z, -z face nearest each point's direction."""
+    axis = np.argmax(np.abs(q), axis=1)
+    negative = np.take_along_axis(q, axis[:, None], axis=1)[:, 0] < 0
+    return axis * 2 + negative.astype(np.int64)
+
+
+def corner_uvs(kind, q, face_axis, corner_face, n_faces, projection="EQUIRECTANGULAR",
+               mercator_limit_deg=85.0, tol: Tolerance = TOL):
+    """Per-corner UVs with seams and poles handled as Blender's own sphere projection does.
+
+    Parameters
+    ----------
+    q : (c, 3) float64
+        Each corner's point on the unit surface (from :func:`o_map`).
+    face_axis : (c,) int64
+    corner_face : (c,) int64
+        The face each corner belongs to.
+    n_faces : int
+
+    Returns
+    -------
+    (c, 2) float64
+        A face that straddles the u wrap gets continuous u (its low corners shifted by
+        one), and a corner on the axis (a pole) takes the mean u of its face's other
+        corners, so no face is smeared across the texture or pinched to a point.
+    """
+    uv = s_map(kind, q, face_axis, projection, mercator_limit_deg)
+    if kind not in ("SPHERE", "CYLINDER"):
+        return uv
+    u = uv[:, 0]
+    pole = np.hypot(q[:, 0], q[:, 1]) <= 1e-9 * np.maximum(np.linalg.norm(q, axis=1), 1e-300)
+    valid = ~pole
+    lo = np.full(n_faces, np.inf)
+    hi = np.full(n_faces, -np.inf)
+    np.minimum.at(lo, corner_face[valid], u[valid])
+    np.maximum.at(hi, corner_face[valid], u[valid])
+    wraps = (hi - lo) > 0.5
+    u = np.where(valid & wraps[corner_face] & (u < 0.5), u + 1.0, u)
+    total = np.bincount(corner_face[valid], weights=u[valid], minlength=n_faces)
+    count = np.bincount(corner_face[valid], minlength=n_faces)
+    mean = np.divide(total, count, out=np.zeros(n_faces), where=count > 0)
+    u = np.where(pole, mean[corner_face], u)
+    return np.column_stack([u, uv[:, 1]])
