@@ -110,8 +110,7 @@ def test_seams_get_continuous_u_and_poles_take_their_neighbours_u():
     q = np.array([[-0.1, -1.0, 0.0], [0.1, -1.0, 0.0], [0.0, -1.0, 0.1],
                   [0.0, 0.0, 1.0], [0.5, 0.5, 0.7], [-0.5, 0.5, 0.7]])
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    corner_face = np.array([0, 0, 0, 1, 1, 1])
-    uv = corner_uvs("SPHERE", q, np.zeros(6, int), corner_face, 2)
+    uv = corner_uvs("SPHERE", q, np.zeros(6, int), np.array([0, 3]))
     assert np.ptp(uv[:3, 0]) < 0.1  # not smeared across the texture
     plain = s_map("SPHERE", q)
     assert uv[3, 0] == pytest.approx(plain[4:, 0].mean())

@@ -167,7 +167,7 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         undefined |= n_len[:, 0] <= tol.zero
     elif kind == "CENTROID":
         origin, direction = np.broadcast_to(c, p.shape), p - c
-        undefined |= np.linalg.norm(direction, axis=1) <= tol.zero * max(1.0, float(np.abs(p).max(initial=1.0)))
+        undefined |= np.einsum("ij,ij->i", direction, direction) <= (tol.zero * max(1.0, float(np.abs(c).max()))) ** 2
     elif kind == "INTERMEDIATE":
         return _intermediate(surface, p, c, tol)
     else:
@@ -259,9 +259,10 @@ def _exit_point(kind, o, d, tol):
         missed |= hit & (np.abs(q[:, 2]) > 1.0 + tol.clip)
     elif kind == "PLANE":
         missed |= hit & ((np.abs(q[:, 0]) > 1.0 + tol.clip) | (np.abs(q[:, 1]) > 1.0 + tol.clip))
-    # Fallback for a miss: the nearest point of the surface to the line's origin.
-    fallback, _, _ = _intermediate(Surface(kind, np.eye(4)), np.where(hit[:, None], q, o), np.zeros(3), tol)
-    q = np.where(missed[:, None], fallback, q)
+    if missed.any():
+        # Fallback for a miss: the nearest point of the surface to the line's origin.
+        fallback, _, _ = _intermediate(Surface(kind, np.eye(4)), o[missed], np.zeros(3), tol)
+        q[missed] = fallback
     if kind == "BOX":
         q = np.clip(q, -1.0, 1.0)
     return q, missed
@@ -269,23 +270,23 @@ def _exit_point(kind, o, d, tol):
 
 def _box_face(q):
     """0..5 for the +x, -x, +y, -y, +z, -z face nearest each point's direction."""
-    axis = np.argmax(np.abs(q), axis=1)
+    ax, ay, az = np.abs(q[:, 0]), np.abs(q[:, 1]), np.abs(q[:, 2])
+    axis = np.where((ax >= ay) & (ax >= az), 0, np.where(ay >= az, 1, 2))
     negative = np.take_along_axis(q, axis[:, None], axis=1)[:, 0] < 0
     return axis * 2 + negative.astype(np.int64)
 
 
-def corner_uvs(kind, q, face_axis, corner_face, n_faces, projection="EQUIRECTANGULAR",
+def corner_uvs(kind, q, face_axis, face_start, projection="EQUIRECTANGULAR",
                mercator_limit_deg=85.0, tol: Tolerance = TOL):
     """Per-corner UVs with seams and poles handled as Blender's own sphere projection does.
 
     Parameters
     ----------
     q : (c, 3) float64
-        Each corner's point on the unit surface (from :func:`o_map`).
+        Each corner's point on the unit surface (from :func:`o_map`), face after face.
     face_axis : (c,) int64
-    corner_face : (c,) int64
-        The face each corner belongs to.
-    n_faces : int
+    face_start : (f,) int64
+        Index of each face's first corner (faces are contiguous runs of corners).
 
     Returns
     -------
@@ -295,19 +296,22 @@ def corner_uvs(kind, q, face_axis, corner_face, n_faces, projection="EQUIRECTANG
         corners, so no face is smeared across the texture or pinched to a point.
     """
     uv = s_map(kind, q, face_axis, projection, mercator_limit_deg)
-    if kind not in ("SPHERE", "CYLINDER"):
+    if kind not in ("SPHERE", "CYLINDER") or len(q) == 0:
         return uv
+    face_start = np.asarray(face_start, dtype=np.int64)
+    sizes = np.diff(np.append(face_start, len(q)))
+    corner_face = np.repeat(np.arange(len(face_start)), sizes)
     u = uv[:, 0]
-    pole = np.hypot(q[:, 0], q[:, 1]) <= 1e-9 * np.maximum(np.linalg.norm(q, axis=1), 1e-300)
-    valid = ~pole
-    lo = np.full(n_faces, np.inf)
-    hi = np.full(n_faces, -np.inf)
-    np.minimum.at(lo, corner_face[valid], u[valid])
-    np.maximum.at(hi, corner_face[valid], u[valid])
+    rxy2 = q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]
+    pole = rxy2 <= 1e-18 * np.maximum(rxy2 + q[:, 2] * q[:, 2], 1e-300)
+    # Faces are runs of corners, so per-face extremes are reductions over those runs.
+    lo = np.minimum.reduceat(np.where(pole, np.inf, u), face_start)
+    hi = np.maximum.reduceat(np.where(pole, -np.inf, u), face_start)
     wraps = (hi - lo) > 0.5
-    u = np.where(valid & wraps[corner_face] & (u < 0.5), u + 1.0, u)
-    total = np.bincount(corner_face[valid], weights=u[valid], minlength=n_faces)
-    count = np.bincount(corner_face[valid], minlength=n_faces)
-    mean = np.divide(total, count, out=np.zeros(n_faces), where=count > 0)
-    u = np.where(pole, mean[corner_face], u)
+    u = np.where(~pole & wraps[corner_face] & (u < 0.5), u + 1.0, u)
+    if pole.any():
+        total = np.add.reduceat(np.where(pole, 0.0, u), face_start)
+        count = np.add.reduceat((~pole).astype(np.float64), face_start)
+        mean = np.divide(total, count, out=np.zeros(len(face_start)), where=count > 0)
+        u = np.where(pole, mean[corner_face], u)
     return np.column_stack([u, uv[:, 1]])

@@ -64,6 +64,7 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         import numpy as np
 
         from ..core.errors import UmbraError
+        from ..core.projection import apply_homogeneous
         from ..core.texture_map import Surface, corner_uvs, enclosing_surface, environment_u, o_map
         from ..scene_read import matrix_to_numpy
         eye = None
@@ -83,10 +84,12 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         try:
             for obj in _selected_meshes(context):
                 mesh = obj.data
-                positions, corner_vert, corner_face, normals = _corner_arrays(mesh)
+                need_normals = self.o_map in ('NORMAL', 'REFLECTION')
+                positions, corner_vert, face_start, normals = _corner_arrays(mesh, need_normals)
                 matrix = matrix_to_numpy(obj.matrix_world)
-                points = positions[corner_vert] @ matrix[:3, :3].T + matrix[:3, 3]
-                world_normals = normals @ np.linalg.inv(matrix[:3, :3])
+                points = apply_homogeneous(matrix[:3], positions)[corner_vert]
+                # Normals take the inverse transpose, so a squashed object keeps them normal.
+                world_normals = normals @ np.linalg.inv(matrix[:3, :3]) if need_normals else points
                 if self.surface == 'INFINITE':
                     surface = Surface(self.s_map, None, True)
                 elif surface_obj is not None:
@@ -95,8 +98,7 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
                     surface = enclosing_surface(self.s_map, positions, matrix, self.factor)
                 centroid = (positions.mean(axis=0) @ matrix[:3, :3].T + matrix[:3, 3]) if len(positions) else np.zeros(3)
                 q, axis, missed = o_map(self.o_map, surface, points, world_normals, centroid, eye)
-                uv = corner_uvs(self.s_map, q, axis, corner_face, len(mesh.polygons), self.projection,
-                                self.mercator_limit)
+                uv = corner_uvs(self.s_map, q, axis, face_start, self.projection, self.mercator_limit)
                 if self.environment_u:
                     uv[:, 0] = environment_u(uv[:, 0])
                 layer = mesh.uv_layers.get(name) or mesh.uv_layers.new(name=name)
@@ -114,20 +116,32 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         return {'FINISHED'}
 
 
-def _corner_arrays(mesh):
-    """``(positions (n, 3), corner_vert (c,), corner_face (c,), corner normals (c, 3))``."""
+def _corner_arrays(mesh, need_normals):
+    """``(positions (n, 3), corner_vert (c,), face_start (f,), corner normals (c, 3) or None)``,
+    through the raw attribute arrays where Blender has them."""
     import numpy as np
-    n, c, f = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
-    positions = np.empty(n * 3)
-    mesh.vertices.foreach_get("co", positions)
-    corner_vert = np.empty(c, dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corner_vert)
-    totals = np.empty(f, dtype=np.int32)
-    mesh.polygons.foreach_get("loop_total", totals)
-    normals = np.empty(c * 3)
-    mesh.corner_normals.foreach_get("vector", normals)
-    return (positions.reshape(-1, 3), corner_vert.astype(np.int64),
-            np.repeat(np.arange(f), totals), normals.reshape(-1, 3))
+
+    from ..scene_read import _attribute
+    positions = _attribute(mesh, "position", np.float32, 3)
+    if positions is None:
+        positions = np.empty(len(mesh.vertices) * 3)
+        mesh.vertices.foreach_get("co", positions)
+    corner_vert = _attribute(mesh, ".corner_vert", np.int32)
+    if corner_vert is None:
+        corner_vert = np.empty(len(mesh.loops), dtype=np.int32)
+        mesh.loops.foreach_get("vertex_index", corner_vert)
+    n_faces = len(mesh.polygons)
+    if len(corner_vert) == 3 * n_faces:
+        face_start = np.arange(0, len(corner_vert), 3)
+    else:
+        face_start = np.empty(n_faces, dtype=np.int32)
+        mesh.polygons.foreach_get("loop_start", face_start)
+    normals = None
+    if need_normals:
+        normals = np.empty(len(corner_vert) * 3, dtype=np.float32)
+        mesh.corner_normals.foreach_get("vector", normals)
+        normals = normals.reshape(-1, 3).astype(np.float64)
+    return positions.reshape(-1, 3).astype(np.float64), corner_vert.astype(np.int64), face_start, normals
 
 
 class UMBRA_OT_texture_material(bpy.types.Operator):
