@@ -49,10 +49,53 @@ def occluders():
     return scene
 
 
+def textured():
+    """Two-part texture mapping (lesson section 1.4): a sphere, a cylinder, a cube and a
+    non-convex Suzanne, a camera, and an equirectangular environment image made here."""
+    import bpy
+    import numpy as np
+    scene = sb.empty_scene()
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=0.9, location=(-1.5, 0.0, 1.0))
+    bpy.ops.object.shade_smooth()
+    bpy.context.active_object.name = "Sphere"
+    bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=0.7, depth=1.8, location=(0.5, 1.2, 0.9))
+    bpy.context.active_object.name = "Cylinder"
+    bpy.ops.mesh.primitive_cube_add(size=1.3, location=(1.6, -0.8, 0.65), rotation=(0.0, 0.0, 0.5))
+    bpy.context.active_object.name = "Cube"
+    bpy.ops.mesh.primitive_monkey_add(size=1.3, location=(-0.2, -1.4, 1.0), rotation=(0.3, 0.0, -0.4))
+    bpy.ops.object.shade_smooth()
+    bpy.context.active_object.name = "Suzanne"
+    for obj in scene.objects:
+        obj.select_set(False)
+    sb.camera(scene, (0.0, -7.0, 4.0), (0.0, 0.0, 0.9), lens=32.0)
+    # An equirectangular environment: sky above, ground below, a meridian stripe and a
+    # grid so that a reflection's orientation can be read.
+    h, w = 256, 512
+    v, u = np.mgrid[0:h, 0:w]
+    lat = (v + 0.5) / h
+    sky = np.stack([0.3 + 0.5 * lat, 0.5 + 0.4 * lat, np.full_like(lat, 0.95)], -1)
+    ground = np.stack([0.35 * np.ones_like(lat), 0.25 * np.ones_like(lat), 0.15 * np.ones_like(lat)], -1)
+    rgb = np.where((lat > 0.5)[..., None], sky, ground)
+    grid = ((u % 32) < 2) | ((v % 32) < 2)
+    rgb[grid] *= 0.4
+    rgb[(u > w * 0.49) & (u < w * 0.51)] = (0.9, 0.1, 0.1)
+    image = bpy.data.images.new("Umbra Environment", w, h, float_buffer=True)
+    image.pixels.foreach_set(np.concatenate([rgb, np.ones((h, w, 1))], -1).astype(np.float32).ravel())
+    image.pack()
+    world = bpy.data.worlds.new("Umbra Environment")
+    scene.world = world
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = image
+    world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    sb.sun(scene, "Sun", 50.0, -30.0)
+    return scene
+
+
 BUILTIN = {
     "sphere_on_plane": sphere_on_plane,
     "two_polygons": two_polygons,
     "occluders": occluders,
+    "textured": textured,
 }
 
 
@@ -71,6 +114,8 @@ def build(names=None, if_missing=False):
             continue
         BUILTIN[name]()
         bpy.ops.wm.save_as_mainfile(filepath=path, compress=True, check_existing=False)
+        if os.path.exists(path + "1"):
+            os.remove(path + "1")  # Blender's backup of the file it replaced
         written.append(path)
     return written
 
