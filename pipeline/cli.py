@@ -33,6 +33,11 @@ def _parser():
     w.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="override the render size")
     w.add_argument("--map-resolutions", default="256,512,1024,2048,4096", help="comma-separated map sizes")
 
+    t = sub.add_parser("texture", help="baked texture mappings against the exact ones, per pixel")
+    t.add_argument("scene", help="a .blend path or a built-in scene name (textured)")
+    t.add_argument("--out", required=True, help="folder for texture.json, texture.md and the charts")
+    t.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="render size (default 160 120)")
+
     e = sub.add_parser("extension", help="build the installable extension zip")
     e.add_argument("--out", default="dist", help="folder for umbra-<version>.zip")
     return p
@@ -57,6 +62,13 @@ def main(argv=None):
             methods = args.methods.split(",") if args.methods else None
             compare(args.scene, args.out, methods, args.resolution, args.samples)
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
+        elif args.command == "texture":
+            from .texture import format_table as texture_table, texture_report
+            result = texture_report(args.scene, args.out, args.resolution)
+            from .texture import format_blender
+            print(texture_table(result["pairs"]))
+            print(format_blender(result["blender"]))
+            print(f"report: {os.path.abspath(args.out)}")
         elif args.command == "sweep":
             from .sweep import format_table, sweep_shadow_map
             result = sweep_shadow_map(args.scene, args.out, args.resolution,

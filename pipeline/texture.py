@@ -1,0 +1,287 @@
+"""``python -m pipeline texture SCENE --out DIR``: every baked (S, O) UV layer against the
+exact mapping, per pixel, rendered with Cycles; and how fine a mesh each mapping needs."""
+import json
+import os
+import tempfile
+import time
+
+import numpy as np
+
+#: UV errors are given in texels of a texture this size.
+TEXELS = 1024
+
+
+def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), objects=None, s_maps=None,
+                   o_maps=None, log=print):
+    """Bake every (S, O) pair on every mesh of the scene and score it; write texture.json,
+    texture.md, charts and a few UV images into ``out_dir``.  Returns the result dict.
+
+    ``objects``, ``s_maps`` and ``o_maps`` narrow the run (names), for quick checks.
+    """
+    import bpy
+
+    from addon import scene_read
+    from addon.core.texture_map import O_MAPS, S_MAPS
+
+    from . import scenes
+    from .blender_env import ensure_addon
+    ensure_addon()
+    name = scenes.load(scene_arg)
+    scene = bpy.context.scene
+    size = tuple(size) if size else (160, 120)
+    os.makedirs(out_dir, exist_ok=True)
+    meshes = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH' and (not objects or o.name in objects)]
+    rows, blender = [], []
+    for obj in meshes:
+        blender += blender_agreement(bpy, scene, obj)
+        for s_map in s_maps or S_MAPS:
+            for o_map in o_maps or O_MAPS:
+                rows.append(_score_pair(bpy, scene, obj, s_map, o_map, size, out_dir))
+                log(f"[{name}] {obj.name} {s_map} {o_map}: mean {rows[-1]['mean_texels']:.2f}, "
+                    f"p99 {rows[-1]['p99_texels']:.2f} texels")
+    levels_rows = _subdivision_sweep(bpy, scene, levels, size, o_maps or O_MAPS, log)
+    result = {"scene": name, "resolution": list(size), "texels": TEXELS, "pairs": rows, "levels": levels_rows,
+              "blender": blender}
+    with open(os.path.join(out_dir, "texture.json"), "w", encoding="utf-8") as f:
+        json.dump(result, f, indent=2)
+    with open(os.path.join(out_dir, "texture.md"), "w", encoding="utf-8") as f:
+        f.write(format_table(rows) + "\n\n" + format_blender(blender) + "\n")
+    _charts(out_dir, result)
+    return result
+
+
+def _score_pair(bpy, scene, obj, s_map, o_map, size, out_dir):
+    for other in scene.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+    start = time.perf_counter()
+    bpy.ops.umbra.bake_uv(s_map=s_map, o_map=o_map)
+    seconds = time.perf_counter() - start
+    from addon.operators.bake_uv import layer_name
+    layer = layer_name(s_map, o_map)
+    baked, seen = render_uv(bpy, scene, obj, layer, size)
+    exact, covered = exact_uv(bpy, scene, obj, s_map, o_map, size)
+    both = seen & covered
+    err = uv_error(baked[both], exact[both])
+    obj.data.uv_layers.remove(obj.data.uv_layers[layer])
+    if s_map == "SPHERE" and o_map in ("NORMAL", "REFLECTION") and obj.name == "Sphere":
+        from .images import write_png
+        for tag, uv in (("baked", baked), ("exact", exact)):
+            img = np.zeros(baked.shape[:2] + (3,), np.uint8)
+            img[both, 0] = (np.mod(uv[both, 0], 1.0) * 255).astype(np.uint8)
+            img[both, 1] = (np.clip(uv[both, 1], 0, 1) * 255).astype(np.uint8)
+            write_png(os.path.join(out_dir, f"uv_{obj.name}_{s_map}_{o_map}_{tag}.png"), img)
+    return {"object": obj.name, "s_map": s_map, "o_map": o_map, "corners": len(obj.data.loops),
+            "bake_seconds": round(seconds, 5), "pixels": int(both.sum()),
+            "mean_texels": round(float(err.mean()) if len(err) else 0.0, 4),
+            "p99_texels": round(float(np.percentile(err, 99)) if len(err) else 0.0, 4)}
+
+
+def uv_error(a, b):
+    """Per-pixel UV distance in texels of a TEXELS texture, u taken modulo 1."""
+    du = np.abs(np.mod(a[:, 0] - b[:, 0] + 0.5, 1.0) - 0.5)
+    dv = np.abs(a[:, 1] - b[:, 1])
+    return np.hypot(du, dv) * TEXELS
+
+
+def render_uv(bpy, scene, obj, layer, size):
+    """Cycles' view of ``obj`` alone with its UV layer ``layer`` as emission colour:
+    ``(uv (h, w, 2), seen (h, w) bool)``, top row first."""
+    from .reference import temporarily
+    mat = bpy.data.materials.new("Umbra UV probe")
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out, emit, uvmap = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeUVMap")
+    uvmap.uv_map = layer
+    links.new(uvmap.outputs["UV"], emit.inputs["Color"])
+    links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    width, height = size
+    cycles, render = scene.cycles, scene.render
+    settings = [(render, "engine", 'CYCLES'), (render, "resolution_x", width), (render, "resolution_y", height),
+                (render, "resolution_percentage", 100), (render, "film_transparent", True),
+                (cycles, "samples", 1), (cycles, "pixel_filter_type", 'BOX'), (cycles, "filter_width", 0.01),
+                (cycles, "use_denoising", False), (cycles, "use_adaptive_sampling", False),
+                (scene.view_layers[0], "material_override", mat),
+                (scene.view_settings, "view_transform", 'Standard'), (scene.view_settings, "look", 'None'),
+                (render.image_settings, "file_format", 'OPEN_EXR'), (render.image_settings, "color_depth", '32'),
+                (render.image_settings, "color_mode", 'RGBA')]
+    settings += [(o, "hide_render", o != obj) for o in scene.objects if o.type != 'CAMERA']
+    with tempfile.TemporaryDirectory(prefix="umbra_uv_") as tmp, temporarily(settings):
+        path = os.path.join(tmp, "uv.exr")
+        with temporarily([(render, "filepath", path)]):
+            bpy.ops.render.render(write_still=True)
+        image = bpy.data.images.load(path)
+        px = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(px)
+        bpy.data.images.remove(image)
+    bpy.data.materials.remove(mat)
+    px = px.reshape(height, width, 4)[::-1]
+    return px[..., :2].astype(np.float64), px[..., 3] > 0.5
+
+
+def exact_uv(bpy, scene, obj, s_map, o_map, size):
+    """The mapping evaluated exactly at each pixel's surface point (Umbra's rasterizer gives
+    the point and its face; the normal is the corner normals' barycentric blend)."""
+    from addon import scene_read
+    from addon.core.projection import apply_homogeneous
+    from addon.core.raster import rasterize, to_clip
+    from addon.core.texture_map import enclosing_surface, o_map as o_mapping, s_map as s_mapping
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    mesh = obj.data
+    mesh.calc_loop_triangles()
+    n_tri = len(mesh.loop_triangles)
+    tri_loops = np.empty(n_tri * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("loops", tri_loops)
+    tri_loops = tri_loops.reshape(-1, 3)
+    corner_vert = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corner_vert)
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    normals = np.empty(len(mesh.loops) * 3)
+    mesh.corner_normals.foreach_get("vector", normals)
+    normals = normals.reshape(-1, 3)
+    matrix = scene_read.matrix_to_numpy(obj.matrix_world)
+    world = apply_homogeneous(matrix[:3], co)
+    faces = corner_vert[tri_loops]
+    cam = scene_read.camera_matrix(scene, depsgraph, size)
+    raster = rasterize(to_clip(cam, world), faces, size[0], size[1])
+    covered = raster.covered
+    rows, cols = np.nonzero(covered)
+    ndc = np.column_stack([(cols + 0.5) / size[0] * 2 - 1, 1 - (rows + 0.5) / size[1] * 2, raster.depth[rows, cols]])
+    p = apply_homogeneous(np.linalg.inv(cam), ndc)
+    p = p[:, :3] / p[:, 3:]
+    tri = raster.face[rows, cols]
+    a, b, c = world[faces[tri, 0]], world[faces[tri, 1]], world[faces[tri, 2]]
+    n_face = np.cross(b - a, c - a)
+    area = np.einsum("ij,ij->i", n_face, n_face)
+    w1 = np.einsum("ij,ij->i", np.cross(p - a, c - a), n_face) / area
+    w2 = np.einsum("ij,ij->i", np.cross(b - a, p - a), n_face) / area
+    w0 = 1.0 - w1 - w2
+    corner_n = normals[tri_loops[tri]]
+    n = w0[:, None] * corner_n[:, 0] + w1[:, None] * corner_n[:, 1] + w2[:, None] * corner_n[:, 2]
+    n = n @ np.linalg.inv(matrix[:3, :3])
+    surface = enclosing_surface(s_map, co, matrix, 1.1)
+    centroid = apply_homogeneous(matrix[:3], co.mean(axis=0)[None])[0]
+    eye = scene_read.matrix_to_numpy(scene.camera.matrix_world)[:3, 3]
+    q, axis, _ = o_mapping(o_map, surface, p, n, centroid, eye)
+    uv = np.zeros(covered.shape + (2,))
+    uv[rows, cols] = s_mapping(s_map, q, axis)
+    return uv, covered
+
+
+def _subdivision_sweep(bpy, scene, levels, size, o_maps, log):
+    """UV error and bake seconds of SPHERE with each O mapping on ever finer UV spheres."""
+    from . import scene_build as sb
+    rows = []
+    for segments in levels:
+        obj = sb.uv_sphere(scene, f"Probe {segments}", segments, max(3, segments // 2), 0.9, (0.0, 0.0, 1.0))
+        for o_map in o_maps:
+            row = _score_pair(bpy, scene, obj, "SPHERE", o_map, size, tempfile.gettempdir())
+            row["segments"] = segments
+            rows.append(row)
+        log(f"subdivision {segments}: " + ", ".join(f"{r['o_map']} {r['mean_texels']:.2f}"
+                                                   for r in rows[-len(o_maps):]))
+        mesh = obj.data
+        bpy.data.objects.remove(obj)
+        bpy.data.meshes.remove(mesh)
+    return rows
+
+
+#: Blender's own UV projections and the Umbra S mapping each implements.
+BLENDER_OPS = (("sphere_project", "SPHERE"), ("cylinder_project", "CYLINDER"), ("cube_project", "BOX"))
+
+
+def blender_agreement(bpy, scene, obj):
+    """Blender's uv.sphere_project, cylinder_project and cube_project on ``obj`` against
+    Umbra's CENTROID and INTERMEDIATE bakes of the same S mapping: seconds (the operator,
+    and with the edit-mode round trip a script needs) and UV agreement per corner."""
+    from addon.operators.bake_uv import layer_name
+    rows = []
+    for op_name, s_map in BLENDER_OPS:
+        mesh = obj.data
+        if len(mesh.uv_layers) >= 7:
+            break
+        for other in scene.objects:
+            other.select_set(other == obj)
+        bpy.context.view_layer.objects.active = obj
+        # Edit mode rebuilds the mesh's layers: keep names, not references, across it.
+        theirs_name = f"blender {op_name}"
+        mesh.uv_layers.active = mesh.uv_layers.new(name=theirs_name)
+        start = time.perf_counter()
+        bpy.ops.object.mode_set(mode='EDIT')
+        bpy.ops.mesh.select_all(action='SELECT')
+        op_start = time.perf_counter()
+        kwargs = {"correct_aspect": False, "clip_to_bounds": False, "scale_to_bounds": False}
+        if op_name != "cube_project":
+            kwargs.update(direction='ALIGN_TO_OBJECT', align='POLAR_ZX')
+        getattr(bpy.ops.uv, op_name)(**kwargs)
+        op_seconds = time.perf_counter() - op_start
+        bpy.ops.object.mode_set(mode='OBJECT')
+        total = time.perf_counter() - start
+        mesh = obj.data
+        theirs = _uv_of(mesh, theirs_name)
+        for o_map in ("CENTROID", "INTERMEDIATE"):
+            start = time.perf_counter()
+            bpy.ops.umbra.bake_uv(s_map=s_map, o_map=o_map)
+            ours_seconds = time.perf_counter() - start
+            ours = _uv_of(mesh, layer_name(s_map, o_map))
+            mesh.uv_layers.remove(mesh.uv_layers[layer_name(s_map, o_map)])
+            err = uv_error(ours, theirs)
+            rows.append({"object": obj.name, "blender": op_name, "s_map": s_map, "o_map": o_map,
+                         "corners": len(mesh.loops), "blender_seconds": round(op_seconds, 5),
+                         "blender_seconds_with_edit_mode": round(total, 5), "umbra_seconds": round(ours_seconds, 5),
+                         "median_texels": round(float(np.median(err)), 4),
+                         "p99_texels": round(float(np.percentile(err, 99)), 4)})
+        mesh.uv_layers.remove(mesh.uv_layers[theirs_name])
+    return rows
+
+
+def _uv_of(mesh, name):
+    layer = mesh.uv_layers[name]
+    uv = np.empty(len(layer.data) * 2)
+    layer.data.foreach_get("uv", uv)
+    return uv.reshape(-1, 2)
+
+
+def format_blender(rows):
+    lines = ["| object | Blender operator | Umbra S | Umbra O | corners | Blender s | with edit mode s | Umbra s | "
+             "median texels | p99 texels |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['object']} | uv.{r['blender']} | {r['s_map']} | {r['o_map']} | {r['corners']} | "
+                     f"{r['blender_seconds']:.4f} | {r['blender_seconds_with_edit_mode']:.4f} | "
+                     f"{r['umbra_seconds']:.4f} | {r['median_texels']:.3f} | {r['p99_texels']:.3f} |")
+    return "\n".join(lines)
+
+
+def format_table(rows):
+    lines = ["| object | S | O | corners | bake s | pixels | mean texels | p99 texels |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['object']} | {r['s_map']} | {r['o_map']} | {r['corners']} | {r['bake_seconds']:.4f} | "
+                     f"{r['pixels']} | {r['mean_texels']:.2f} | {r['p99_texels']:.2f} |")
+    return "\n".join(lines)
+
+
+def _charts(out_dir, result):
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    levels = result["levels"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    for o_map in sorted({r["o_map"] for r in levels}):
+        sel = [r for r in levels if r["o_map"] == o_map]
+        axes[0].plot([r["corners"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
+        axes[1].plot([r["bake_seconds"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
+    for ax, label in ((axes[0], "mesh corners (UV sphere, finer to the right)"), (axes[1], "bake seconds")):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel(f"mean UV error (texels of {TEXELS}^2)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{result['scene']}: SPHERE mapping, baked against exact")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "error_vs_subdivision.png"))
+    plt.close(fig)
