@@ -67,3 +67,48 @@ def format_table(rows):
 
 
 
+
+
+def bench_texture(corner_counts, out=None, log=print):
+    """Bake seconds of SPHERE with each O mapping against Blender's uv.sphere_project on the
+    same mesh in the same run (the operator alone, and with the edit-mode round trip)."""
+    import time
+
+    import bpy
+
+    from addon.core.texture_map import O_MAPS
+    rows = []
+    for corners in corner_counts:
+        segments = max(4, int(round(math.sqrt(corners / 3.0))))
+        scene = sb.empty_scene()
+        obj = sb.uv_sphere(scene, "Ball", segments, max(3, segments // 2), 1.0, (0, 0, 0))
+        sb.camera(scene, (0, -6, 2), (0, 0, 0))
+        for o in scene.objects:
+            o.select_set(o == obj)
+        bpy.context.view_layer.objects.active = obj
+        row = {"corners": len(obj.data.loops)}
+        for o_map in O_MAPS:
+            start = time.perf_counter()
+            bpy.ops.umbra.bake_uv(s_map='SPHERE', o_map=o_map)
+            row[o_map] = round(time.perf_counter() - start, 4)
+            obj.data.uv_layers.remove(obj.data.uv_layers[-1])
+        start = time.perf_counter()
+        bpy.ops.object.mode_set(mode='EDIT')
+        bpy.ops.mesh.select_all(action='SELECT')
+        op = time.perf_counter()
+        bpy.ops.uv.sphere_project(direction='ALIGN_TO_OBJECT', align='POLAR_ZX', correct_aspect=False,
+                                  clip_to_bounds=False, scale_to_bounds=False)
+        row["blender_op"] = round(time.perf_counter() - op, 4)
+        bpy.ops.object.mode_set(mode='OBJECT')
+        row["blender_with_edit_mode"] = round(time.perf_counter() - start, 4)
+        rows.append(row)
+    head = f"{'corners':>10}" + "".join(f"{o:>14}" for o in O_MAPS) + f"{'Blender op':>12}{'+edit mode':>12}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['corners']:>10}" + "".join(f"{r[o]:>14.4f}" for o in O_MAPS)
+                     + f"{r['blender_op']:>12.4f}{r['blender_with_edit_mode']:>12.4f}")
+    log("\n".join(lines))
+    if out:
+        with open(out, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=2)
+    return rows

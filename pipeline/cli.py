@@ -25,6 +25,9 @@ def _parser():
     b.add_argument("--methods", default="ground_plane,shadow_volume,shadow_map",
                    help="comma-separated method names")
     b.add_argument("--out", help="also write the table as JSON here")
+    b.add_argument("--texture", action="store_true",
+                   help="time texture bakes against Blender's uv.sphere_project instead")
+    b.add_argument("--corners", default="10000,100000,1000000", help="mesh sizes for --texture")
 
     w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")
     w.add_argument("method", choices=["shadow_map"])
@@ -76,7 +79,10 @@ def main(argv=None):
             print(format_table(result["rows"]))
             print(f"charts: {os.path.abspath(args.out)}")
         elif args.command == "bench":
-            from .bench import bench
+            from .bench import bench, bench_texture
+            if args.texture:
+                bench_texture([int(float(c)) for c in args.corners.split(",")], args.out)
+                return 0
             bench([int(float(t)) for t in args.triangles.split(",")], tuple(args.resolution), args.out,
                   tuple(args.methods.split(",")))
     except UmbraError as err:
