@@ -51,10 +51,11 @@ def occluders():
 
 def textured():
     """Two-part texture mapping (lesson section 1.4): a sphere, a cylinder, a cube and a
-    non-convex Suzanne, a camera, and an equirectangular environment image made here."""
+    non-convex Suzanne on a floor, a camera, and an equirectangular environment image made here."""
     import bpy
     import numpy as np
     scene = sb.empty_scene()
+    sb.plane(scene, "Floor", 10.0)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=0.9, location=(-1.5, 0.0, 1.0))
     bpy.ops.object.shade_smooth()
     bpy.context.active_object.name = "Sphere"

@@ -30,7 +30,8 @@ def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), o
     scene = bpy.context.scene
     size = tuple(size) if size else (160, 120)
     os.makedirs(out_dir, exist_ok=True)
-    meshes = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH' and (not objects or o.name in objects)]
+    meshes = [o for o in scene_read.render_meshes(scene)
+              if o.type == 'MESH' and (o.name in objects if objects else len(o.data.polygons) > 1)]
     rows, blender = [], []
     for obj in meshes:
         blender += blender_agreement(bpy, scene, obj)
