@@ -38,13 +38,56 @@ def read_volume(obj, depsgraph):
     return ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")), 0)
 
 
+#: Above this many (pixel, triangle) pairs, the own-occlusion of terminator pixels falls
+#: back from ray casting to leaving the object's own volume out there.
+_RAY_PAIRS = 2e7
+
+
+def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light):
+    """Cycles' shadow-terminator offset at the camera's visible points (see
+    addon.core.terminator): ``(lifted (k, 3), amount (k,))`` for points ``(k, 3)`` on faces
+    ``face_of_pixel`` ``(k,)`` of the merged ``faces``."""
+    from .core.terminator import terminator_offset
+    lifted, amount = points.copy(), np.zeros(len(points))
+    # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
+    # the geometric normal within the cutoff of the horizon): find those first, cheaply.
+    tri = vertices[faces[face_of_pixel]]
+    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
+    to_light = light.directions_to_light(points)
+    cutoffs = np.array([obj.shadow_terminator_geometry_offset for obj in meshes])[owners[face_of_pixel]] \
+        if len(meshes) else np.zeros(len(points))
+    # Either side of the face may be the one its smooth normals light.
+    near = np.abs(np.einsum("ij,ij->i", ng, to_light)) < cutoffs + 0.05
+    near |= np.einsum("ij,ij->i", ng, to_light) < 0
+    near &= cutoffs > 0
+    cand = np.flatnonzero(near)
+    if len(cand) == 0:
+        return lifted, amount
+    normals = np.zeros((len(cand), 3, 3))
+    starts = np.searchsorted(owners, np.arange(len(meshes)))
+    for i, obj in enumerate(meshes):
+        sel = np.flatnonzero(owners[face_of_pixel[cand]] == i)
+        if len(sel):
+            normals[sel] = scene_read.world_corner_normals(obj, depsgraph, face_of_pixel[cand[sel]] - starts[i])
+    # Each object has its own cutoff (its shadow_terminator_geometry_offset).
+    for cutoff in np.unique(cutoffs[cand]):
+        sel = cand[cutoffs[cand] == cutoff]
+        sub = np.flatnonzero(cutoffs[cand] == cutoff)
+        lifted[sel], amount[sel] = terminator_offset(points[sel], tri[sel], normals[sub], to_light[sel], cutoff)
+    return lifted, amount
+
+
 def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     """``(h, w) bool``: visible points inside some shadow volume, by the +1/-1 count.
 
-    Returns the mask and ``{"count": ...}``, the count each volume was given.
+    Near a smooth surface's terminator, where Cycles lifts shadow rays off the triangle
+    (addon.core.terminator), a point's own object is tested from the lifted point with a
+    ray instead of by its own volume.  Returns the mask and ``{"count": ..., "terminator":
+    ...}``: the count each volume was given, and how terminator points were resolved.
     """
-    from .core.shadow_volume import count_volumes, self_shadow_skip
-    from .core.silhouette import facing_sign
+    from .core.shadow_volume import count_volumes
+    from .core.terminator import occluded
     from .operators.shadow_volume import VOLUME_KIND
     size = size or scene_read.render_size(scene)
     outputs = [o for o in _outputs(VOLUME_KIND) if o.name in scene.objects]
@@ -53,25 +96,47 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
-    owner = np.where(raster.covered, owners[np.maximum(raster.face, 0)] if len(owners) else -1, -1)
+    covered = raster.covered.reshape(-1)
+    pix = np.flatnonzero(covered)
+    face_of_pixel = raster.face.reshape(-1)[pix]
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    # Only the faces the camera sees need their facing.
-    seen = np.unique(raster.face[raster.covered])
-    facing = np.ones(len(faces), dtype=np.int8)
-    facing[seen] = facing_sign(vertices, faces[seen], light)
-    names = [m.name for m in meshes]
-    skip = [self_shadow_skip(owner, facing, raster.face, names.index(o["umbra_source"]))
-            if o.get("umbra_source") in names else None for o in outputs]
+    points = _unproject(matrix, raster.depth, size)[pix]
+    lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
+    band = amount > 0
+    owner_of_pixel = owners[face_of_pixel]
+    names = [mesh.name for mesh in meshes]
+    skip, own_hit, how = [], np.zeros(len(pix), dtype=bool), "ray"
+    for o in outputs:
+        index = names.index(o["umbra_source"]) if o.get("umbra_source") in names else -1
+        mask = np.zeros(size[0] * size[1], dtype=bool)
+        sel = np.flatnonzero(band & (owner_of_pixel == index))
+        mask[pix[sel]] = True
+        skip.append(mask)
+        if len(sel) == 0:
+            continue
+        own = faces[owners == index]
+        if len(sel) * len(own) <= _RAY_PAIRS:
+            to_light = light.directions_to_light(lifted[sel])
+            dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
+                    else np.full(len(sel), np.inf))
+            own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, own)
+        else:
+            how = "skip"
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
+    shadow = (count.reshape(-1) > 0)
+    shadow[pix[own_hit]] = True
+    shadow &= covered
     kinds = sorted(set(used) - {"none"})
-    return raster.covered & (count > 0), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none"}
+    return shadow.reshape(size[1], size[0]), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none",
+                                              "terminator": how}
 
 
 def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
     """Pass 1 of the shadow map of the chosen light: ``(light, ShadowMap)``.
 
     Orthographic and fitted to the scene's bounds for a sun, perspective for a spot
-    (narrower than 160 degrees), a cube map for a point light (or a wider spot).
+    (narrower than 160 degrees), a cube map for a point light (or a wider spot), whose
+    faces get half the resolution each.
     """
     from .core.shadow_map import cube_views, render_map, spot_view, sun_view
     light_obj = scene_read.chosen_light(scene)
@@ -86,7 +151,8 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
     elif cone is not None and cone[1] < np.radians(80.0):
         views = [spot_view(light, cone[0], cone[1], points, resolution, near)]
     else:
-        views = cube_views(light, points, resolution, near)
+        # Six faces of half the resolution hold 1.5 times the texels of one full map.
+        views = cube_views(light, points, max(256, resolution // 2), near)
     vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
     return light, render_map(views, vertices, faces)
 
@@ -97,16 +163,19 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     size = size or scene_read.render_size(scene)
     settings = scene.umbra
     meshes = scene_read.render_meshes(scene)
-    vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
+    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)
     points = _unproject(matrix, raster.depth, size)[covered]
+    face_of_pixel = raster.face.reshape(-1)[covered]
     # Normals of the faces the camera sees, once per face rather than once per pixel.
-    seen, which = np.unique(raster.face.reshape(-1)[covered], return_inverse=True)
+    seen, which = np.unique(face_of_pixel, return_inverse=True)
     f = faces[seen]
     normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])[which]
-    lit = lookup(shadow_map, points, normals, light, bias=settings.map_bias,
+    # Near a smooth terminator, look the map up where Cycles starts its shadow ray.
+    lifted, _ = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
+    lit = lookup(shadow_map, lifted, normals, light, bias=settings.map_bias,
                  slope=settings.map_slope_bias, kernel=settings.map_kernel)
     shadow = np.zeros(size[0] * size[1], dtype=bool)
     shadow[covered] = lit < 0.5

@@ -36,6 +36,57 @@ def _attribute(mesh, name, dtype, width=1):
     return out
 
 
+def triangle_corners(mesh):
+    """The face corner (loop) of each corner of each triangle, ``(m, 3) int64``, in the
+    order :func:`mesh_triangles` gives the triangles."""
+    corner_vert = _attribute(mesh, ".corner_vert", np.int32)
+    n_faces = len(mesh.polygons)
+    if corner_vert is not None and len(corner_vert) == 3 * n_faces:
+        return np.arange(3 * n_faces, dtype=np.int64).reshape(-1, 3)
+    if corner_vert is not None and len(corner_vert) <= 4 * n_faces:
+        starts = np.empty(n_faces, dtype=np.int32)
+        mesh.polygons.foreach_get("loop_start", starts)
+        sizes = np.diff(np.append(starts, len(corner_vert)))
+        if sizes.max(initial=3) <= 4 and sizes.min(initial=3) >= 3:
+            positions = _attribute(mesh, "position", np.float32, 3).reshape(-1, 3)
+            t = starts[sizes == 3][:, None] + np.arange(3)
+            c = starts[sizes == 4][:, None] + np.arange(4)
+            flip = _quad_flip(positions, corner_vert[c].astype(np.int64))
+            c = np.where(flip[:, None], np.roll(c, -1, axis=1), c)
+            return np.concatenate([t, c[:, [0, 1, 2]], c[:, [0, 2, 3]]]).astype(np.int64)
+    mesh.calc_loop_triangles()
+    loops = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    return loops.reshape(-1, 3).astype(np.int64)
+
+
+def world_corner_normals(obj, depsgraph, triangles):
+    """World-space corner normals ``(k, 3, 3)`` of the given triangles (indices into the
+    order of :func:`mesh_triangles`) of ``obj``'s evaluated mesh, unit length."""
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.data if evaluated.type == 'MESH' else evaluated.to_mesh()
+    try:
+        corners = triangle_corners(mesh)[triangles]
+        normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+        mesh.corner_normals.foreach_get("vector", normals)
+        normals = normals.reshape(-1, 3).astype(np.float64)[corners]
+    finally:
+        if evaluated.type != 'MESH':
+            evaluated.to_mesh_clear()
+    matrix = matrix_to_numpy(evaluated.matrix_world)
+    world = normals @ np.linalg.inv(matrix[:3, :3])
+    if np.linalg.det(matrix[:3, :3]) < 0:
+        world = world[:, ::-1]  # world_mesh turns mirrored faces round
+    return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
+
+
+def _quad_flip(positions, q):
+    """Blender's is_quad_flip_v3_first_third_fast on quads ``q`` ``(k, 4)``: split along 1-3."""
+    p = positions
+    d12, d13, d14 = p[q[:, 1]] - p[q[:, 0]], p[q[:, 2]] - p[q[:, 0]], p[q[:, 3]] - p[q[:, 0]]
+    return np.einsum("ij,ij->i", np.cross(d12, d13), np.cross(d14, d13)) > 0
+
+
 def mesh_triangles(mesh):
     """Triangles of a Mesh datablock, as Blender itself triangulates it.
 
@@ -74,9 +125,7 @@ def _tris_and_quads(positions, corner_vert, corner_edge, starts, sizes, n_edges)
     # Blender splits a quad along 0-2 unless its two halves face opposite ways
     # (is_quad_flip_v3_first_third_fast), then along 1-3; the same test, in float32
     # object space, gives the same triangles.
-    p = positions
-    d12, d13, d14 = p[q[:, 1]] - p[q[:, 0]], p[q[:, 2]] - p[q[:, 0]], p[q[:, 3]] - p[q[:, 0]]
-    flip = np.einsum("ij,ij->i", np.cross(d12, d13), np.cross(d14, d13)) > 0
+    flip = _quad_flip(positions, q)
     diagonal = n_edges + np.arange(len(q), dtype=np.int64)
     q = np.where(flip[:, None], np.roll(q, -1, axis=1), q)
     e = np.where(flip[:, None], np.roll(e, -1, axis=1), e)

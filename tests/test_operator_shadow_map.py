@@ -13,7 +13,7 @@ def _pixels(image):
 
 
 @pytest.mark.parametrize("kind, shape", [("SUN", (512, 512)), ("POINT", (3 * 256, 4 * 256)),
-                                         ("SPOT", (512, 512))])
+                                         ("SPOT", (512, 512))])  # cube faces: half the resolution
 def test_map_image_is_named_after_the_light(bpy_module, scene, kind, shape):
     bpy = bpy_module
     sb.plane(scene, "Ground", 10.0)
@@ -26,7 +26,7 @@ def test_map_image_is_named_after_the_light(bpy_module, scene, kind, shape):
             lamp.data.type = 'SPOT'
             lamp.data.spot_size = 1.2
             lamp.rotation_euler = (0.05, 0.0, 0.0)
-    scene.umbra.map_resolution = 512 if kind != "POINT" else 256
+    scene.umbra.map_resolution = 512
     assert bpy.ops.umbra.shadow_map() == {'FINISHED'}
     image = bpy.data.images["Umbra Shadow Map: Key"]
     grey = _pixels(image)

@@ -15,30 +15,32 @@ FIELDS = {"method", "params", "status", "reason", "seconds_build", "seconds_mask
           "wrong_fraction", "max_edge_distance_px", "mask"}
 
 
-@pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons", "occluders"])
+@pytest.mark.parametrize("name", ["sphere_on_plane", "two_polygons", "occluders", "textured"])
 def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     from pipeline.compare import compare
-    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume", "shadow_map"], resolution=(64, 64),
+    # textured's shadows are small details on Suzanne: a few more pixels keep its IoU stable.
+    size = (256, 256) if name == "textured" else (64, 64)
+    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume", "shadow_map"], resolution=size,
                       log=lambda *_: None)
     rows = {r["method"]: r for r in results["methods"]}
     for row in rows.values():
         assert row["status"] == "ok", row["reason"]
         assert set(row) == FIELDS
-    # The ground-plane method shadows only the ground; occluders has shadows on a wall
-    # and on the casters, which it does not claim.
-    if name != "occluders":
+    # The ground-plane method shadows only the ground; occluders and textured have
+    # shadows on a wall and on the casters, which it does not claim.
+    if name in ("sphere_on_plane", "two_polygons"):
         assert rows["ground_plane"]["iou"] >= 0.98
     assert rows["shadow_volume"]["iou"] >= 0.99
     assert rows["shadow_map"]["iou"] >= 0.98  # with the add-on's default parameters
     assert rows["shadow_volume"]["params"]["count"] in ("zpass", "zfail", "zfail+zpass")
     assert results["reference"]["engine"] == "CYCLES" and results["reference"]["seconds"] > 0
     on_disk = json.loads((tmp_path / "results.json").read_text())
-    assert on_disk["scene"] == name and on_disk["resolution"] == [64, 64]
+    assert on_disk["scene"] == name and on_disk["resolution"] == list(size)
     for f in ("reference.png", "ground_plane.png", "diff_ground_plane.png", "shadow_volume.png",
               "diff_shadow_volume.png", "chart.png", "report.html"):
         assert (tmp_path / f).stat().st_size > 0
     ref = read_png_rgb(str(tmp_path / "reference.png"))
-    assert ref.shape == (64, 64, 3)
+    assert ref.shape == (size[1], size[0], 3)
     # Some shadow, some lit, some outside the domain: the reference is not trivial.
     colours = {tuple(c) for c in ref.reshape(-1, 3)}
     assert {(0, 0, 0), (255, 255, 255)} <= colours

@@ -1,0 +1,90 @@
+"""Cycles' shadow-terminator offset, so that Umbra's masks treat smooth-shaded surfaces
+near their terminator as Cycles renders them.
+
+A low-poly smooth surface is lit, by its interpolated normal, a little past the point
+where its flat triangles turn away from the light; those triangles would shadow
+themselves there.  Cycles moves the shadow ray's origin off the triangle onto a parabolic
+approximation of the smooth surface (Hanika, "Hacking the shadow terminator", Ray
+Tracing Gems II), blended in near grazing angles by the object's
+``shadow_terminator_geometry_offset`` (0.1 by default).
+"""
+import numpy as np
+
+from .tolerance import TOL, Tolerance
+
+
+def terminator_offset(points, corners, corner_normals, to_light, cutoff=0.1):
+    """The lifted shadow-ray origins Cycles uses, and how much each was lifted.
+
+    Parameters
+    ----------
+    points : (k, 3) float64
+        Shading points, world space.
+    corners : (k, 3, 3) float64
+        The vertices of each point's triangle.
+    corner_normals : (k, 3, 3) float64
+        Their unit normals.
+    to_light : (k, 3) float64
+        Unit directions from the points to the light.
+    cutoff : float
+        The object's shadow-terminator geometry offset; 0 turns the offset off.
+
+    Returns
+    -------
+    lifted : (k, 3) float64
+    amount : (k,) float64
+        0 where Cycles leaves the point alone, up to 1.
+    """
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    ng = np.cross(b - a, c - a)
+    area = np.einsum("ij,ij->i", ng, ng)
+    safe = np.maximum(area, 1e-300)
+    w1 = np.einsum("ij,ij->i", np.cross(points - a, c - a), ng) / safe
+    w2 = np.einsum("ij,ij->i", np.cross(b - a, points - a), ng) / safe
+    w = np.stack([1.0 - w1 - w2, w1, w2], axis=1)
+    n = np.einsum("ki,kij->kj", w, corner_normals)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    ng /= np.sqrt(safe)[:, None]
+    # Face the geometric normal the way the shading normal faces.
+    ng = np.where((np.einsum("ij,ij->i", ng, n) < 0)[:, None], -ng, ng)
+    nl = np.einsum("ij,ij->i", n, to_light)
+    ngl = np.einsum("ij,ij->i", ng, to_light)
+    if cutoff <= 0:
+        return points.copy(), np.zeros(len(points))
+    amount = np.where(nl < cutoff, np.clip(2.0 - (ngl + nl) / cutoff, 0.0, 1.0),
+                      np.clip(1.0 - ngl / cutoff, 0.0, 1.0))
+    amount = np.where((nl > 0) & (area > 0), amount, 0.0)
+    # Each corner's tangent plane pushes the point out (never in); the blend of the three
+    # is a parabolic patch through the triangle's corners with the corners' normals.
+    d = points[:, None, :] - corners
+    push = np.minimum(np.einsum("kij,kij->ki", d, corner_normals), 0.0)
+    offset = -np.einsum("ki,ki,kij->kj", w, push, corner_normals)
+    return points + amount[:, None] * offset, amount
+
+
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, chunk=1 << 22):
+    """Whether the segments from ``origins`` ``(k, 3)`` towards the light (unit directions
+    ``to_light`` ``(k, 3)``, lengths ``light_distance`` ``(k,)``, inf for a sun) cross any
+    of ``faces`` ``(m, 3)``.  Möller-Trumbore, both sides, in chunks of ``chunk`` pairs."""
+    hit = np.zeros(len(origins), dtype=bool)
+    if len(origins) == 0 or len(faces) == 0:
+        return hit
+    v0, v1, v2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    e1, e2 = v1 - v0, v2 - v0
+    scale = float(np.abs(vertices).max()) + 1.0
+    step = max(1, chunk // len(faces))
+    for s in range(0, len(origins), step):
+        o, d = origins[s:s + step, None, :], to_light[s:s + step, None, :]
+        p = np.cross(d, e2[None])
+        det = np.einsum("kij,kij->ki", p, np.broadcast_to(e1[None], p.shape))
+        ok = np.abs(det) > 1e-14 * scale * scale
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        t0 = o - v0[None]
+        u = np.einsum("kij,kij->ki", t0, p) * inv
+        q = np.cross(t0, np.broadcast_to(e1[None], t0.shape))
+        v = np.einsum("kij,kij->ki", np.broadcast_to(d, q.shape), q) * inv
+        t = np.einsum("kij,kij->ki", q, np.broadcast_to(e2[None], q.shape)) * inv
+        far = light_distance[s:s + step, None]
+        inside = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tol.clip * scale) & (t < far)
+        hit[s:s + step] = inside.any(axis=1)
+    return hit
