@@ -114,3 +114,28 @@ def test_seams_get_continuous_u_and_poles_take_their_neighbours_u():
     assert np.ptp(uv[:3, 0]) < 0.1  # not smeared across the texture
     plain = s_map("SPHERE", q)
     assert uv[3, 0] == pytest.approx(plain[4:, 0].mean())
+
+
+def test_terminator_offset_follows_cycles():
+    from addon.core.terminator import occluded, terminator_offset
+    # A flat triangle: corner normals equal the face normal, so nothing is lifted.
+    tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+    flat_n = np.tile([0.0, 0.0, 1.0], (1, 3, 1))
+    p = np.array([[0.25, 0.25, 0.0]])
+    lifted, amount = terminator_offset(p, tri, flat_n, np.array([[1.0, 0.0, 0.05]]) / np.hypot(1, 0.05))
+    np.testing.assert_allclose(lifted, p)
+    # Smooth normals splayed outwards and a grazing light: lifted off the face, outwards.
+    splay = np.array([[[-0.5, -0.5, 1.0], [0.5, 0.0, 1.0], [0.0, 0.5, 1.0]]])
+    splay /= np.linalg.norm(splay, axis=2, keepdims=True)
+    lifted, amount = terminator_offset(p, tri, splay, np.array([[-1.0, 0.0, 0.02]]) / np.hypot(1, 0.02))
+    assert amount[0] > 0.5 and lifted[0, 2] > 0
+    # A light well above the face leaves it alone.
+    _, amount = terminator_offset(p, tri, splay, np.array([[0.0, 0.0, 1.0]]))
+    assert amount[0] == 0.0
+    # Segments towards the light, blocked by a square roof or not.
+    roof_v = np.array([[-1, -1, 2], [1, -1, 2], [1, 1, 2], [-1, 1, 2]], float)
+    roof_f = np.array([[0, 1, 2], [0, 2, 3]])
+    origins = np.array([[0, 0, 0.0], [3, 0, 0.0], [0, 0, 3.0]])
+    up = np.tile([0.0, 0.0, 1.0], (3, 1))
+    assert occluded(origins, up, np.full(3, np.inf), roof_v, roof_f).tolist() == [True, False, False]
+    assert not occluded(origins[:1], up[:1], np.array([1.5]), roof_v, roof_f)[0]  # light below the roof

@@ -30,8 +30,8 @@ def test_bake_writes_and_replaces_the_named_layer(bpy_module, scene):
     assert bpy.ops.umbra.bake_uv(s_map='SPHERE', o_map='NORMAL') == {'FINISHED'}
     assert bpy.ops.umbra.bake_uv(s_map='SPHERE', o_map='NORMAL') == {'FINISHED'}
     names = [l.name for l in ball.data.uv_layers]
-    assert names.count("Umbra Sphere Normal") == 1
-    uv = _uv(ball, "Umbra Sphere Normal")
+    assert names.count("Umbra SPHERE NORMAL") == 1
+    uv = _uv(ball, "Umbra SPHERE NORMAL")
     assert np.all(np.isfinite(uv)) and uv[:, 1].min() >= 0 and uv[:, 1].max() <= 1
     np.testing.assert_array_equal(np.array([v.co[:] for v in ball.data.vertices]), before)
 
@@ -66,7 +66,7 @@ def test_texture_material_shows_an_image_through_the_layer(bpy_module, scene):
     mat = ball.data.materials[0]
     uvmap = [n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeUVMap"][0]
     tex = [n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage"][0]
-    assert uvmap.uv_map == "Umbra Cylinder Centroid" and tex.image.name == "Umbra UV Grid"
+    assert uvmap.uv_map == "Umbra CYLINDER CENTROID" and tex.image.name == "Umbra UV Grid"
 
 
 def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
@@ -102,7 +102,7 @@ def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
         tex.image, tex.interpolation = image, 'Closest'
         if baked:
             uvmap = nodes.new("ShaderNodeUVMap")
-            uvmap.uv_map = "Umbra Sphere Centroid"
+            uvmap.uv_map = "Umbra SPHERE CENTROID"
             links.new(uvmap.outputs["UV"], tex.inputs["Vector"])
         else:
             coord, mapping = nodes.new("ShaderNodeTexCoord"), nodes.new("ShaderNodeMapping")

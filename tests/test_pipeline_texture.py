@@ -38,7 +38,7 @@ def test_non_uniformly_scaled_object_keeps_finite_uvs(bpy_module, scene, o_map):
     obj.scale = (3.0, 0.5, 1.0)
     bpy.context.view_layer.update()
     assert bpy.ops.umbra.bake_uv(s_map='SPHERE', o_map=o_map) == {'FINISHED'}
-    layer = obj.data.uv_layers[f"Umbra Sphere {o_map.title()}"]
+    layer = obj.data.uv_layers[f"Umbra SPHERE {o_map}"]
     uv = np.empty(len(layer.data) * 2)
     layer.data.foreach_get("uv", uv)
     assert np.all(np.isfinite(uv)) and uv.reshape(-1, 2)[:, 1].min() >= 0.0

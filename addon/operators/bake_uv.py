@@ -26,7 +26,9 @@ PROJECTION_ITEMS = [
 
 
 def layer_name(s_map, o_map):
-    return f"Umbra {s_map.title()} {o_map.title()}"
+    """The UV layer a bake writes: ``Umbra <S> <O>`` with the mappings' names, e.g.
+    "Umbra SPHERE REFLECTION"."""
+    return f"Umbra {s_map} {o_map}"
 
 
 def _selected_meshes(context):
