@@ -40,7 +40,7 @@ def read_volume(obj, depsgraph):
 
 #: Above this many (pixel, triangle) pairs, the own-occlusion of terminator pixels falls
 #: back from ray casting to leaving the object's own volume out there.
-_RAY_PAIRS = 2e7
+_RAY_PAIRS = 3e6
 
 
 def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light):
@@ -57,9 +57,11 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     to_light = light.directions_to_light(points)
     cutoffs = np.array([obj.shadow_terminator_geometry_offset for obj in meshes])[owners[face_of_pixel]] \
         if len(meshes) else np.zeros(len(points))
-    # Either side of the face may be the one its smooth normals light.
-    near = np.abs(np.einsum("ij,ij->i", ng, to_light)) < cutoffs + 0.05
-    near |= np.einsum("ij,ij->i", ng, to_light) < 0
+    # A face turned away from the light can still be lit by its smooth normals, which lean
+    # from the face normal by at most the angle between neighbouring faces: well within
+    # 60 degrees on any mesh meant to look smooth.
+    ngl = np.einsum("ij,ij->i", ng, to_light)
+    near = (np.abs(ngl) < cutoffs + 0.05) | ((ngl < 0) & (ngl > -0.5))
     near &= cutoffs > 0
     cand = np.flatnonzero(near)
     if len(cand) == 0:

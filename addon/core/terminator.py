@@ -62,28 +62,34 @@ def terminator_offset(points, corners, corner_normals, to_light, cutoff=0.1):
     return points + amount[:, None] * offset, amount
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, chunk=1 << 22):
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, chunk=1 << 21):
     """Whether the segments from ``origins`` ``(k, 3)`` towards the light (unit directions
     ``to_light`` ``(k, 3)``, lengths ``light_distance`` ``(k,)``, inf for a sun) cross any
-    of ``faces`` ``(m, 3)``.  Möller-Trumbore, both sides, in chunks of ``chunk`` pairs."""
+    of ``faces`` ``(m, 3)``.  Moller-Trumbore, both sides, in chunks of ``chunk`` pairs."""
     hit = np.zeros(len(origins), dtype=bool)
     if len(origins) == 0 or len(faces) == 0:
         return hit
-    v0, v1, v2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    e1, e2 = v1 - v0, v2 - v0
+    v0 = vertices[faces[:, 0]]
+    e1, e2 = vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0
     scale = float(np.abs(vertices).max()) + 1.0
     step = max(1, chunk // len(faces))
     for s in range(0, len(origins), step):
-        o, d = origins[s:s + step, None, :], to_light[s:s + step, None, :]
-        p = np.cross(d, e2[None])
-        det = np.einsum("kij,kij->ki", p, np.broadcast_to(e1[None], p.shape))
+        o, d = origins[s:s + step], to_light[s:s + step]
+        # Component by component: (points, triangles) arrays without 3-vectors in them.
+        dx, dy, dz = d[:, 0:1], d[:, 1:2], d[:, 2:3]
+        px = dy * e2[:, 2] - dz * e2[:, 1]
+        py = dz * e2[:, 0] - dx * e2[:, 2]
+        pz = dx * e2[:, 1] - dy * e2[:, 0]
+        det = px * e1[:, 0] + py * e1[:, 1] + pz * e1[:, 2]
         ok = np.abs(det) > 1e-14 * scale * scale
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        t0 = o - v0[None]
-        u = np.einsum("kij,kij->ki", t0, p) * inv
-        q = np.cross(t0, np.broadcast_to(e1[None], t0.shape))
-        v = np.einsum("kij,kij->ki", np.broadcast_to(d, q.shape), q) * inv
-        t = np.einsum("kij,kij->ki", q, np.broadcast_to(e2[None], q.shape)) * inv
+        inv = 1.0 / np.where(ok, det, 1.0)
+        tx, ty, tz = o[:, 0:1] - v0[:, 0], o[:, 1:2] - v0[:, 1], o[:, 2:3] - v0[:, 2]
+        u = (tx * px + ty * py + tz * pz) * inv
+        qx = ty * e1[:, 2] - tz * e1[:, 1]
+        qy = tz * e1[:, 0] - tx * e1[:, 2]
+        qz = tx * e1[:, 1] - ty * e1[:, 0]
+        v = (dx * qx + dy * qy + dz * qz) * inv
+        t = (qx * e2[:, 0] + qy * e2[:, 1] + qz * e2[:, 2]) * inv
         far = light_distance[s:s + step, None]
         inside = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tol.clip * scale) & (t < far)
         hit[s:s + step] = inside.any(axis=1)
