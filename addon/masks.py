@@ -43,10 +43,27 @@ def read_volume(obj, depsgraph):
 _RAY_PAIRS = 3e6
 
 
-def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light):
+def _smooth(obj):
+    """True when some face of the object is smooth-shaded (or it is not a mesh)."""
+    if obj.type != 'MESH':
+        return True
+    sharp = obj.data.attributes.get("sharp_face")
+    if sharp is None:
+        return len(obj.data.polygons) > 0
+    values = np.empty(len(sharp.data), dtype=bool)
+    sharp.data.foreach_get("value", values)
+    return not values.all()
+
+
+def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light, max_pairs=None):
     """Cycles' shadow-terminator offset at the camera's visible points (see
-    addon.core.terminator): ``(lifted (k, 3), amount (k,))`` for points ``(k, 3)`` on faces
-    ``face_of_pixel`` ``(k,)`` of the merged ``faces``."""
+    addon.core.terminator): ``(lifted (k, 3), amount (k,), coarse)`` for points ``(k, 3)``
+    on faces ``face_of_pixel`` ``(k,)`` of the merged ``faces``.
+
+    With ``max_pairs``, an object whose near-terminator points times its triangles exceed
+    it is not worked out exactly: its candidates get amount 1 and stay where they are,
+    and its index is in the set ``coarse``.
+    """
     from .core.terminator import terminator_offset
     lifted, amount = points.copy(), np.zeros(len(points))
     # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
@@ -55,8 +72,9 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
     to_light = light.directions_to_light(points)
-    cutoffs = np.array([obj.shadow_terminator_geometry_offset for obj in meshes])[owners[face_of_pixel]] \
-        if len(meshes) else np.zeros(len(points))
+    # Flat-shaded objects have nothing to lift (their smooth normals are the face normals).
+    cutoffs = np.array([obj.shadow_terminator_geometry_offset if _smooth(obj) else 0.0 for obj in meshes])
+    cutoffs = cutoffs[owners[face_of_pixel]] if len(meshes) else np.zeros(len(points))
     # A face turned away from the light can still be lit by its smooth normals, which lean
     # from the face normal by at most the angle between neighbouring faces: well within
     # 60 degrees on any mesh meant to look smooth.
@@ -64,10 +82,20 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     near = (np.abs(ngl) < cutoffs + 0.05) | ((ngl < 0) & (ngl > -0.5))
     near &= cutoffs > 0
     cand = np.flatnonzero(near)
+    coarse = set()
     if len(cand) == 0:
-        return lifted, amount
-    normals = np.zeros((len(cand), 3, 3))
+        return lifted, amount, coarse
     starts = np.searchsorted(owners, np.arange(len(meshes)))
+    sizes = np.bincount(owners, minlength=len(meshes))
+    keep = np.ones(len(cand), dtype=bool)
+    for i in np.unique(owners[face_of_pixel[cand]]):
+        on = owners[face_of_pixel[cand]] == i
+        if max_pairs is not None and on.sum() * sizes[i] > max_pairs:
+            coarse.add(int(i))
+            amount[cand[on]] = 1.0
+            keep &= ~on
+    cand = cand[keep]
+    normals = np.zeros((len(cand), 3, 3))
     for i, obj in enumerate(meshes):
         sel = np.flatnonzero(owners[face_of_pixel[cand]] == i)
         if len(sel):
@@ -77,7 +105,7 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
         sel = cand[cutoffs[cand] == cutoff]
         sub = np.flatnonzero(cutoffs[cand] == cutoff)
         lifted[sel], amount[sel] = terminator_offset(points[sel], tri[sel], normals[sub], to_light[sel], cutoff)
-    return lifted, amount
+    return lifted, amount, coarse
 
 
 def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
@@ -103,7 +131,8 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     face_of_pixel = raster.face.reshape(-1)[pix]
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     points = _unproject(matrix, raster.depth, size)[pix]
-    lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
+    lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
+                                         light, _RAY_PAIRS)
     band = amount > 0
     owner_of_pixel = owners[face_of_pixel]
     names = [mesh.name for mesh in meshes]
@@ -116,8 +145,8 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
         skip.append(mask)
         if len(sel) == 0:
             continue
-        own = faces[owners == index]
-        if len(sel) * len(own) <= _RAY_PAIRS:
+        if index not in coarse:
+            own = faces[owners == index]
             to_light = light.directions_to_light(lifted[sel])
             dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
                     else np.full(len(sel), np.inf))
@@ -176,7 +205,7 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     f = faces[seen]
     normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])[which]
     # Near a smooth terminator, look the map up where Cycles starts its shadow ray.
-    lifted, _ = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
+    lifted, _, _ = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
     lit = lookup(shadow_map, lifted, normals, light, bias=settings.map_bias,
                  slope=settings.map_slope_bias, kernel=settings.map_kernel)
     shadow = np.zeros(size[0] * size[1], dtype=bool)
