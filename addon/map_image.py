@@ -12,9 +12,8 @@ def image_name(light_name):
 
 def write_map_image(name, shadow_map):
     """Write ``shadow_map`` into the float image ``name`` (created or replaced)."""
-    import bpy
-
     from .core.shadow_map import cross_layout
+    from .mesh_write import grey_image
     tiles = []
     for d in shadow_map.depths:
         finite = np.isfinite(d)
@@ -22,17 +21,4 @@ def write_map_image(name, shadow_map):
         tiles.append(np.where(finite, (d - lo) / max(hi - lo, 1e-300), 1.0))
     grey = cross_layout(tiles, shadow_map.views)
     step = max(1, int(np.ceil(grey.shape[1] / MAX_IMAGE_WIDTH)))
-    grey = grey[::step, ::step]
-    height, width = grey.shape
-    image = bpy.data.images.get(name)
-    if image is not None and tuple(image.size) != (width, height):
-        bpy.data.images.remove(image)
-        image = None
-    if image is None:
-        image = bpy.data.images.new(name, width, height, alpha=False, float_buffer=True)
-    rgba = np.empty((height, width, 4), dtype=np.float32)
-    rgba[..., :3] = grey[::-1, :, None]  # Blender's rows run bottom-up
-    rgba[..., 3] = 1.0
-    image.pixels.foreach_set(rgba.ravel())
-    image.update()
-    return image
+    return grey_image(name, grey[::step, ::step])

@@ -1,4 +1,4 @@
-"""Writing Umbra's results back into Blender: meshes, collections, materials."""
+"""Writing Umbra's results back into Blender: meshes, collections, materials, images."""
 import numpy as np
 
 
@@ -79,3 +79,22 @@ def link_output(collection, name, data, kind, source, material=None):
     obj.visible_shadow = False
     collection.objects.link(obj)
     return obj
+
+
+def grey_image(name, grey):
+    """Write ``grey`` ``(h, w)`` in [0, 1] (top row first) into the float image ``name``,
+    created, or replaced when its size differs."""
+    import bpy
+    height, width = grey.shape
+    image = bpy.data.images.get(name)
+    if image is not None and tuple(image.size) != (width, height):
+        bpy.data.images.remove(image)
+        image = None
+    if image is None:
+        image = bpy.data.images.new(name, width, height, alpha=False, float_buffer=True)
+    rgba = np.empty((height, width, 4), dtype=np.float32)
+    rgba[..., :3] = np.asarray(grey, dtype=np.float32)[::-1, :, None]  # Blender's rows run bottom-up
+    rgba[..., 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    return image

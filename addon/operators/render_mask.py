@@ -67,17 +67,6 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
 def write_mask_image(shadow):
     """Write ``shadow`` ``(h, w) bool`` (top row first) as the image "Umbra Mask": 1 lit, 0 shadow."""
     import numpy as np
-    height, width = shadow.shape
-    image = bpy.data.images.get(MASK_IMAGE)
-    if image is not None and tuple(image.size) != (width, height):
-        bpy.data.images.remove(image)
-        image = None
-    if image is None:
-        image = bpy.data.images.new(MASK_IMAGE, width, height, alpha=False, float_buffer=True)
-    grey = np.where(shadow, 0.0, 1.0)[::-1].astype(np.float32)  # Blender's rows run bottom-up
-    rgba = np.empty((height, width, 4), dtype=np.float32)
-    rgba[..., :3] = grey[..., None]
-    rgba[..., 3] = 1.0
-    image.pixels.foreach_set(rgba.ravel())
-    image.update()
-    return image
+
+    from ..mesh_write import grey_image
+    return grey_image(MASK_IMAGE, np.where(shadow, 0.0, 1.0))
