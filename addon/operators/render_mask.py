@@ -30,8 +30,6 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        import numpy as np
-
         from .. import masks, scene_read
         wm = context.window_manager
         wm.progress_begin(0, 3)
