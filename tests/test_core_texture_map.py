@@ -22,9 +22,11 @@ def test_tube_flat_and_box_follow_cycles():
     q = np.array([[0, 1, 0.5], [1, 0, -1.0]])
     np.testing.assert_allclose(s_map("CYLINDER", q), [[0.5, 0.75], [0.25, 0.0]], atol=1e-12)
     np.testing.assert_allclose(s_map("PLANE", np.array([[-1, 1, 0.0]])), [[0.0, 1.0]])
-    # Box: an x face shows (y, z), mirrored on -x; a z face shows (x, y).
-    box = s_map("BOX", np.array([[1, 0.5, -0.5], [-1, 0.5, -0.5], [0.2, 0.4, 1.0]]), np.array([0, 1, 4]))
-    np.testing.assert_allclose(box, [[0.75, 0.25], [0.25, 0.25], [0.6, 0.7]])
+    # Box (Cycles' node_tex_image_box): an x face shows (y, z), mirrored on -x; a +z face
+    # shows (1 - y, x), a -z face (y, x).
+    box = s_map("BOX", np.array([[1, 0.5, -0.5], [-1, 0.5, -0.5], [0.2, 0.4, 1.0], [0.2, 0.4, -1.0]]),
+                np.array([0, 1, 4, 5]))
+    np.testing.assert_allclose(box, [[0.75, 0.25], [0.25, 0.25], [0.3, 0.6], [0.7, 0.6]])
 
 
 def test_mercator_clamps_its_latitude_and_keeps_u():

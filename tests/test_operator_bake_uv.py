@@ -16,8 +16,8 @@ def _uv(obj, name):
     return uv.reshape(-1, 2)
 
 
-def _ball(bpy, scene):
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, location=(0.3, 0.2, 0.5))
+def _ball(bpy, scene, segments=32):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, location=(0.3, 0.2, 0.5))
     ball = bpy.context.active_object
     bpy.ops.object.shade_smooth()
     return ball
@@ -69,19 +69,38 @@ def test_texture_material_shows_an_image_through_the_layer(bpy_module, scene):
     assert uvmap.uv_map == "Umbra CYLINDER CENTROID" and tex.image.name == "Umbra UV Grid"
 
 
-def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
-    """SPHERE with CENTROID on a surface held by an empty at the ball's centre is Cycles'
-    Image Texture SPHERE projection of the empty's object coordinates: render both."""
+@pytest.mark.parametrize("s_map, o_map, projection, shape", [
+    ("SPHERE", "CENTROID", "SPHERE", "ball"),
+    ("SPHERE", "INTERMEDIATE", "SPHERE", "ball"),
+    ("CYLINDER", "INTERMEDIATE", "TUBE", "ball"),
+    ("PLANE", "INTERMEDIATE", "FLAT", "ball"),
+    ("BOX", "INTERMEDIATE", "BOX", "cube"),
+    ("SPHERE", "REFLECTION", "SPHERE", "ball"),  # INFINITE: Texture Coordinate > Reflection
+])
+def test_baked_layer_matches_cycles_own_projection(bpy_module, scene, s_map, o_map, projection, shape):
+    """On a surface held by an empty, a baked layer is Cycles' Image Texture projection of
+    the empty's object coordinates (through a Mapping of scale 0.5, location 0.5): render
+    both and compare what they read from the texture."""
     bpy = bpy_module
     from pipeline.reference import temporarily
-    ball = _ball(bpy, scene)
+    if shape == "ball":
+        # A reflection turns twice as fast as the normal: a finer ball keeps the baked
+        # layer's interpolation error below what this test measures.
+        obj = _ball(bpy, scene, 128 if o_map == "REFLECTION" else 32)
+    else:
+        bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.3, 0.2, 0.5), rotation=(0.3, 0.2, 0.4))
+        obj = bpy.context.active_object
     empty = bpy.data.objects.new("Frame", None)
-    empty.location = ball.location
-    empty.scale = (1.3, 1.3, 1.3)
+    empty.location, empty.rotation_euler = obj.location, obj.rotation_euler
+    empty.scale = (0.8, 0.8, 0.8) if shape == "cube" else (1.3, 1.3, 1.3)
     scene.collection.objects.link(empty)
     bpy.context.view_layer.update()
-    assert bpy.ops.umbra.bake_uv(s_map='SPHERE', o_map='CENTROID', surface='OBJECT',
-                                 surface_object="Frame") == {'FINISHED'}
+    for o in scene.objects:
+        o.select_set(o == obj)
+    sb.camera(scene, (0.3, -4.0, 1.6), (0.3, 0.2, 0.5), lens=50, size=(48, 48))
+    reflection = o_map == "REFLECTION"
+    surface = {"surface": 'INFINITE'} if reflection else {"surface": 'OBJECT', "surface_object": "Frame"}
+    assert bpy.ops.umbra.bake_uv(s_map=s_map, o_map=o_map, **surface) == {'FINISHED'}
     # A 64 x 64 image whose texels hold their own centre's (u, v): sampled with Closest,
     # it reads the UV a pixel sees, to the texel.
     size = 64
@@ -92,7 +111,6 @@ def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
     # (A float image is linear already; changing its colour space would regenerate it.)
     image.pixels.foreach_set(code.ravel())
     image.update()
-    sb.camera(scene, (0.3, -4.0, 1.2), (0.3, 0.2, 0.5), lens=50, size=(48, 48))
 
     def render(baked):
         mat = bpy.data.materials.new("probe")
@@ -102,20 +120,20 @@ def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
         tex.image, tex.interpolation = image, 'Closest'
         if baked:
             uvmap = nodes.new("ShaderNodeUVMap")
-            uvmap.uv_map = "Umbra SPHERE CENTROID"
+            uvmap.uv_map = f"Umbra {s_map} {o_map}"
             links.new(uvmap.outputs["UV"], tex.inputs["Vector"])
         else:
             coord, mapping = nodes.new("ShaderNodeTexCoord"), nodes.new("ShaderNodeMapping")
             coord.object = empty
             mapping.inputs["Location"].default_value = (0.5, 0.5, 0.5)
             mapping.inputs["Scale"].default_value = (0.5, 0.5, 0.5)
-            tex.projection = 'SPHERE'
-            links.new(coord.outputs["Object"], mapping.inputs["Vector"])
+            tex.projection = projection
+            links.new(coord.outputs["Reflection" if reflection else "Object"], mapping.inputs["Vector"])
             links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
         links.new(tex.outputs["Color"], emit.inputs["Color"])
         links.new(emit.outputs["Emission"], out.inputs["Surface"])
-        ball.data.materials.clear()
-        ball.data.materials.append(mat)
+        obj.data.materials.clear()
+        obj.data.materials.append(mat)
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "probe.exr")
             with temporarily([(scene.render, "engine", 'CYCLES'), (scene.cycles, "samples", 1),
@@ -137,7 +155,7 @@ def test_baked_sphere_layer_matches_cycles_sphere_projection(bpy_module, scene):
     du = np.abs(a[..., 0] - b[..., 0])[seen]
     du = np.minimum(du, 1.0 - du) * size  # u is periodic
     dv = np.abs(a[..., 1] - b[..., 1])[seen] * size
-    # Sub-texel agreement away from where the baked layer's linear interpolation across a
-    # face departs from the exact projection (near the poles).
     err = np.maximum(du, dv)
-    assert np.percentile(err, 95) <= 1.0
+    # Sub-texel agreement away from where the baked layer's linear interpolation across a
+    # face departs from the exact projection (near the poles, across box edges).
+    assert err.mean() <= 0.5 and np.percentile(err, 90) <= 1.0

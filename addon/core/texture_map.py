@@ -13,9 +13,10 @@ a Mapping of scale 0.5 and location 0.5):
 * CYLINDER (Cycles TUBE): u = (1 - atan2(x, y) / pi) / 2, v = (z + 1) / 2.
 * PLANE (Cycles FLAT): u = (x + 1) / 2, v = (y + 1) / 2.
 * BOX: Cycles' BOX projection with no blending: the face of the box the O mapping lands
-  on picks the planar projection (x faces use (y, z), y faces (x, z), z faces (x, y)),
-  mirrored on the negative faces so that no face shows the texture backwards.  Each face
-  spans the whole texture, as in Cycles.
+  on picks the planar projection (x faces show (y, z), y faces (x, z), z faces (y, x)),
+  u mirrored on the -x, +y and +z faces so that no face shows the texture backwards.
+  Each face spans the whole texture, as in Cycles (which picks the face by the
+  object-space normal; on a box-like object that is the same face).
 """
 from dataclasses import dataclass
 
@@ -106,9 +107,11 @@ def s_map(kind, q, face_axis=None, projection="EQUIRECTANGULAR", mercator_limit_
     elif kind == "BOX":
         c = (q + 1.0) / 2.0
         axis = np.zeros(len(q), dtype=np.int64) if face_axis is None else np.asarray(face_axis)
+        # Cycles' node_tex_image_box: x faces show (y, z), y faces (x, z), z faces (y, x),
+        # u mirrored on -x, +y and +z so that no face reads backwards.
         u = np.select([axis == 0, axis == 1, axis == 2, axis == 3, axis == 4],
-                      [c[:, 1], 1.0 - c[:, 1], 1.0 - c[:, 0], c[:, 0], c[:, 0]], 1.0 - c[:, 0])
-        v = np.select([axis < 4], [c[:, 2]], c[:, 1])
+                      [c[:, 1], 1.0 - c[:, 1], 1.0 - c[:, 0], c[:, 0], 1.0 - c[:, 1]], c[:, 1])
+        v = np.select([axis < 4], [c[:, 2]], c[:, 0])
     else:
         raise DegenerateInputError(f"Unknown S mapping '{kind}'.")
     return np.column_stack([u, v])
@@ -169,7 +172,8 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         origin, direction = np.broadcast_to(c, p.shape), p - c
         undefined |= np.einsum("ij,ij->i", direction, direction) <= (tol.zero * max(1.0, float(np.abs(c).max()))) ** 2
     elif kind == "INTERMEDIATE":
-        return _intermediate(surface, p, c, tol)
+        q, _, missed = _intermediate(surface, p, c, tol)
+        return q, _face_by_normal(n_hat, q, np.eye(4) if surface.infinite else surface.matrix), missed
     else:
         raise DegenerateInputError(f"Unknown O mapping '{kind}'.")
 
@@ -178,13 +182,13 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         length = np.linalg.norm(d, axis=1, keepdims=True)
         fallback = length[:, 0] <= tol.zero
         d = np.where(fallback[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
-        return d, _box_face(d), undefined | fallback
+        return d, _face_by_normal(n_hat, d, np.eye(4)), undefined | fallback
     inv = np.linalg.inv(surface.matrix)
     o_local = origin @ inv[:3, :3].T + inv[:3, 3]
     d_local = direction @ inv[:3, :3].T
     q, missed = _exit_point(surface.kind, o_local, d_local, tol)
     missed |= undefined
-    return q, _box_face(q), missed
+    return q, _face_by_normal(n_hat, q, surface.matrix), missed
 
 
 def _intermediate(surface, p, centroid, tol):
@@ -266,6 +270,15 @@ def _exit_point(kind, o, d, tol):
     if kind == "BOX":
         q = np.clip(q, -1.0, 1.0)
     return q, missed
+
+
+def _face_by_normal(normals, q, matrix):
+    """The box face (see :func:`s_map`) each point shows: by its surface normal in the box's
+    frame, as Cycles' BOX projection picks it, where there is a normal; by the point's own
+    direction where there is none (a zero normal)."""
+    n = normals @ np.asarray(matrix, dtype=np.float64)[:3, :3]  # normals go by the transpose
+    has = np.einsum("ij,ij->i", n, n) > 0
+    return np.where(has, _box_face(n), _box_face(q))
 
 
 def _box_face(q):

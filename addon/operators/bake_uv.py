@@ -86,12 +86,12 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         try:
             for obj in _selected_meshes(context):
                 mesh = obj.data
-                need_normals = self.o_map in ('NORMAL', 'REFLECTION')
+                need_normals = self.o_map in ('NORMAL', 'REFLECTION') or self.s_map == 'BOX'
                 positions, corner_vert, face_start, normals = _corner_arrays(mesh, need_normals)
                 matrix = matrix_to_numpy(obj.matrix_world)
                 points = apply_homogeneous(matrix[:3], positions)[corner_vert]
                 # Normals take the inverse transpose, so a squashed object keeps them normal.
-                world_normals = normals @ np.linalg.inv(matrix[:3, :3]) if need_normals else points
+                world_normals = normals @ np.linalg.inv(matrix[:3, :3]) if need_normals else np.zeros_like(points)
                 if self.surface == 'INFINITE':
                     surface = Surface(self.s_map, None, True)
                 elif surface_obj is not None:
