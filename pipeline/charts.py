@@ -23,6 +23,11 @@ def speed_accuracy_chart(path, rows, reference_seconds, title):
     ax.scatter([reference_seconds], [0.0], marker="*", s=160, color="black",
                label=f"Cycles reference ({reference_seconds:.3g} s)")
     ax.set_xscale("log")
+    # Plain seconds on the log axis; the default minor labels collide.
+    from matplotlib.ticker import LogLocator, StrMethodFormatter
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
+    ax.xaxis.set_minor_formatter(StrMethodFormatter(""))
     ax.set_xlabel("seconds (build + mask; Cycles: both renders)")
     ax.set_ylabel("error = 1 - IoU against Cycles")
     ax.set_title(title)
