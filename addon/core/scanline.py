@@ -1,0 +1,243 @@
+"""Scan-line shadows (lesson section 1.3.1; Appel, Bouknight and Kelley): a scan-line
+renderer that walks the image row by row with an edge table and an active edge list,
+finds the visible polygon's spans along each row, and cuts from each span the segments
+its candidate shadowers (from :mod:`addon.core.angular`) shadow: each shadower's shadow
+projected onto the span's polygon's plane, then onto the screen, then into the row.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .angular import ShadowPairs
+from .clip import clip_triangles
+from .geometry import Light
+from .projection import apply_homogeneous
+from .raster import _screen_vertices, clip_near
+from .tolerance import TOL, Tolerance
+
+
+@dataclass
+class ScanlineImage:
+    """``shadow`` ``(h, w) bool``; ``shaded`` ``(h, w) float64`` (Lambert with the light,
+    shadowed and unlit parts at the ambient level, 0 where empty); ``face`` ``(h, w) int64``
+    (-1 where empty); ``shadow_triangles``, how many shadow projections were built."""
+
+    shadow: np.ndarray
+    shaded: np.ndarray
+    face: np.ndarray
+    shadow_triangles: int
+
+
+def _edge_table(sx, sy, n_tri):
+    """Every triangle's three edges walked from their upper end: ``(tri, ya, yb, xa, slope)``,
+    sorted by the first row each edge crosses (the edge table)."""
+    i = np.array([0, 1, 2])
+    j = np.array([1, 2, 0])
+    tri = np.repeat(np.arange(n_tri), 3)
+    y0, y1 = sy[i].T.reshape(-1), sy[j].T.reshape(-1)
+    x0, x1 = sx[i].T.reshape(-1), sx[j].T.reshape(-1)
+    down = y0 <= y1
+    ya, yb = np.where(down, y0, y1), np.where(down, y1, y0)
+    xa, xb = np.where(down, x0, x1), np.where(down, x1, x0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(yb > ya, (xb - xa) / (yb - ya), 0.0)
+    first = np.ceil(ya)
+    last = np.ceil(yb) - 1  # half-open in y: rows ya <= y < yb
+    keep = last >= first
+    order = np.argsort(first[keep], kind="stable")
+    sel = np.flatnonzero(keep)[order]
+    return tri[sel], ya[sel], xa[sel], slope[sel], first[sel].astype(np.int64), last[sel].astype(np.int64)
+
+
+def _row_spans(active, tri, ya, xa, slope, y):
+    """Spans ``(tri, x_left, x_right)`` of the triangles the active edges cross at row ``y``."""
+    x = xa[active] + (y - ya[active]) * slope[active]
+    t = tri[active]
+    order = np.lexsort((x, t))
+    t, x = t[order], x[order]
+    # The half-open rule gives every triangle on the row exactly two crossings.
+    return t[0::2], x[0::2], x[1::2]
+
+
+def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pairs: ShadowPairs,
+                    ambient=0.2, tol: Tolerance = TOL):
+    """Render the scene row by row with its shadows.
+
+    Parameters
+    ----------
+    cam_matrix : (4, 4) float64
+        World to clip space.
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    light : Light
+    pairs : ShadowPairs
+        For each face, the faces that may shadow it.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    face_map = np.full((height, width), -1, dtype=np.int64)
+    shadow = np.zeros((height, width), dtype=bool)
+    shaded = np.zeros((height, width))
+    if len(faces) == 0:
+        return ScanlineImage(shadow, shaded, face_map, 0)
+    clip = apply_homogeneous(cam_matrix, vertices)
+    screen = _screen_vertices(clip, faces, width, height, tol)
+    if screen is None:
+        return ScanlineImage(shadow, shaded, face_map, 0)
+    vx, vy, vz, tris, face_id = screen
+    sx, sy, sz = vx[tris.T], vy[tris.T], vz[tris.T]
+    area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
+    ok = np.abs(area) > tol.zero
+    safe = np.where(ok, area, 1.0)
+    gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / safe
+    gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / safe
+    sx, sy = np.where(ok, sx, np.nan), np.where(ok, sy, np.nan)  # edge-on: no spans
+    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(np.nan_to_num(sx, nan=-1e30),
+                                                                   np.nan_to_num(sy, nan=-1e30), len(tris))
+    valid = ok[et_tri]
+    et_tri, et_ya, et_xa, et_slope, et_first, et_last = (a[valid] for a in
+                                                         (et_tri, et_ya, et_xa, et_slope, et_first, et_last))
+
+    # Pass 1, visibility: the active edge list walks down the rows; along each row the
+    # spans of the active triangles are z-tested at the pixel centres they cover.
+    next_edge = 0
+    active = np.zeros(0, dtype=np.int64)
+    for y in range(max(0, int(et_first.min(initial=0))), height):
+        start = next_edge
+        while next_edge < len(et_first) and et_first[next_edge] <= y:
+            next_edge += 1
+        active = np.concatenate([active[et_last[active] >= y], np.arange(start, next_edge)])
+        if len(active) == 0:
+            if next_edge >= len(et_first):
+                break
+            continue
+        t, xl, xr = _row_spans(active, et_tri, et_ya, et_xa, et_slope, y)
+        c0 = np.maximum(np.ceil(xl), 0).astype(np.int64)
+        c1 = np.minimum(np.ceil(xr) - 1, width - 1).astype(np.int64)
+        n = np.maximum(c1 - c0 + 1, 0)
+        if n.sum() == 0:
+            continue
+        frag = np.repeat(np.arange(len(t)), n)
+        col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
+        tt = t[frag]
+        z = sz[0, tt] + gx[tt] * (col - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
+        inside = (z >= -1.0) & (z <= 1.0)
+        col, tt, z = col[inside], tt[inside], z[inside]
+        row_z = np.full(width, np.inf)
+        np.minimum.at(row_z, col, z)
+        win = z <= row_z[col]
+        face_map[y, col[win]] = face_id[tt[win]]
+
+    # Pass 2, shadows: for each visible face, its candidate shadowers' shadows on its
+    # plane, projected to the screen, scan-converted into the rows of its spans.
+    seen = np.unique(face_map[face_map >= 0])
+    tri_v = vertices[faces]
+    normals = np.cross(tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0])
+    n_len = np.linalg.norm(normals, axis=1)
+    to_light_c = light.directions_to_light(tri_v.mean(axis=1))
+    # Two-sided faces: the side the camera sees is the one that must face the light.
+    sided = normals * _eye_side(cam_matrix, tri_v.mean(axis=1), normals)[:, None]
+    facing_light = np.einsum("ij,ij->i", sided, to_light_c) > tol.facing * np.maximum(n_len, tol.zero)
+    receivers = seen[facing_light[seen]]
+    counts = pairs.start[receivers + 1] - pairs.start[receivers]
+    b = np.repeat(receivers, counts)
+    a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in receivers])
+                        .astype(np.int64)] if len(receivers) else np.zeros(0, np.int64)
+    shadow_tris, shadow_owner = _shadows_on_planes(vertices, faces, a, b, sided, light, cam_matrix,
+                                                   width, height, tol)
+    if len(shadow_tris):
+        shadow |= _cover_rows(shadow_tris, shadow_owner, face_map, width, height)
+    lit_value = np.clip(np.abs(np.einsum("ij,ij->i", normals, to_light_c)) / np.maximum(n_len, 1e-300), 0, 1)
+    visible = face_map >= 0
+    f = np.maximum(face_map, 0)
+    lit = visible & ~shadow & facing_light[f]
+    shaded[visible] = ambient
+    shaded[lit] = ambient + (1 - ambient) * lit_value[f[lit]]
+    return ScanlineImage(shadow & visible, shaded, face_map, len(shadow_tris))
+
+
+def _eye_side(cam_matrix, points, normals):
+    """+1 where a face's normal points to the camera's side, -1 where away."""
+    m = np.asarray(cam_matrix, dtype=np.float64)
+    if np.allclose(m[3, :3], 0.0):
+        # Orthographic: the view direction is the world direction that clip z grows along.
+        forward = np.linalg.solve(m[:3, :3], np.array([0.0, 0.0, 1.0]))
+        return np.where(normals @ forward < 0, 1.0, -1.0)
+    # Perspective: the eye is where clip x, y and w all vanish.
+    eye = np.linalg.solve(m[[0, 1, 3], :3], -m[[0, 1, 3], 3])
+    return np.where(np.einsum("ij,ij->i", normals, eye - points) > 0, 1.0, -1.0)
+
+
+def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_matrix, width, height, tol):
+    """Screen triangles ``(k, 3, 2)`` of the shadow of face ``shadower[p]`` on the plane of
+    face ``receiver[p]`` for every pair p, with the receiver of each ``(k,)``."""
+    if len(shadower) == 0:
+        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
+    rv = vertices[faces[receiver, 0]]
+    normal = sided[receiver] / np.maximum(np.linalg.norm(sided[receiver], axis=1, keepdims=True), 1e-300)
+    offset = np.einsum("ij,ij->i", normal, rv)
+    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
+    eps = tol.clip * scale
+    corners = vertices[faces[shadower]]  # (p, 3, 3): every pair gets its own copy
+    pair = np.arange(len(shadower))
+
+    def clip_pairs(corners, pair, signed_of):
+        v = corners.reshape(-1, 3)
+        owner = np.repeat(pair, 3)
+        vv, ff, parent = clip_triangles(v, np.arange(len(v)).reshape(-1, 3), signed_of(v, owner))
+        return vv[ff], pair[parent]
+
+    # Only what lies between the receiver's plane and the light shadows it.
+    corners, pair = clip_pairs(corners, pair, lambda v, o: np.einsum("ij,ij->i", v, normal[o]) - offset[o] - eps)
+    if light.kind == "POINT":
+        light_height = light.vector @ normal.T - offset
+
+        def below_light(v, o):
+            return light_height[o] - (np.einsum("ij,ij->i", v, normal[o]) - offset[o]) - eps
+        corners, pair = clip_pairs(corners, pair, below_light)
+    if len(corners) == 0:
+        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
+    n = normal[pair][:, None, :]
+    h = np.einsum("kij,kij->ki", corners, np.broadcast_to(n, corners.shape)) - offset[pair][:, None]
+    if light.kind == "SUN":
+        along = h / np.maximum(np.einsum("kij,j->ki", n, light.vector), 1e-12)
+        on_plane = corners - along[:, :, None] * light.vector
+    else:
+        hl = light_height[pair][:, None]
+        on_plane = light.vector + (corners - light.vector) * (hl / np.maximum(hl - h, 1e-300))[:, :, None]
+    clip = apply_homogeneous(cam_matrix, on_plane.reshape(-1, 3))
+    tri, sub = clip_near(clip, np.arange(len(clip)).reshape(-1, 3))
+    w = tri[:, :, 3]
+    keep = np.all(w > tol.zero, axis=1)
+    tri, w, sub = tri[keep], w[keep], sub[keep]
+    sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
+    sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
+    return np.stack([sx, sy], axis=2), receiver[pair[sub]]
+
+
+def _cover_rows(tris, owner, face_map, width, height):
+    """Pixels ``(h, w) bool`` inside one of the screen triangles ``tris`` ``(k, 3, 2)`` whose
+    ``owner`` face is the face visible there: the shadowed segments of the spans."""
+    shadow = np.zeros((height, width), dtype=bool)
+    sx, sy = tris[:, :, 0].T, tris[:, :, 1].T
+    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(sx, sy, len(tris))
+    lo = np.clip(et_first, 0, height)
+    hi = np.clip(et_last + 1, 0, height)
+    count = np.maximum(hi - lo, 0)
+    edge = np.repeat(np.arange(len(et_tri)), count)
+    y = lo[edge] + (np.arange(len(edge)) - np.repeat(np.cumsum(count) - count, count))
+    x = et_xa[edge] + (y - et_ya[edge]) * et_slope[edge]
+    t = et_tri[edge]
+    order = np.lexsort((x, y, t))
+    t, y, x = t[order], y[order], x[order]
+    # Two crossings per (triangle, row): the shadow's segment on that row.
+    t, y, xl, xr = t[0::2], y[0::2], x[0::2], x[1::2]
+    c0 = np.maximum(np.ceil(xl), 0).astype(np.int64)
+    c1 = np.minimum(np.ceil(xr) - 1, width - 1).astype(np.int64)
+    n = np.maximum(c1 - c0 + 1, 0)
+    frag = np.repeat(np.arange(len(t)), n)
+    col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
+    row = y[frag]
+    mine = face_map[row, col] == owner[t[frag]]
+    shadow[row[mine], col[mine]] = True
+    return shadow
