@@ -224,3 +224,24 @@ def _unproject(matrix, depth, size):
                            np.asarray(depth).reshape(-1)])
     world = apply_homogeneous(np.linalg.inv(matrix), ndc)
     return world[:, :3] / world[:, 3:]
+
+
+def scanline_preprocess(scene, depsgraph):
+    """The scan-line method's light-centred preprocessing of the rendered scene:
+    ``(light, vertices, faces, pairs)``."""
+    from .core.angular import angular_bounds, shadow_pairs
+    light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
+    vertices, faces, _ = scene_read.merged_triangles(scene_read.render_meshes(scene), depsgraph)
+    return light, vertices, faces, shadow_pairs(angular_bounds(vertices, faces, light))
+
+
+def scanline_mask(scene, depsgraph, prepared, size=None):
+    """``(h, w) bool`` shadow mask and the shaded image of the scan-line renderer, from the
+    output of :func:`scanline_preprocess`: ``(shadow, info, shaded)``."""
+    from .core.scanline import scanline_render
+    size = size or scene_read.render_size(scene)
+    light, vertices, faces, pairs = prepared
+    matrix = scene_read.camera_matrix(scene, depsgraph, size)
+    image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs)
+    info = {"pairs": int(pairs.size), "polygons": int(len(faces)), "shadow_projections": image.shadow_triangles}
+    return image.shadow, info, image.shaded

@@ -58,6 +58,9 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         row.operator("umbra.render_mask", text="Ground Plane Mask").method = 'GROUND_PLANE'
         row.operator("umbra.render_mask", text="Volume Mask").method = 'SHADOW_VOLUME'
         row.operator("umbra.render_mask", text="Map Mask").method = 'SHADOW_MAP'
+        row = self.layout.row(align=True)
+        row.operator("umbra.render_mask", text="Scan-Line Mask").method = 'SCANLINE'
+        row.operator("umbra.scanline_render", text="Scan-Line Render", icon='RENDER_STILL')
         self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")
 
 

@@ -111,6 +111,34 @@ def shadow_map(context, size):
     return run
 
 
+def scanline(context, size):
+    """Scan-line shadows: the light-centred preprocessing is the build (reusable for any
+    view), the row-by-row render the mask."""
+    from addon import scene_read
+    from addon.core.errors import UmbraError
+    from addon.masks import scanline_mask, scanline_preprocess
+    scene = context.scene
+    run = MethodRun("scanline")
+    light = scene_read.chosen_light(scene)
+    if light is None:
+        run.status, run.reason = "unsupported", "the scene has no light"
+        return run
+    run.params["light"] = light.name
+    depsgraph = context.evaluated_depsgraph_get()
+    try:
+        start = time.perf_counter()
+        prepared = scanline_preprocess(scene, depsgraph)
+        run.seconds_build = time.perf_counter() - start
+        start = time.perf_counter()
+        run.shadow, info, _ = scanline_mask(scene, depsgraph, prepared, size)
+        run.seconds_mask = time.perf_counter() - start
+    except UmbraError as err:
+        run.status, run.reason = "failed", str(err)
+        return run
+    run.params.update(info)
+    return run
+
+
 def _workbench(context, size):
     from .engines import workbench
     return workbench(context, size)
@@ -125,10 +153,11 @@ METHODS = {
     "ground_plane": ground_plane,
     "shadow_volume": shadow_volume,
     "shadow_map": shadow_map,
+    "scanline": scanline,
     "workbench": _workbench,
     "eevee": _eevee,
 }
 
 #: Methods run when none are named: all but EEVEE, whose first render compiles shaders
 #: for tens of seconds (ask for it with --methods ...,eevee).
-DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "workbench")
+DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "workbench")

@@ -106,7 +106,10 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
         start = next_edge
         while next_edge < len(et_first) and et_first[next_edge] <= y:
             next_edge += 1
-        active = np.concatenate([active[et_last[active] >= y], np.arange(start, next_edge)])
+        active = np.concatenate([active, np.arange(start, next_edge)])
+        # Edges leave the list after their last row (edges that began above the image
+        # may have ended before its first row).
+        active = active[et_last[active] >= y]
         if len(active) == 0:
             if next_edge >= len(et_first):
                 break

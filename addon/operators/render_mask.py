@@ -5,8 +5,10 @@ METHODS = [
     ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
     ('SHADOW_VOLUME', "Shadow Volume", "Shadow volumes and the +1/-1 count"),
     ('SHADOW_MAP', "Shadow Map", "Two-pass z-buffer shadow map"),
+    ('SCANLINE', "Scan-Line", "Scan-line shadows from the light-centred preprocessing"),
 ]
-_BUILD = {'GROUND_PLANE': "ground_shadow", 'SHADOW_VOLUME': "shadow_volume", 'SHADOW_MAP': "shadow_map"}
+_BUILD = {'GROUND_PLANE': "ground_shadow", 'SHADOW_VOLUME': "shadow_volume", 'SHADOW_MAP': "shadow_map",
+          'SCANLINE': "scanline_render"}
 MASK_IMAGE = "Umbra Mask"
 
 
@@ -46,6 +48,9 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
             size = scene_read.render_size(context.scene)
             if self.method == 'GROUND_PLANE':
                 shadow, info = masks.ground_plane_mask(context.scene, depsgraph, size)
+            elif self.method == 'SCANLINE':
+                prepared = masks.scanline_preprocess(context.scene, depsgraph)
+                shadow, info, _ = masks.scanline_mask(context.scene, depsgraph, prepared, size)
             elif self.method == 'SHADOW_MAP':
                 light, shadow_map = masks.shadow_map_pass1(context.scene, depsgraph)
                 shadow, info = masks.shadow_map_mask(context.scene, depsgraph, light, shadow_map, size)

@@ -1,0 +1,46 @@
+"""``umbra.scanline_render``: the scan-line renderer's shaded image, with its shadows."""
+import bpy
+
+SCANLINE_IMAGE = "Umbra Scanline"
+
+
+class UMBRA_OT_scanline_render(bpy.types.Operator):
+    """Render the scene row by row with scan-line shadows into the image "Umbra Scanline" """
+
+    bl_idname = "umbra.scanline_render"
+    bl_label = "Scan-Line Render"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        from .. import scene_read
+        scene = context.scene
+        if scene is None or scene.camera is None or scene.camera.type != 'CAMERA' \
+                or scene.camera.data.type == 'PANO':
+            cls.poll_message_set("The scene needs a perspective or orthographic camera")
+            return False
+        if scene_read.chosen_light(scene) is None:
+            cls.poll_message_set("The scene has no light: add a sun, spot or point light")
+            return False
+        return True
+
+    def execute(self, context):
+        from .. import masks, mesh_write
+        from ..core.errors import UmbraError
+        wm = context.window_manager
+        wm.progress_begin(0, 2)
+        try:
+            depsgraph = context.evaluated_depsgraph_get()
+            prepared = masks.scanline_preprocess(context.scene, depsgraph)
+            wm.progress_update(1)
+            shadow, info, shaded = masks.scanline_mask(context.scene, depsgraph, prepared)
+        except UmbraError as err:
+            self.report({'ERROR'}, str(err))
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+        mesh_write.grey_image(SCANLINE_IMAGE, shaded)
+        n = info["polygons"]
+        self.report({'INFO'}, f"{SCANLINE_IMAGE}: {int(shadow.sum())} shadowed pixels; {info['pairs']} shadow "
+                              f"pairs for {n} polygons ({info['pairs'] / max(n * n, 1):.2%} of n^2)")
+        return {'FINISHED'}
