@@ -228,20 +228,73 @@ def _unproject(matrix, depth, size):
 
 def scanline_preprocess(scene, depsgraph):
     """The scan-line method's light-centred preprocessing of the rendered scene:
-    ``(light, vertices, faces, pairs)``."""
+    ``(light, vertices, faces, owners, pairs)``."""
     from .core.angular import angular_bounds, shadow_pairs
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    vertices, faces, _ = scene_read.merged_triangles(scene_read.render_meshes(scene), depsgraph)
-    return light, vertices, faces, shadow_pairs(angular_bounds(vertices, faces, light))
+    vertices, faces, owners = scene_read.merged_triangles(scene_read.render_meshes(scene), depsgraph)
+    return light, vertices, faces, owners, shadow_pairs(angular_bounds(vertices, faces, light))
 
 
 def scanline_mask(scene, depsgraph, prepared, size=None):
     """``(h, w) bool`` shadow mask and the shaded image of the scan-line renderer, from the
-    output of :func:`scanline_preprocess`: ``(shadow, info, shaded)``."""
+    output of :func:`scanline_preprocess`: ``(shadow, info, shaded)``.
+
+    Near a smooth terminator (addon.core.terminator) a point's own object is tested from
+    the lifted point with a ray, as for shadow volumes; elsewhere its own object's
+    projected shadows count as the others' do.
+    """
     from .core.scanline import scanline_render
+    from .core.terminator import occluded
     size = size or scene_read.render_size(scene)
-    light, vertices, faces, pairs = prepared
+    light, vertices, faces, owners, pairs = prepared
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
-    image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs)
+    image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs, owners)
+    meshes = scene_read.render_meshes(scene)
+    pix = np.flatnonzero(image.face.reshape(-1) >= 0)
+    face_of_pixel = image.face.reshape(-1)[pix]
+    own = image.shadow_own.reshape(-1).copy()
+    if len(pix):
+        raster_depth = _face_depth(matrix, vertices, faces, image.face, size)
+        points = _unproject(matrix, raster_depth, size)[pix]
+        lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
+                                             light, _RAY_PAIRS)
+        band = amount > 0
+        for index in np.unique(owners[face_of_pixel[band]]):
+            sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
+            if index in coarse:
+                own[pix[sel]] = False
+                continue
+            to_light = light.directions_to_light(lifted[sel])
+            dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
+                    else np.full(len(sel), np.inf))
+            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[owners == index])
+    shadow = image.shadow | own.reshape(image.shadow.shape)
     info = {"pairs": int(pairs.size), "polygons": int(len(faces)), "shadow_projections": image.shadow_triangles}
-    return image.shadow, info, image.shaded
+    return shadow, info, image.shaded
+
+
+def _face_depth(matrix, vertices, faces, face_map, size):
+    """NDC depth at each pixel centre of the face ``face_map`` shows (1.0 where empty)."""
+    width, height = size
+    rows, cols = np.nonzero(face_map >= 0)
+    depth = np.ones((height, width))
+    if len(rows) == 0:
+        return depth
+    from .core.projection import apply_homogeneous
+    tri = faces[face_map[rows, cols]]
+    # The pixel's ray meets the face's plane: solve in clip space, per pixel.
+    ndc_x = (cols + 0.5) / width * 2 - 1
+    ndc_y = 1 - (rows + 0.5) / height * 2
+    a, b, c = vertices[tri[:, 0]], vertices[tri[:, 1]], vertices[tri[:, 2]]
+    n = np.cross(b - a, c - a)
+    inv = np.linalg.inv(matrix)
+    near = np.column_stack([ndc_x, ndc_y, -np.ones(len(rows)), np.ones(len(rows))]) @ inv.T
+    far = np.column_stack([ndc_x, ndc_y, np.ones(len(rows)), np.ones(len(rows))]) @ inv.T
+    p0, p1 = near[:, :3] / near[:, 3:], far[:, :3] / far[:, 3:]
+    d = p1 - p0
+    t = np.einsum("ij,ij->i", n, a - p0) / np.where(np.abs(np.einsum("ij,ij->i", n, d)) > 1e-300,
+                                                    np.einsum("ij,ij->i", n, d), 1e-300)
+    hit = p0 + t[:, None] * d
+    h = apply_homogeneous(matrix, hit)
+    depth[rows, cols] = h[:, 2] / h[:, 3]
+    return depth

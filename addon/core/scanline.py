@@ -18,14 +18,17 @@ from .tolerance import TOL, Tolerance
 
 @dataclass
 class ScanlineImage:
-    """``shadow`` ``(h, w) bool``; ``shaded`` ``(h, w) float64`` (Lambert with the light,
-    shadowed and unlit parts at the ambient level, 0 where empty); ``face`` ``(h, w) int64``
-    (-1 where empty); ``shadow_triangles``, how many shadow projections were built."""
+    """``shadow`` ``(h, w) bool`` (shadows cast by other objects, or by any face when no owners
+    were given); ``shaded`` ``(h, w) float64`` (Lambert with the light, shadowed and unlit
+    parts at the ambient level, 0 where empty); ``face`` ``(h, w) int64`` (-1 where empty);
+    ``shadow_triangles``, how many shadow projections were built; ``shadow_own`` ``(h, w)
+    bool``, shadows a face's own object casts on it."""
 
     shadow: np.ndarray
     shaded: np.ndarray
     face: np.ndarray
     shadow_triangles: int
+    shadow_own: np.ndarray = None
 
 
 def _edge_table(sx, sy, n_tri):
@@ -60,7 +63,7 @@ def _row_spans(active, tri, ya, xa, slope, y):
 
 
 def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pairs: ShadowPairs,
-                    ambient=0.2, tol: Tolerance = TOL):
+                    owners=None, ambient=0.2, tol: Tolerance = TOL):
     """Render the scene row by row with its shadows.
 
     Parameters
@@ -72,6 +75,9 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     light : Light
     pairs : ShadowPairs
         For each face, the faces that may shadow it.
+    owners : (m,) int64, optional
+        The object of each face: a face's own object's shadows come apart in
+        ``shadow_own``, for the caller's shadow-terminator handling.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -79,11 +85,11 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     shadow = np.zeros((height, width), dtype=bool)
     shaded = np.zeros((height, width))
     if len(faces) == 0:
-        return ScanlineImage(shadow, shaded, face_map, 0)
+        return ScanlineImage(shadow, shaded, face_map, 0, shadow.copy())
     clip = apply_homogeneous(cam_matrix, vertices)
     screen = _screen_vertices(clip, faces, width, height, tol)
     if screen is None:
-        return ScanlineImage(shadow, shaded, face_map, 0)
+        return ScanlineImage(shadow, shaded, face_map, 0, shadow.copy())
     vx, vy, vz, tris, face_id = screen
     sx, sy, sz = vx[tris.T], vy[tris.T], vz[tris.T]
     area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
@@ -138,25 +144,31 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     normals = np.cross(tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0])
     n_len = np.linalg.norm(normals, axis=1)
     to_light_c = light.directions_to_light(tri_v.mean(axis=1))
-    # Two-sided faces: the side the camera sees is the one that must face the light.
+    # Two-sided faces: the side the camera sees is the one lit or not.
     sided = normals * _eye_side(cam_matrix, tri_v.mean(axis=1), normals)[:, None]
     facing_light = np.einsum("ij,ij->i", sided, to_light_c) > tol.facing * np.maximum(n_len, tol.zero)
-    receivers = seen[facing_light[seen]]
+    # Every visible face gets its shadows, those turned away from the light too (smooth
+    # shading may light them): on the plane with its normal turned to the light.
+    toward = normals * np.where(np.einsum("ij,ij->i", normals, to_light_c) >= 0, 1.0, -1.0)[:, None]
+    receivers = seen[n_len[seen] > tol.zero]
     counts = pairs.start[receivers + 1] - pairs.start[receivers]
     b = np.repeat(receivers, counts)
     a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in receivers])
                         .astype(np.int64)] if len(receivers) else np.zeros(0, np.int64)
-    shadow_tris, shadow_owner = _shadows_on_planes(vertices, faces, a, b, sided, light, cam_matrix,
-                                                   width, height, tol)
+    shadow_tris, pair_of = _shadows_on_planes(vertices, faces, a, b, toward, light, cam_matrix,
+                                              width, height, tol)
+    shadow_own = np.zeros_like(shadow)
     if len(shadow_tris):
-        shadow |= _cover_rows(shadow_tris, shadow_owner, face_map, width, height)
+        same = np.zeros(len(pair_of), dtype=bool) if owners is None else owners[a[pair_of]] == owners[b[pair_of]]
+        shadow |= _cover_rows(shadow_tris[~same], b[pair_of[~same]], face_map, width, height)
+        shadow_own |= _cover_rows(shadow_tris[same], b[pair_of[same]], face_map, width, height)
     lit_value = np.clip(np.abs(np.einsum("ij,ij->i", normals, to_light_c)) / np.maximum(n_len, 1e-300), 0, 1)
     visible = face_map >= 0
     f = np.maximum(face_map, 0)
-    lit = visible & ~shadow & facing_light[f]
+    lit = visible & ~shadow & ~shadow_own & facing_light[f]
     shaded[visible] = ambient
     shaded[lit] = ambient + (1 - ambient) * lit_value[f[lit]]
-    return ScanlineImage(shadow & visible, shaded, face_map, len(shadow_tris))
+    return ScanlineImage(shadow & visible, shaded, face_map, len(shadow_tris), shadow_own & visible)
 
 
 def _eye_side(cam_matrix, points, normals):
@@ -173,7 +185,7 @@ def _eye_side(cam_matrix, points, normals):
 
 def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_matrix, width, height, tol):
     """Screen triangles ``(k, 3, 2)`` of the shadow of face ``shadower[p]`` on the plane of
-    face ``receiver[p]`` for every pair p, with the receiver of each ``(k,)``."""
+    face ``receiver[p]`` for every pair p, with the pair of each ``(k,)``."""
     if len(shadower) == 0:
         return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
     rv = vertices[faces[receiver, 0]]
@@ -215,7 +227,7 @@ def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_ma
     tri, w, sub = tri[keep], w[keep], sub[keep]
     sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
     sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
-    return np.stack([sx, sy], axis=2), receiver[pair[sub]]
+    return np.stack([sx, sy], axis=2), pair[sub]
 
 
 def _cover_rows(tris, owner, face_map, width, height):
