@@ -232,12 +232,27 @@ def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_ma
 
 def _cover_rows(tris, owner, face_map, width, height):
     """Pixels ``(h, w) bool`` inside one of the screen triangles ``tris`` ``(k, 3, 2)`` whose
-    ``owner`` face is the face visible there: the shadowed segments of the spans."""
+    ``owner`` face is the face visible there: the shadowed segments of the spans.  Each
+    triangle is only walked over the rows and columns where its owner is visible."""
     shadow = np.zeros((height, width), dtype=bool)
+    if len(tris) == 0:
+        return shadow
+    rows_v, cols_v = np.nonzero(face_map >= 0)
+    faces_v = face_map[rows_v, cols_v]
+    n_faces = int(max(faces_v.max(initial=0), owner.max(initial=0))) + 1
+    rmin = np.full(n_faces, height)
+    rmax = np.full(n_faces, -1)
+    cmin = np.full(n_faces, width)
+    cmax = np.full(n_faces, -1)
+    np.minimum.at(rmin, faces_v, rows_v)
+    np.maximum.at(rmax, faces_v, rows_v)
+    np.minimum.at(cmin, faces_v, cols_v)
+    np.maximum.at(cmax, faces_v, cols_v)
     sx, sy = tris[:, :, 0].T, tris[:, :, 1].T
     et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(sx, sy, len(tris))
-    lo = np.clip(et_first, 0, height)
-    hi = np.clip(et_last + 1, 0, height)
+    o = owner[et_tri]
+    lo = np.maximum(np.clip(et_first, 0, height), rmin[o])
+    hi = np.minimum(np.clip(et_last + 1, 0, height), rmax[o] + 1)
     count = np.maximum(hi - lo, 0)
     edge = np.repeat(np.arange(len(et_tri)), count)
     y = lo[edge] + (np.arange(len(edge)) - np.repeat(np.cumsum(count) - count, count))
@@ -247,8 +262,8 @@ def _cover_rows(tris, owner, face_map, width, height):
     t, y, x = t[order], y[order], x[order]
     # Two crossings per (triangle, row): the shadow's segment on that row.
     t, y, xl, xr = t[0::2], y[0::2], x[0::2], x[1::2]
-    c0 = np.maximum(np.ceil(xl), 0).astype(np.int64)
-    c1 = np.minimum(np.ceil(xr) - 1, width - 1).astype(np.int64)
+    c0 = np.maximum(np.ceil(xl), cmin[owner[t]]).astype(np.int64)
+    c1 = np.minimum(np.ceil(xr) - 1, cmax[owner[t]]).astype(np.int64)
     n = np.maximum(c1 - c0 + 1, 0)
     frag = np.repeat(np.arange(len(t)), n)
     col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
