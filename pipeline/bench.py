@@ -37,6 +37,8 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
             run = METHODS[method](bpy.context, size)
             row = {"method": method, "triangles": n_tris, "resolution": list(size),
                    "cycles_seconds": round(reference.seconds, 4), "status": run.status}
+            if "pairs" in run.params:
+                row["pairs"], row["polygons"] = run.params["pairs"], run.params["polygons"]
             if run.status == "ok":
                 total = run.seconds_build + run.seconds_mask
                 row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
@@ -61,8 +63,10 @@ def format_table(rows):
             lines.append(f"{r['method']:<14}{r['triangles']:>11}  {r['status']}: {r.get('reason', '')}")
             continue
         ours = r["seconds_build"] + r["seconds_mask"]
+        pairs = (f"   pairs {r['pairs']} = {r['pairs'] / max(r['polygons'] ** 2, 1):.2e} n^2"
+                 if "pairs" in r else "")
         lines.append(f"{r['method']:<14}{r['triangles']:>11}{r['seconds_build']:>10.4f}{r['seconds_mask']:>10.4f}"
-                     f"{ours:>10.4f}{r['cycles_seconds']:>10.4f}{r['ratio']:>13.4f}{r['iou']:>9.4f}")
+                     f"{ours:>10.4f}{r['cycles_seconds']:>10.4f}{r['ratio']:>13.4f}{r['iou']:>9.4f}{pairs}")
     return "\n".join(lines)
 
 

@@ -20,8 +20,8 @@ def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
     from pipeline.compare import compare
     # textured's shadows are small details on Suzanne: a few more pixels keep its IoU stable.
     size = (256, 256) if name == "textured" else (64, 64)
-    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume", "shadow_map"], resolution=size,
-                      log=lambda *_: None)
+    results = compare(name, str(tmp_path), ["ground_plane", "shadow_volume", "shadow_map", "scanline"],
+                      resolution=size, log=lambda *_: None)
     rows = {r["method"]: r for r in results["methods"]}
     for row in rows.values():
         assert row["status"] == "ok", row["reason"]
@@ -32,6 +32,8 @@ def test_methods_match_cycles_on_the_builtin_scenes(bpy_module, tmp_path, name):
         assert rows["ground_plane"]["iou"] >= 0.98
     assert rows["shadow_volume"]["iou"] >= 0.99
     assert rows["shadow_map"]["iou"] >= 0.98  # with the add-on's default parameters
+    assert rows["scanline"]["iou"] >= 0.99
+    assert 0 < rows["scanline"]["params"]["pairs"] < rows["scanline"]["params"]["polygons"] ** 2
     assert rows["shadow_volume"]["params"]["count"] in ("zpass", "zfail", "zfail+zpass")
     assert results["reference"]["engine"] == "CYCLES" and results["reference"]["seconds"] > 0
     on_disk = json.loads((tmp_path / "results.json").read_text())

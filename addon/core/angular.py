@@ -112,38 +112,75 @@ def _plane_bounds(vertices, faces, light):
                          fd.min(axis=1), fd.max(axis=1), False)
 
 
-def shadow_pairs(bounds: AngularBounds):
+def shadow_pairs(bounds: AngularBounds, max_cells=64):
     """The polygons that may shadow each polygon: those whose (theta, psi) bounds overlap
-    its own and that come nearer the light somewhere than it goes far (a sweep along theta;
-    intervals across +-pi are tested again shifted by 2 pi).
+    its own and that come nearer the light somewhere than it goes far.
+
+    Overlaps are found on a uniform grid over (theta, psi), about as fine as a typical
+    polygon's bounds: polygons sharing a cell are candidates.  Polygons that would span
+    more than ``max_cells`` cells (a ground under everything) are tested against every
+    polygon directly.  Intervals across +-pi are entered again shifted by 2 pi.
 
     Returns
     -------
     ShadowPairs
         A superset of the true shadowing pairs; no polygon lists itself.
     """
-    lo, hi = bounds.lo, bounds.hi
-    ids = np.arange(len(lo))
+    m = len(bounds.lo)
+    lo, hi, plo, phi = bounds.lo, bounds.hi, bounds.psi_lo, bounds.psi_hi
+    ids = np.arange(m)
     if bounds.periodic:
         wrap_hi, wrap_lo = hi > np.pi, lo < -np.pi
         lo = np.concatenate([lo, lo[wrap_hi] - 2 * np.pi, lo[wrap_lo] + 2 * np.pi])
         hi = np.concatenate([hi, hi[wrap_hi] - 2 * np.pi, hi[wrap_lo] + 2 * np.pi])
+        plo = np.concatenate([plo, plo[wrap_hi], plo[wrap_lo]])
+        phi = np.concatenate([phi, phi[wrap_hi], phi[wrap_lo]])
         ids = np.concatenate([ids, ids[wrap_hi], ids[wrap_lo]])
-    order = np.argsort(lo, kind="stable")
-    slo = lo[order]
-    stop = np.searchsorted(slo, hi[order], side="right")
-    count = np.maximum(stop - np.arange(len(order)) - 1, 0)
-    first = np.repeat(np.arange(len(order)), count)
-    within = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    a, b = ids[order[first]], ids[order[first + 1 + within]]
+    if m < 2:
+        return ShadowPairs(np.zeros(m + 1, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    width = np.maximum(hi - lo, 0.0)
+    height = np.maximum(phi - plo, 0.0)
+    cell = max(float(np.median(width)), float(np.median(height)), 1e-12)
+    x0, x1 = np.floor((lo - lo.min()) / cell).astype(np.int64), np.floor((hi - lo.min()) / cell).astype(np.int64)
+    y0, y1 = np.floor((plo - plo.min()) / cell).astype(np.int64), np.floor((phi - plo.min()) / cell).astype(np.int64)
+    nx, ny = x1 - x0 + 1, y1 - y0 + 1
+    big = nx * ny > max_cells
+    a_parts, b_parts = [], []
+    # Small intervals: one entry per covered cell, then every pair within a cell.
+    small = np.flatnonzero(~big)
+    cells_per = (nx * ny)[small]
+    entry = np.repeat(small, cells_per)
+    k = np.arange(len(entry)) - np.repeat(np.cumsum(cells_per) - cells_per, cells_per)
+    cx = x0[entry] + k % nx[entry]
+    cy = y0[entry] + k // nx[entry]
+    key = cx * (int(y1.max()) + 1) + cy
+    order = np.argsort(key, kind="stable")
+    key, entry = key[order], entry[order]
+    group_start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    group_size = np.diff(np.r_[group_start, len(key)])
+    end_of = np.repeat(group_start + group_size, group_size)
+    after = end_of - np.arange(len(key)) - 1
+    first = np.repeat(np.arange(len(key)), after)
+    second = first + 1 + (np.arange(int(after.sum())) - np.repeat(np.cumsum(after) - after, after))
+    a_parts.append(entry[first])
+    b_parts.append(entry[second])
+    # Large intervals: against every interval directly.
+    for i in np.flatnonzero(big):
+        others = np.flatnonzero((lo <= hi[i]) & (lo[i] <= hi) & (plo <= phi[i]) & (plo[i] <= phi))
+        a_parts.append(np.full(len(others), i))
+        b_parts.append(others)
+    ea, eb = np.concatenate(a_parts), np.concatenate(b_parts)
+    # Entries sharing a cell may still not overlap; test the bounds themselves.
+    keep = (lo[ea] <= hi[eb]) & (lo[eb] <= hi[ea]) & (plo[ea] <= phi[eb]) & (plo[eb] <= phi[ea])
+    a, b = ids[ea[keep]], ids[eb[keep]]
     keep = a != b
     a, b = a[keep], b[keep]
-    keep = (bounds.psi_lo[a] <= bounds.psi_hi[b]) & (bounds.psi_lo[b] <= bounds.psi_hi[a])
-    a, b = a[keep], b[keep]
     # Both directions: b may shadow a when b comes nearer than a goes far, and vice versa.
-    shadowed = np.concatenate([a[bounds.near[b] < bounds.far[a]], b[bounds.near[a] < bounds.far[b]]])
-    shadower = np.concatenate([b[bounds.near[b] < bounds.far[a]], a[bounds.near[a] < bounds.far[b]]])
-    key = np.unique(shadowed * len(bounds.lo) + shadower)
-    shadowed, shadower = key // len(bounds.lo), key % len(bounds.lo)
-    start = np.searchsorted(shadowed, np.arange(len(bounds.lo) + 1))
+    ab = bounds.near[b] < bounds.far[a]
+    ba = bounds.near[a] < bounds.far[b]
+    shadowed = np.concatenate([a[ab], b[ba]])
+    shadower = np.concatenate([b[ab], a[ba]])
+    pair_key = np.unique(shadowed * m + shadower)
+    shadowed, shadower = pair_key // m, pair_key % m
+    start = np.searchsorted(shadowed, np.arange(m + 1))
     return ShadowPairs(start, shadower)

@@ -97,12 +97,10 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     safe = np.where(ok, area, 1.0)
     gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / safe
     gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / safe
-    sx, sy = np.where(ok, sx, np.nan), np.where(ok, sy, np.nan)  # edge-on: no spans
-    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(np.nan_to_num(sx, nan=-1e30),
-                                                                   np.nan_to_num(sy, nan=-1e30), len(tris))
-    valid = ok[et_tri]
-    et_tri, et_ya, et_xa, et_slope, et_first, et_last = (a[valid] for a in
-                                                         (et_tri, et_ya, et_xa, et_slope, et_first, et_last))
+    # Edge-on triangles (no area on screen) have no spans: they stay out of the table.
+    live = np.flatnonzero(ok)
+    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(sx[:, live], sy[:, live], len(live))
+    et_tri = live[et_tri]
 
     # Pass 1, visibility: the active edge list walks down the rows; along each row the
     # spans of the active triangles are z-tested at the pixel centres they cover.
