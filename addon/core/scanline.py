@@ -184,10 +184,42 @@ def _eye_side(cam_matrix, points, normals):
 def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_matrix, width, height, tol):
     """Screen triangles ``(k, 3, 2)`` of the shadow of face ``shadower[p]`` on the plane of
     face ``receiver[p]`` for every pair p, with the pair of each ``(k,)``."""
-    if len(shadower) == 0:
+    on_plane, pair = shadows_on_receiver_planes(vertices, faces, shadower, receiver, sided, light, tol)
+    if len(on_plane) == 0:
         return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
+    clip = apply_homogeneous(cam_matrix, on_plane.reshape(-1, 3))
+    tri, sub = clip_near(clip, np.arange(len(clip)).reshape(-1, 3))
+    w = tri[:, :, 3]
+    keep = np.all(w > tol.zero, axis=1)
+    tri, w, sub = tri[keep], w[keep], sub[keep]
+    sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
+    sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
+    return np.stack([sx, sy], axis=2), pair[sub]
+
+
+def shadows_on_receiver_planes(vertices, faces, shadower, receiver, toward, light: Light, tol: Tolerance = TOL):
+    """The shadow of face ``shadower[p]`` on the plane of face ``receiver[p]``, for every pair.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    shadower, receiver : (p,) int64
+    toward : (m, 3) float64
+        Each face's normal, turned to the side the light is on.
+
+    Returns
+    -------
+    on_plane : (t, 3, 3) float64
+        Shadow triangles on the receivers' planes (the parts of each shadower between the
+        plane and the light, projected from the light with the homogeneous shadow matrix).
+    pair : (t,) int64
+        The pair each triangle belongs to.
+    """
+    if len(shadower) == 0:
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
     rv = vertices[faces[receiver, 0]]
-    normal = sided[receiver] / np.maximum(np.linalg.norm(sided[receiver], axis=1, keepdims=True), 1e-300)
+    normal = toward[receiver] / np.maximum(np.linalg.norm(toward[receiver], axis=1, keepdims=True), 1e-300)
     offset = np.einsum("ij,ij->i", normal, rv)
     scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
     eps = tol.clip * scale
@@ -202,6 +234,7 @@ def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_ma
 
     # Only what lies between the receiver's plane and the light shadows it.
     corners, pair = clip_pairs(corners, pair, lambda v, o: np.einsum("ij,ij->i", v, normal[o]) - offset[o] - eps)
+    light_height = None
     if light.kind == "POINT":
         light_height = light.vector @ normal.T - offset
 
@@ -209,7 +242,7 @@ def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_ma
             return light_height[o] - (np.einsum("ij,ij->i", v, normal[o]) - offset[o]) - eps
         corners, pair = clip_pairs(corners, pair, below_light)
     if len(corners) == 0:
-        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
     n = normal[pair][:, None, :]
     h = np.einsum("kij,kij->ki", corners, np.broadcast_to(n, corners.shape)) - offset[pair][:, None]
     if light.kind == "SUN":
@@ -218,14 +251,7 @@ def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_ma
     else:
         hl = light_height[pair][:, None]
         on_plane = light.vector + (corners - light.vector) * (hl / np.maximum(hl - h, 1e-300))[:, :, None]
-    clip = apply_homogeneous(cam_matrix, on_plane.reshape(-1, 3))
-    tri, sub = clip_near(clip, np.arange(len(clip)).reshape(-1, 3))
-    w = tri[:, :, 3]
-    keep = np.all(w > tol.zero, axis=1)
-    tri, w, sub = tri[keep], w[keep], sub[keep]
-    sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
-    sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
-    return np.stack([sx, sy], axis=2), pair[sub]
+    return on_plane, pair
 
 
 def _cover_rows(tris, owner, face_map, width, height):

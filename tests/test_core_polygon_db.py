@@ -1,0 +1,42 @@
+"""The shadow polygon database's exact fragments (groundwork for issue 5)."""
+import numpy as np
+
+from addon.core.angular import angular_bounds, shadow_pairs
+from addon.core.geometry import Light
+from addon.core.polygon_db import polygon_database, split_by_shadows
+from addon.core.polygon2d import points_in_polygon, signed_area
+from addon.core.terminator import occluded
+
+
+def test_split_keeps_the_area_and_is_disjoint():
+    square = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], float)
+    shadows = [np.array([[1, 1], [3, 1], [2, 3]], float), np.array([[2, 0.5], [3.5, 2], [1, 2]], float)]
+    lit, shadowed = split_by_shadows(square, shadows)
+    total = sum(signed_area(p) for p in lit + shadowed)
+    assert np.isclose(total, 16.0)
+    assert all(signed_area(p) > 0 for p in lit + shadowed)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0, 4, (400, 2))
+    in_shadow = np.zeros(len(pts), int)
+    for p in shadowed:
+        in_shadow += points_in_polygon(pts, p)
+    truth = points_in_polygon(pts, shadows[0]) | points_in_polygon(pts, shadows[1])
+    assert np.all(in_shadow <= 1) and np.all((in_shadow == 1) == truth)
+
+
+def test_fragments_match_rays_to_the_light():
+    receiver = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], float)
+    occluder = np.array([[-0.5, -0.5, 1.0], [0.8, -0.3, 1.2], [0.0, 0.9, 1.1]])
+    v = np.vstack([receiver, occluder])
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    light = Light.point((0.3, 0.2, 4.0))
+    fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), receivers=np.array([0, 1]))
+    rng = np.random.default_rng(1)
+    for poly, lit in zip(fr.polygons, fr.lit):
+        w = rng.dirichlet(np.ones(len(poly)), size=5)
+        pts = w @ poly
+        d = light.directions_to_light(pts)
+        blocked = occluded(pts, d, np.linalg.norm(light.vector - pts, axis=1), v, f[2:])
+        assert np.all(blocked != lit)
+    areas = [0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum() for p in fr.polygons]
+    assert np.isclose(sum(areas), 16.0)
