@@ -23,6 +23,23 @@ def _deselect_all(scene):
         obj.select_set(False)
 
 
+def _run_two_stages(run, build, mask):
+    """Time ``build()`` and ``mask(built)``, core calls that raise UmbraError; fill ``run``."""
+    from addon.core.errors import UmbraError
+    try:
+        start = time.perf_counter()
+        built = build()
+        run.seconds_build = time.perf_counter() - start
+        start = time.perf_counter()
+        run.shadow, info = mask(built)
+        run.seconds_mask = time.perf_counter() - start
+    except UmbraError as err:
+        run.status, run.reason = "failed", str(err)
+        return run
+    run.params.update(info)
+    return run
+
+
 def _run_operator_method(run, context, problem, build, mask):
     """Time ``build()`` (an Umbra operator) and ``mask()``; fill ``run``'s status."""
     if problem:
@@ -83,7 +100,6 @@ def shadow_volume(context, size):
 def shadow_map(context, size):
     """Shadow maps: pass 1 (the light's depth, as ``umbra.shadow_map`` renders it) is the
     build, pass 2 (each camera point against the map) the mask."""
-    from addon.core.errors import UmbraError
     from addon.masks import shadow_map_mask, shadow_map_pass1
     from addon.operators.shadow_map import map_inputs
     scene = context.scene
@@ -97,25 +113,14 @@ def shadow_map(context, size):
         return run
     run.params["light"] = light_obj.name
     depsgraph = context.evaluated_depsgraph_get()
-    try:
-        start = time.perf_counter()
-        light, built = shadow_map_pass1(scene, depsgraph)
-        run.seconds_build = time.perf_counter() - start
-        start = time.perf_counter()
-        run.shadow, info = shadow_map_mask(scene, depsgraph, light, built, size)
-        run.seconds_mask = time.perf_counter() - start
-    except UmbraError as err:
-        run.status, run.reason = "failed", str(err)
-        return run
-    run.params.update(info)
-    return run
+    return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
+                           lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size))
 
 
 def scanline(context, size):
     """Scan-line shadows: the light-centred preprocessing is the build (reusable for any
     view), the row-by-row render the mask."""
     from addon import scene_read
-    from addon.core.errors import UmbraError
     from addon.masks import scanline_mask, scanline_preprocess
     scene = context.scene
     run = MethodRun("scanline")
@@ -125,18 +130,8 @@ def scanline(context, size):
         return run
     run.params["light"] = light.name
     depsgraph = context.evaluated_depsgraph_get()
-    try:
-        start = time.perf_counter()
-        prepared = scanline_preprocess(scene, depsgraph)
-        run.seconds_build = time.perf_counter() - start
-        start = time.perf_counter()
-        run.shadow, info, _ = scanline_mask(scene, depsgraph, prepared, size)
-        run.seconds_mask = time.perf_counter() - start
-    except UmbraError as err:
-        run.status, run.reason = "failed", str(err)
-        return run
-    run.params.update(info)
-    return run
+    return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
+                           lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2])
 
 
 def _workbench(context, size):

@@ -94,6 +94,21 @@ def convex_hull(points):
     return np.array(lower[:-1] + upper[:-1])
 
 
+def clip_half_plane(poly, a, b):
+    """The part of ``poly`` ``(k, 2)`` left of the directed line a -> b (one Sutherland-
+    Hodgman step), ``(k', 2)``."""
+    side = _cross(a, b, poly)
+    nxt = np.roll(poly, -1, axis=0)
+    side_n = np.roll(side, -1)
+    keep = side >= 0
+    crosses = (side >= 0) != (side_n >= 0)
+    denom = np.where(crosses, side - side_n, 1.0)
+    cut = poly + (side / denom)[:, None] * (nxt - poly)
+    slots = np.stack([poly, cut], axis=1).reshape(-1, 2)
+    mask = np.stack([keep, crosses], axis=1).reshape(-1)
+    return slots[mask]
+
+
 def clip_to_convex(poly, hull):
     """Sutherland-Hodgman: the part of ``poly`` ``(k, 2)`` inside the CCW convex ``hull`` ``(h, 2)``.
 
@@ -104,17 +119,7 @@ def clip_to_convex(poly, hull):
     for i in range(len(hull)):
         if len(out) == 0:
             break
-        e0, e1 = hull[i], hull[(i + 1) % len(hull)]
-        side = _cross(e0, e1, out)
-        nxt = np.roll(out, -1, axis=0)
-        side_n = np.roll(side, -1)
-        keep = side >= 0
-        crosses = (side >= 0) != (side_n >= 0)
-        denom = np.where(crosses, side - side_n, 1.0)
-        cut = out + (side / denom)[:, None] * (nxt - out)
-        slots = np.stack([out, cut], axis=1).reshape(-1, 2)
-        mask = np.stack([keep, crosses], axis=1).reshape(-1)
-        out = slots[mask]
+        out = clip_half_plane(out, hull[i], hull[(i + 1) % len(hull)])
     return out
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from .angular import ShadowPairs
 from .geometry import Light, Plane
-from .polygon2d import clip_to_convex, signed_area
+from .polygon2d import clip_half_plane, clip_to_convex, signed_area
 from .scanline import shadows_on_receiver_planes
 from .tolerance import TOL, Tolerance
 
@@ -65,31 +65,14 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
             rest = piece
             for i in range(3):
                 a, b = s[i], s[(i + 1) % 3]
-                outside = _half_plane(rest, a, b, keep_left=False)
+                outside = clip_half_plane(rest, b, a)
                 if len(outside) >= 3 and signed_area(outside) > limit:
                     remaining.append(outside)
-                rest = _half_plane(rest, a, b, keep_left=True)
+                rest = clip_half_plane(rest, a, b)
                 if len(rest) < 3:
                     break
         lit = remaining
     return lit, shadowed
-
-
-def _half_plane(poly, a, b, keep_left):
-    """The part of convex ``poly`` ``(k, 2)`` left (or right) of the line a -> b."""
-    d = b - a
-    side = d[0] * (poly[:, 1] - a[1]) - d[1] * (poly[:, 0] - a[0])
-    if not keep_left:
-        side = -side
-    nxt = np.roll(poly, -1, axis=0)
-    side_n = np.roll(side, -1)
-    keep = side >= 0
-    crosses = (side >= 0) != (side_n >= 0)
-    denom = np.where(crosses, side - side_n, 1.0)
-    cut = poly + (side / denom)[:, None] * (nxt - poly)
-    slots = np.stack([poly, cut], axis=1).reshape(-1, 2)
-    mask = np.stack([keep, crosses], axis=1).reshape(-1)
-    return slots[mask]
 
 
 def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receivers=None,
