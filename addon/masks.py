@@ -250,11 +250,21 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs, owners)
     meshes = scene_read.render_meshes(scene)
-    pix = np.flatnonzero(image.face.reshape(-1) >= 0)
-    face_of_pixel = image.face.reshape(-1)[pix]
+    flat_face = image.face.reshape(-1)
+    # Only faces near grazing to the light can be in a terminator band (see _terminator):
+    # work out points for their pixels alone.
+    tri = vertices[faces]
+    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
+    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
+    widest = max([obj.shadow_terminator_geometry_offset for obj in meshes], default=0.0)
+    grazing = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
+    pix = np.flatnonzero((flat_face >= 0) & grazing[np.maximum(flat_face, 0)])
+    face_of_pixel = flat_face[pix]
     own = image.shadow_own.reshape(-1).copy()
     if len(pix):
-        raster_depth = _face_depth(matrix, vertices, faces, image.face, size)
+        masked = np.where(np.isin(np.arange(flat_face.size), pix), flat_face, -1).reshape(image.face.shape)
+        raster_depth = _face_depth(matrix, vertices, faces, masked, size)
         points = _unproject(matrix, raster_depth, size)[pix]
         lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
                                              light, _RAY_PAIRS)

@@ -106,10 +106,11 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     # spans of the active triangles are z-tested at the pixel centres they cover.
     next_edge = 0
     active = np.zeros(0, dtype=np.int64)
-    for y in range(max(0, int(et_first.min(initial=0))), height):
-        start = next_edge
-        while next_edge < len(et_first) and et_first[next_edge] <= y:
-            next_edge += 1
+    last_row = min(height - 1, int(et_last.max(initial=-1)))
+    for y in range(max(0, int(et_first.min(initial=0))), last_row + 1):
+        # The edge table is sorted by first row: the edges that join at this row are the
+        # next run of it.
+        start, next_edge = next_edge, int(np.searchsorted(et_first, y, side="right"))
         active = np.concatenate([active, np.arange(start, next_edge)])
         # Edges leave the list after their last row (edges that began above the image
         # may have ended before its first row).
