@@ -43,6 +43,28 @@ def read_volume(obj, depsgraph):
 _RAY_PAIRS = 3e6
 
 
+def _grazing(meshes, vertices, faces, light):
+    """``(m,) bool``: faces that may hold terminator points (a superset of _terminator's
+    candidates: within the widest cutoff of grazing, or turned away by less than 57 deg)."""
+    tri = vertices[faces]
+    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
+    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
+    widest = max([obj.shadow_terminator_geometry_offset for obj in meshes], default=0.0)
+    return (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
+
+
+def _unproject_pixels(matrix, depth, size, pix):
+    """World points ``(k, 3)`` of pixels ``pix`` (flat indices) at their depth."""
+    from .core.projection import apply_homogeneous
+    width, height = size
+    rows, cols = np.divmod(pix, width)
+    ndc = np.column_stack([(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2,
+                           np.asarray(depth).reshape(-1)[pix]])
+    world = apply_homogeneous(np.linalg.inv(matrix), ndc)
+    return world[:, :3] / world[:, 3:]
+
+
 def _smooth(obj):
     """True when some face of the object is smooth-shaded (or it is not a mesh)."""
     if obj.type != 'MESH':
@@ -127,10 +149,11 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)
-    pix = np.flatnonzero(covered)
-    face_of_pixel = raster.face.reshape(-1)[pix]
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    points = _unproject(matrix, raster.depth, size)[pix]
+    # Only pixels of faces near grazing to the light can be in a terminator band.
+    pix = np.flatnonzero(covered & _grazing(meshes, vertices, faces, light)[np.maximum(raster.face.reshape(-1), 0)])
+    face_of_pixel = raster.face.reshape(-1)[pix]
+    points = _unproject_pixels(matrix, raster.depth, size, pix)
     lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
                                          light, _RAY_PAIRS)
     band = amount > 0
@@ -253,19 +276,13 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     flat_face = image.face.reshape(-1)
     # Only faces near grazing to the light can be in a terminator band (see _terminator):
     # work out points for their pixels alone.
-    tri = vertices[faces]
-    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
-    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
-    widest = max([obj.shadow_terminator_geometry_offset for obj in meshes], default=0.0)
-    grazing = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
-    pix = np.flatnonzero((flat_face >= 0) & grazing[np.maximum(flat_face, 0)])
+    pix = np.flatnonzero((flat_face >= 0) & _grazing(meshes, vertices, faces, light)[np.maximum(flat_face, 0)])
     face_of_pixel = flat_face[pix]
     own = image.shadow_own.reshape(-1).copy()
     if len(pix):
         masked = np.where(np.isin(np.arange(flat_face.size), pix), flat_face, -1).reshape(image.face.shape)
         raster_depth = _face_depth(matrix, vertices, faces, masked, size)
-        points = _unproject(matrix, raster_depth, size)[pix]
+        points = _unproject_pixels(matrix, raster_depth, size, pix)
         lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
                                              light, _RAY_PAIRS)
         band = amount > 0
