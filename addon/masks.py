@@ -43,15 +43,19 @@ def read_volume(obj, depsgraph):
 _RAY_PAIRS = 3e6
 
 
-def _grazing(meshes, vertices, faces, light):
-    """``(m,) bool``: faces that may hold terminator points (a superset of _terminator's
-    candidates: within the widest cutoff of grazing, or turned away by less than 57 deg)."""
-    tri = vertices[faces]
+def _grazing(meshes, vertices, faces, light, face_map):
+    """``(m,) bool``: the faces seen in ``face_map`` that may hold terminator points (a
+    superset of _terminator's candidates: within the widest cutoff of grazing, or turned
+    away by less than 57 degrees); only the seen faces are worked out."""
+    seen = np.unique(face_map[face_map >= 0])
+    tri = vertices[faces[seen]]
     ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
     ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
     widest = max([obj.shadow_terminator_geometry_offset for obj in meshes], default=0.0)
-    return (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
+    out = np.zeros(len(faces), dtype=bool)
+    out[seen] = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
+    return out
 
 
 def _unproject_pixels(matrix, depth, size, pix):
@@ -151,7 +155,8 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     covered = raster.covered.reshape(-1)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     # Only pixels of faces near grazing to the light can be in a terminator band.
-    pix = np.flatnonzero(covered & _grazing(meshes, vertices, faces, light)[np.maximum(raster.face.reshape(-1), 0)])
+    grazing = _grazing(meshes, vertices, faces, light, raster.face)
+    pix = np.flatnonzero(covered & grazing[np.maximum(raster.face.reshape(-1), 0)])
     face_of_pixel = raster.face.reshape(-1)[pix]
     points = _unproject_pixels(matrix, raster.depth, size, pix)
     lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
@@ -276,11 +281,14 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     flat_face = image.face.reshape(-1)
     # Only faces near grazing to the light can be in a terminator band (see _terminator):
     # work out points for their pixels alone.
-    pix = np.flatnonzero((flat_face >= 0) & _grazing(meshes, vertices, faces, light)[np.maximum(flat_face, 0)])
+    grazing = _grazing(meshes, vertices, faces, light, image.face)
+    pix = np.flatnonzero((flat_face >= 0) & grazing[np.maximum(flat_face, 0)])
     face_of_pixel = flat_face[pix]
     own = image.shadow_own.reshape(-1).copy()
     if len(pix):
-        masked = np.where(np.isin(np.arange(flat_face.size), pix), flat_face, -1).reshape(image.face.shape)
+        masked = np.full(flat_face.size, -1, dtype=np.int64)
+        masked[pix] = flat_face[pix]
+        masked = masked.reshape(image.face.shape)
         raster_depth = _face_depth(matrix, vertices, faces, masked, size)
         points = _unproject_pixels(matrix, raster_depth, size, pix)
         lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
