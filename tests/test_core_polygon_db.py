@@ -40,3 +40,23 @@ def test_fragments_match_rays_to_the_light():
         assert np.all(blocked != lit)
     areas = [0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum() for p in fr.polygons]
     assert np.isclose(sum(areas), 16.0)
+
+
+def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
+    from tests.helpers import uv_sphere_arrays
+    sv, sf = uv_sphere_arrays(12, 6, 1.0, (0, 0, 1.5))
+    gv = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
+    v = np.vstack([gv, sv])
+    f = np.vstack([np.array([[0, 1, 2], [0, 2, 3]]), sf + 4])
+    owners = np.r_[np.zeros(2, int), np.ones(len(sf), int)]
+    light = Light.sun((0.7, 0.0, 0.7))
+    pairs = shadow_pairs(angular_bounds(v, f, light))
+
+    def shadow_area(fr):
+        return sum(0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum()
+                   for p, lit in zip(fr.polygons, fr.lit) if not lit)
+
+    plain = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]))
+    merged = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]), owners=owners)
+    assert np.isclose(shadow_area(plain), shadow_area(merged))
+    assert len(merged.polygons) < len(plain.polygons)

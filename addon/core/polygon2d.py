@@ -123,6 +123,38 @@ def clip_to_convex(poly, hull):
     return out
 
 
+def triangulate(poly, tol: Tolerance = TOL):
+    """Ear-clipping triangulation of a simple counter-clockwise polygon ``(k, 2)``:
+    ``(k - 2, 3) int64`` corner indices.  O(k^2), for outlines of modest size."""
+    idx = list(range(len(poly)))
+    out = []
+    scale = float(np.ptp(poly, axis=0).max()) or 1.0
+    eps = tol.clip * scale * scale
+    guard = 0
+    while len(idx) > 3 and guard < 4 * len(poly) * len(poly):
+        guard += 1
+        n = len(idx)
+        for k in range(n):
+            i0, i1, i2 = idx[(k - 1) % n], idx[k], idx[(k + 1) % n]
+            a, b, c = poly[i0], poly[i1], poly[i2]
+            if _cross(a, b, c) <= eps:
+                continue  # reflex or flat corner: not an ear
+            others = np.array([j for j in idx if j not in (i0, i1, i2)], dtype=np.int64)
+            if len(others):
+                q = poly[others]
+                inside = (_cross(a, b, q) > eps) & (_cross(b, c, q) > eps) & (_cross(c, a, q) > eps)
+                if inside.any():
+                    continue
+            out.append((i0, i1, i2))
+            del idx[k]
+            break
+        else:
+            break  # no ear found (degenerate outline): stop, what remains is left out
+    if len(idx) == 3:
+        out.append(tuple(idx))
+    return np.array(out, dtype=np.int64).reshape(-1, 3)
+
+
 def points_in_polygon(points, poly):
     """Even-odd inside test of ``points`` ``(n, 2)`` against ``poly`` ``(k, 2)``; ``(n,) bool``."""
     x, y = points[:, 0:1], points[:, 1:2]
