@@ -21,6 +21,29 @@ def ground_plane_mask(scene, depsgraph, size=None):
     return owner >= len(objects) - len(shadows), {}
 
 
+def face_lit(obj, depsgraph):
+    """``(m,) bool``: the ``umbra_lit`` flag of each triangle of a polygon-database object,
+    in the order scene_read gives its triangles."""
+    mesh = obj.evaluated_get(depsgraph).data
+    lit = np.zeros(len(mesh.polygons), dtype=bool)
+    mesh.attributes["umbra_lit"].data.foreach_get("value", lit)
+    starts = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_start", starts)
+    corners = scene_read.triangle_corners(mesh)
+    return lit[np.searchsorted(starts, corners[:, 0], side="right") - 1]
+
+
+def polygon_db_mask(scene, depsgraph, size=None):
+    """``(h, w) bool``: where the camera sees a shadowed fragment of the polygon database;
+    the database is the whole scene here, so a view costs one raster of it."""
+    from .operators.polygon_db import DB_KIND
+    objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
+    raster, _ = camera_raster(scene, depsgraph, objects, size)
+    lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
+    return raster.covered & ~lit[np.maximum(raster.face, 0)] if len(lit) else np.zeros_like(raster.covered), {
+        "fragments": int(len(lit))}
+
+
 def read_volume(obj, depsgraph):
     """The ``ShadowVolume`` an ``umbra.shadow_volume`` output object holds."""
     from .core.shadow_volume import ShadowVolume

@@ -49,6 +49,16 @@ class UMBRA_PT_shadow_map(_UmbraPanel, bpy.types.Panel):
         self.layout.operator("umbra.shadow_map", icon='IMAGE_ZDEPTH')
 
 
+class UMBRA_PT_polygon_db(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Shadow Polygon Database"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        self.draw_settings(context, ("polygon_db_shade",))
+        self.layout.operator("umbra.polygon_db", icon='MOD_EDGESPLIT')
+        self.layout.label(text="Hides the receivers; builds \"Umbra Polygon DB\"")
+
+
 class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
     bl_label = "Mask"
     bl_parent_id = "UMBRA_PT_main"

@@ -66,3 +66,6 @@ class UmbraSettings(bpy.types.PropertyGroup):
     map_kernel: IntProperty(
         name="PCF Kernel", default=1, min=1, max=9,
         description="Percentage-closer filtering over a k x k block of texels (1: none)")
+    polygon_db_shade: FloatProperty(
+        name="Shade", default=0.25, min=0.0, max=1.0, subtype='FACTOR',
+        description="The shadowed fragments' material is the lit one with its colour multiplied by this")

@@ -3,11 +3,12 @@ import bpy
 
 from .operators.bake_uv import UMBRA_OT_bake_uv, UMBRA_OT_texture_material
 from .operators.ground_shadow import UMBRA_OT_ground_shadow
+from .operators.polygon_db import UMBRA_OT_polygon_db
 from .operators.render_mask import UMBRA_OT_render_mask
 from .operators.scanline_render import UMBRA_OT_scanline_render
 from .operators.shadow_map import UMBRA_OT_shadow_map
 from .operators.shadow_volume import UMBRA_OT_shadow_volume
-from .panel import (UMBRA_PT_ground_shadow, UMBRA_PT_main, UMBRA_PT_mask, UMBRA_PT_shadow_map,
+from .panel import (UMBRA_PT_ground_shadow, UMBRA_PT_main, UMBRA_PT_mask, UMBRA_PT_polygon_db, UMBRA_PT_shadow_map,
                     UMBRA_PT_shadow_volume, UMBRA_PT_texture)
 from .properties import UmbraSettings
 
@@ -18,12 +19,14 @@ _classes = (
     UMBRA_OT_shadow_map,
     UMBRA_OT_render_mask,
     UMBRA_OT_scanline_render,
+    UMBRA_OT_polygon_db,
     UMBRA_OT_bake_uv,
     UMBRA_OT_texture_material,
     UMBRA_PT_main,
     UMBRA_PT_ground_shadow,
     UMBRA_PT_shadow_volume,
     UMBRA_PT_shadow_map,
+    UMBRA_PT_polygon_db,
     UMBRA_PT_mask,
     UMBRA_PT_texture,
 )

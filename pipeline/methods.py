@@ -134,6 +134,28 @@ def scanline(context, size):
                            lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2])
 
 
+def polygon_db(context, size):
+    """The shadow polygon database: ``umbra.polygon_db`` is the build (once for every
+    view), a raster of its fragments the mask.  The database is removed afterwards and
+    its sources shown again, so the methods after it see the scene as it was."""
+    import bpy
+
+    from addon.masks import polygon_db_mask
+    from addon.operators.polygon_db import remove_database
+    from addon import scene_read
+    run = MethodRun("polygon_db", {"shade": round(context.scene.umbra.polygon_db_shade, 4)})
+    light = scene_read.chosen_light(context.scene)
+    problem = "" if light is not None else "the scene has no light"
+    if light is not None:
+        run.params["light"] = light.name
+    _deselect_all(context.scene)
+    try:
+        return _run_operator_method(run, context, problem, bpy.ops.umbra.polygon_db,
+                                    lambda scene, dg: polygon_db_mask(scene, dg, size))
+    finally:
+        remove_database(context.scene)
+
+
 def _workbench(context, size):
     from .engines import workbench
     return workbench(context, size)
@@ -149,10 +171,11 @@ METHODS = {
     "shadow_volume": shadow_volume,
     "shadow_map": shadow_map,
     "scanline": scanline,
+    "polygon_db": polygon_db,
     "workbench": _workbench,
     "eevee": _eevee,
 }
 
 #: Methods run when none are named: all but EEVEE, whose first render compiles shaders
 #: for tens of seconds (ask for it with --methods ...,eevee).
-DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "workbench")
+DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "workbench")

@@ -60,3 +60,21 @@ def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
     merged = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]), owners=owners)
     assert np.isclose(shadow_area(plain), shadow_area(merged))
     assert len(merged.polygons) < len(plain.polygons)
+
+
+def test_fragment_mesh_welds_cut_corners_and_weights_rebuild_the_points():
+    from addon.core.polygon_db import fragment_mesh
+    receiver = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], float)
+    occluder = np.array([[-0.5, -0.5, 1.0], [0.8, -0.3, 1.2], [0.0, 0.9, 1.1]])
+    vertices = np.vstack([receiver, occluder])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    light = Light.point((0.3, 0.2, 4.0))
+    pairs = shadow_pairs(angular_bounds(vertices, faces, light))
+    frags = polygon_database(vertices, faces, light, pairs, receivers=np.array([0, 1]))
+    mesh = fragment_mesh(frags, vertices, faces)
+    assert mesh.n_faces == len(frags.polygons)
+    assert len(mesh.vertices) < mesh.sizes.sum()  # fragments share corners
+    points = mesh.vertices[mesh.corners]
+    rebuilt = np.einsum("cj,cjk->ck", mesh.weights, vertices[faces[np.repeat(mesh.face, mesh.sizes)]])
+    np.testing.assert_allclose(rebuilt, points, atol=1e-9)
+    assert np.all(mesh.weights > -1e-9) and np.all(np.isfinite(mesh.weights))

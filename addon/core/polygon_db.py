@@ -55,8 +55,17 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
             continue
         if area < 0:
             s = s[::-1]
+        lo, hi = s.min(axis=0), s.max(axis=0)
+        # Each edge's outward test as a line equation, to reject pieces wholly outside one.
+        edge_a, edge_b = s, np.roll(s, -1, axis=0)
+        edge_n = np.stack([edge_b[:, 1] - edge_a[:, 1], edge_a[:, 0] - edge_b[:, 0]], axis=1)
+        edge_c = np.einsum("ij,ij->i", edge_n, edge_a)
         remaining = []
         for piece in lit:
+            if np.any(piece.max(axis=0) <= lo) or np.any(piece.min(axis=0) >= hi) \
+                    or np.any(np.all(piece @ edge_n.T - edge_c >= 0, axis=0)):
+                remaining.append(piece)
+                continue
             inside = clip_to_convex(piece, s)
             if len(inside) < 3 or signed_area(inside) <= limit:
                 remaining.append(piece)
@@ -76,11 +85,15 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
     return lit, shadowed
 
 
-def merge_shadows(triangles, tol: Tolerance = TOL):
+def merge_shadows(triangles, tol: Tolerance = TOL, scale=None):
     """Shadow triangles ``(k, 3, 2)`` on one plane merged into fewer triangles covering the
     same union: the boundary of the counter-clockwise triangles taken as a 2-chain, chained
     into loops (as the ground-plane method does), each simple loop triangulated.  Where the
     outline is not a set of simple counter-clockwise loops the triangles stay as they are.
+
+    ``scale`` is the size of the receiver: corners closer than its clip tolerance are one.
+    (Not the shadows' own size: a shadower almost level with a point light throws a shadow
+    of enormous extent, which must not make the receiver's corners merge.)
 
     Returns a list of ``(3, 2)`` triangles.
     """
@@ -89,7 +102,9 @@ def merge_shadows(triangles, tol: Tolerance = TOL):
     area = (triangles[:, 1, 0] - triangles[:, 0, 0]) * (triangles[:, 2, 1] - triangles[:, 0, 1]) \
         - (triangles[:, 2, 0] - triangles[:, 0, 0]) * (triangles[:, 1, 1] - triangles[:, 0, 1])
     triangles = np.where((area < 0)[:, None, None], triangles[:, ::-1], triangles)
-    scale = float(np.ptp(triangles.reshape(-1, 2), axis=0).max()) or 1.0
+    if scale is None:
+        scale = float(np.ptp(triangles.reshape(-1, 2), axis=0).max())
+    scale = scale or 1.0
     # Corners computed from the same caster vertex coincide bit for bit; weld them.
     points, inverse = np.unique(triangles.reshape(-1, 2), axis=0, return_inverse=True)
     faces = inverse.reshape(-1, 3)
@@ -108,6 +123,33 @@ def merge_shadows(triangles, tol: Tolerance = TOL):
     return merged
 
 
+def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
+    """Shadow triangles ``(k, 3, 2)`` on a receiver's plane, merged where that is safe.
+
+    A shadower almost level with a point light throws a shadow of enormous extent; cut
+    such triangles down to a box around the receiver ``(r, 2)`` first, since clipping
+    against corners a billion units away loses the receiver's precision.  The cut ones
+    stay out of the merge (their cut edges no longer cancel against their neighbours').
+
+    Returns a list of ``(3, 2)`` triangles covering the same part of the receiver.
+    """
+    if not len(triangles):
+        return []
+    lo, hi = receiver.min(axis=0), receiver.max(axis=0)
+    size = float((hi - lo).max()) or 1.0
+    lo, hi = lo - size, hi + size
+    extent = np.ptp(triangles, axis=1).max(axis=1)
+    huge = extent > 4.0 * size
+    out = merge_shadows(triangles[~huge], tol, size)
+    box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    for t in triangles[huge]:
+        if signed_area(t) < 0:
+            t = t[::-1]
+        piece = drop_repeated_corners(clip_to_convex(t, box), tol.clip * size)
+        out.extend(np.array([piece[0], piece[i], piece[i + 1]]) for i in range(1, len(piece) - 1))
+    return out
+
+
 def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receivers=None, owners=None,
                      tol: Tolerance = TOL):
     """Lit and shadowed fragments of ``receivers`` (face indices; default all faces).
@@ -116,7 +158,9 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     candidate shadowers (``pairs``) on its plane.  With ``owners`` (the object of each
     face), a closed object shadows with its light-facing faces alone (its back faces'
     shadows lie under the front faces'), which keeps its shadow one layer deep and lets
-    the shadows merge into an outline.  Returns :class:`Fragments`.
+    the shadows merge into an outline, and its faces turned wholly from the light are
+    wholly shadowed without any clipping (a ray from them toward the light runs into the
+    object and must leave it through a light-facing face).  Returns :class:`Fragments`.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -125,13 +169,20 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     to_light = light.directions_to_light(tri.mean(axis=1))
     toward = normals * np.where(np.einsum("ij,ij->i", normals, to_light) >= 0, 1.0, -1.0)[:, None]
-    counts = pairs.start[receivers + 1] - pairs.start[receivers]
-    b = np.repeat(receivers, counts)
-    a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in receivers])
-                        .astype(np.int64)] if len(receivers) else np.zeros(0, np.int64)
-    if owners is not None and len(a):
+    whole_shadow = np.zeros(len(faces), dtype=bool)
+    if owners is not None and len(faces):
         from .silhouette import is_closed
         closed = np.array([is_closed(faces[owners == o], len(vertices)) for o in range(int(owners.max()) + 1)])
+        corner_facing = np.einsum("ij,ikj->ik", normals, light.directions_to_light(tri.reshape(-1, 3))
+                                  .reshape(-1, 3, 3))
+        scale = np.linalg.norm(normals, axis=1)[:, None]
+        whole_shadow = closed[owners] & np.all(corner_facing < -tol.facing * scale, axis=1)
+    cut = receivers[~whole_shadow[receivers]]
+    counts = pairs.start[cut + 1] - pairs.start[cut]
+    b = np.repeat(cut, counts)
+    a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in cut])
+                        .astype(np.int64)] if len(cut) else np.zeros(0, np.int64)
+    if owners is not None and len(a):
         front = np.einsum("ij,ij->i", normals, to_light) > 0
         keep = ~closed[owners[a]] | front[a]
         a, b = a[keep], b[keep]
@@ -144,12 +195,17 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
         n = np.linalg.norm(toward[r])
         if n <= tol.zero:
             continue
+        if whole_shadow[r]:
+            polygons.append(tri[r])
+            owner.append(r)
+            lit_flags.append(False)
+            continue
         plane = Plane.from_point_normal(tri[r, 0], toward[r])
         base = plane.to_2d(tri[r])
         if signed_area(base) < 0:
             base = base[::-1]
-        shadows = merge_shadows(np.array([plane.to_2d(on_plane[k]) for k in by_receiver.get(int(r), [])])
-                                .reshape(-1, 3, 2), tol)
+        shadows = bounded_shadows(np.array([plane.to_2d(on_plane[k]) for k in by_receiver.get(int(r), [])])
+                                  .reshape(-1, 3, 2), base, tol)
         lit, shadowed = split_by_shadows(base, shadows, tol)
         for piece_list, flag in ((lit, True), (shadowed, False)):
             for piece in piece_list:
@@ -157,3 +213,63 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                 owner.append(r)
                 lit_flags.append(flag)
     return Fragments(polygons, np.array(owner, dtype=np.int64), np.array(lit_flags, dtype=bool))
+
+
+@dataclass
+class FragmentMesh:
+    """Fragments as one polygon mesh, ready for ``foreach_set``.
+
+    ``vertices`` ``(k, 3) float64`` (welded: fragments that meet along a cut share their
+    corners); ``corners`` ``(c,) int64`` vertex of each face corner, face after face;
+    ``sizes`` ``(f,) int64``; ``face`` ``(f,) int64`` source triangle of each fragment;
+    ``lit`` ``(f,) bool``; ``weights`` ``(c, 3) float64`` barycentric weights of each
+    corner in its source triangle, for carrying corner attributes (UVs) across.
+    """
+
+    vertices: np.ndarray
+    corners: np.ndarray
+    sizes: np.ndarray
+    face: np.ndarray
+    lit: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def n_faces(self):
+        return len(self.sizes)
+
+
+def barycentric(points, triangles, tol: Tolerance = TOL):
+    """Barycentric weights ``(c, 3)`` of ``points`` ``(c, 3)`` in ``triangles`` ``(c, 3, 3)``;
+    a degenerate triangle gives its first corner full weight rather than NaN."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    e1, e2, d = b - a, c - a, points - a
+    d11, d12, d22 = (np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2),
+                     np.einsum("ij,ij->i", e2, e2))
+    p1, p2 = np.einsum("ij,ij->i", d, e1), np.einsum("ij,ij->i", d, e2)
+    det = d11 * d22 - d12 * d12
+    ok = det > tol.zero * np.maximum(d11 * d22, tol.zero)
+    safe = np.where(ok, det, 1.0)
+    v = np.where(ok, (d22 * p1 - d12 * p2) / safe, 0.0)
+    w = np.where(ok, (d11 * p2 - d12 * p1) / safe, 0.0)
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
+
+def fragment_mesh(fragments: Fragments, vertices, faces, tol: Tolerance = TOL):
+    """The :class:`Fragments` of triangles ``faces`` of ``vertices`` as a :class:`FragmentMesh`.
+
+    Corners closer than the tolerance's ``weld`` distance become one vertex, so that the
+    mesh holds together along the cuts.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    sizes = np.array([len(p) for p in fragments.polygons], dtype=np.int64)
+    if not len(sizes):
+        return FragmentMesh(np.zeros((0, 3)), np.zeros(0, np.int64), sizes, fragments.face,
+                            fragments.lit, np.zeros((0, 3)))
+    points = np.concatenate(fragments.polygons)
+    corner_face = np.repeat(fragments.face, sizes)
+    weights = barycentric(points, vertices[np.asarray(faces)[corner_face]], tol)
+    scale = max(float(np.abs(points).max()), 1.0)
+    keys = np.round(points / (tol.weld * scale)).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return FragmentMesh(points[first], inverse.reshape(-1).astype(np.int64), sizes, fragments.face,
+                        fragments.lit, weights)

@@ -25,6 +25,9 @@ class Tolerance:
     #: NDC depths closer than this count as the same surface (a shadow volume's near cap
     #: on the caster that made it, for instance).
     depth: float = 1e-9
+    #: Corners of cut fragments closer than this (relative to the scene's extent) are
+    #: one vertex, so the fragments' mesh shares vertices along its cuts.
+    weld: float = 1e-9
 
 
 TOL = Tolerance()

@@ -1,0 +1,188 @@
+"""``umbra.polygon_db``: the shadow polygon database as meshes whose faces are the lit and
+shadowed fragments of the receivers, with the receivers' materials (lit) and darkened
+copies of them (shadowed), so any render or glTF viewer shows the shadows."""
+import bpy
+import numpy as np
+
+from .common import InputsPollMixin
+
+DB_COLLECTION = "Umbra Polygon DB"
+DB_KIND = "POLYGON_DB"
+SHADED_SUFFIX = " (Umbra shaded)"
+
+
+def _hidden_by_database():
+    """The sources an earlier database hid (they come back when it is rebuilt)."""
+    coll = bpy.data.collections.get(DB_COLLECTION)
+    names = coll.get("umbra_hidden", []) if coll is not None else []
+    return [bpy.data.objects[n] for n in names if n in bpy.data.objects]
+
+
+def _receivers(context):
+    from .. import scene_read
+    selected = [o for o in context.selected_objects
+                if o.type == 'MESH' and not scene_read.is_umbra_output(o)]
+    if selected:
+        return selected
+    shown = [o for o in scene_read.render_meshes(context.scene) if o.type == 'MESH']
+    return shown + [o for o in _hidden_by_database() if o not in shown]
+
+
+def remove_database(scene):
+    """Show again the sources an earlier database hid, and remove that database."""
+    from .. import mesh_write
+    coll = bpy.data.collections.get(DB_COLLECTION)
+    if coll is None:
+        return
+    for obj in _hidden_by_database():
+        obj.hide_render = False
+        if obj.name in bpy.context.view_layer.objects:
+            obj.hide_set(False)
+    coll["umbra_hidden"] = []
+    mesh_write.remove_outputs(coll, DB_KIND)
+
+
+def shaded_material(material, factor):
+    """The shadowed variant of ``material`` (None: the default grey): a copy with its
+    diffuse and base colours multiplied by ``factor``."""
+    name = (material.name if material else "Umbra Default") + SHADED_SUFFIX
+    shaded = bpy.data.materials.get(name)
+    if shaded is None:
+        shaded = material.copy() if material else bpy.data.materials.new(name)
+        shaded.name = name
+    base = material.diffuse_color if material else (0.8, 0.8, 0.8, 1.0)
+    shaded.diffuse_color = (base[0] * factor, base[1] * factor, base[2] * factor, base[3])
+    if shaded.node_tree is not None:
+        for node in shaded.node_tree.nodes:
+            if node.type == 'BSDF_PRINCIPLED' and not node.inputs["Base Color"].is_linked:
+                source = (material.node_tree.nodes.get(node.name) if material and material.node_tree else None)
+                c = source.inputs["Base Color"].default_value if source else base
+                node.inputs["Base Color"].default_value = (c[0] * factor, c[1] * factor, c[2] * factor, c[3])
+    return shaded
+
+
+def _source_tables(obj, depsgraph):
+    """For the triangles of ``obj`` in the order scene_read gives them: their face corners
+    ``(m, 3)`` (mirrored as scene_read mirrors them), their polygon ``(m,)``, and the
+    evaluated mesh's UV layers ``{name: (loops, 2)}``, materials and smooth flags."""
+    from .. import scene_read
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.data if evaluated.type == 'MESH' else None
+    if mesh is None:
+        return None
+    corners = scene_read.triangle_corners(mesh)
+    if np.linalg.det(np.array(evaluated.matrix_world)[:3, :3]) < 0:
+        corners = corners[:, ::-1]
+    starts = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_start", starts)
+    polygon = np.searchsorted(starts, corners[:, 0], side="right") - 1
+    material_index = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("material_index", material_index)
+    smooth = np.empty(len(mesh.polygons), dtype=bool)
+    mesh.polygons.foreach_get("use_smooth", smooth)
+    uvs = {}
+    for layer in mesh.uv_layers:
+        uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+        layer.uv.foreach_get("vector", uv)
+        uvs[layer.name] = uv.reshape(-1, 2).astype(np.float64)
+    return corners, polygon, material_index[polygon], smooth[polygon], uvs, list(obj.material_slots)
+
+
+def write_fragments(obj, depsgraph, fmesh, local_face, collection, factor):
+    """A new object in ``collection`` for the fragments ``fmesh`` of ``obj`` (``local_face``:
+    each fragment's triangle within ``obj``)."""
+    from .. import mesh_write
+    from ..core.ground_shadow import PolygonMesh
+    data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes),
+                                   validate=False)
+    tables = _source_tables(obj, depsgraph)
+    slots = [s.material for s in tables[5]] if tables else []
+    slots = slots or [None]
+    for m in slots:
+        data.materials.append(m)
+    for m in slots:
+        data.materials.append(shaded_material(m, factor))
+    src_mat = tables[2][local_face] if tables and tables[5] else np.zeros(fmesh.n_faces, np.int32)
+    src_mat = np.minimum(src_mat, len(slots) - 1)
+    data.polygons.foreach_set("material_index", (src_mat + np.where(fmesh.lit, 0, len(slots))).astype(np.int32))
+    lit = data.attributes.new("umbra_lit", 'BOOLEAN', 'FACE')
+    lit.data.foreach_set("value", fmesh.lit.astype(bool))
+    if tables:
+        corners, _, _, smooth, uvs, _ = tables
+        data.polygons.foreach_set("use_smooth", smooth[local_face])
+        corner_tri = np.repeat(local_face, fmesh.sizes)
+        for name, uv in uvs.items():
+            carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[corners[corner_tri]])
+            layer = data.uv_layers.new(name=name)
+            layer.uv.foreach_set("vector", carried.astype(np.float32).ravel())
+    data.update()
+    out = bpy.data.objects.new(data.name, data)
+    out["umbra_kind"] = DB_KIND
+    out["umbra_source"] = obj.name
+    collection.objects.link(out)
+    return out
+
+
+class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
+    """Cut the receivers (selected meshes, or all) into lit and shadowed fragments: new
+    meshes in "Umbra Polygon DB" that show the shadows in any render or export"""
+
+    bl_idname = "umbra.polygon_db"
+    bl_label = "Build Polygon Database"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def problem(cls, context):
+        from .. import scene_read
+        if scene_read.chosen_light(context.scene) is None:
+            return "The scene has no light: add a sun, spot or point light"
+        if not _receivers(context):
+            return "The scene has no meshes to receive shadows"
+        return ""
+
+    def execute(self, context):
+        import time
+        from .. import masks, mesh_write, scene_read
+        from ..core.errors import UmbraError
+        from ..core.polygon_db import fragment_mesh, polygon_database
+        scene = context.scene
+        receivers = _receivers(context)
+        remove_database(scene)
+        depsgraph = context.evaluated_depsgraph_get()
+        wm = context.window_manager
+        wm.progress_begin(0, 2)
+        start = time.perf_counter()
+        try:
+            light, vertices, faces, owners, pairs = masks.scanline_preprocess(scene, depsgraph)
+            wm.progress_update(1)
+            meshes = scene_read.render_meshes(scene)
+            index = {o.name: i for i, o in enumerate(meshes)}
+            wanted = [index[o.name] for o in receivers if o.name in index]
+            faces_of = np.flatnonzero(np.isin(owners, wanted))
+            fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners)
+        except UmbraError as err:
+            self.report({'ERROR'}, str(err))
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+        coll = mesh_write.output_collection(scene, DB_COLLECTION)
+        first_face = np.searchsorted(owners, np.arange(len(meshes)))
+        hidden, n_lit, n_shadowed = [], 0, 0
+        for i in wanted:
+            obj = meshes[i]
+            mine = np.flatnonzero(owners[fragments.face] == i)
+            part = type(fragments)([fragments.polygons[k] for k in mine], fragments.face[mine], fragments.lit[mine])
+            fmesh = fragment_mesh(part, vertices, faces)
+            fmesh.face = fmesh.face - first_face[i]
+            write_fragments(obj, depsgraph, fmesh, fmesh.face, coll, scene.umbra.polygon_db_shade)
+            n_lit += int(part.lit.sum())
+            n_shadowed += int((~part.lit).sum())
+            obj.hide_render = True
+            obj.hide_set(True)
+            hidden.append(obj.name)
+        coll["umbra_hidden"] = hidden
+        n = len(faces)
+        self.report({'INFO'}, f"{DB_COLLECTION}: {n_lit} lit and {n_shadowed} shadowed fragments of "
+                              f"{len(hidden)} objects in {time.perf_counter() - start:.2f} s; "
+                              f"{len(pairs.shadowers)} pairs tested ({len(pairs.shadowers) / max(n * n, 1):.2%} of n^2)")
+        return {'FINISHED'}

@@ -1,0 +1,100 @@
+"""``umbra.polygon_db`` inside Blender: fragments as meshes, materials, attributes, UVs, glTF."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pipeline import scene_build as sb
+
+
+def _ground_with_uvs_and_material(bpy, scene, size=8.0):
+    ground = sb.plane(scene, "Ground", size)
+    layer = ground.data.uv_layers.new(name="UVMap")
+    co = np.array([v.co[:] for v in ground.data.vertices])
+    corner_vert = [loop.vertex_index for loop in ground.data.loops]
+    layer.uv.foreach_set("vector", (co[corner_vert, :2] / size + 0.5).astype(np.float32).ravel())
+    mat = bpy.data.materials.new("Grass")
+    mat.diffuse_color = (0.2, 0.8, 0.1, 1.0)
+    ground.data.materials.append(mat)
+    return ground
+
+
+def _poly_area(points):
+    return 0.5 * np.linalg.norm(np.cross(points[1:-1] - points[0], points[2:] - points[0]).sum(axis=0))
+
+
+def test_database_cuts_the_ground_into_lit_and_shadowed_fragments(bpy_module, scene):
+    bpy = bpy_module
+    ground = _ground_with_uvs_and_material(bpy, scene)
+    ball = sb.uv_sphere(scene, "Ball", 24, 12, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 90, 0)
+    n_ground_vertices = len(ground.data.vertices)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    coll = bpy.data.collections["Umbra Polygon DB"]
+    outputs = {o["umbra_source"]: o for o in coll.objects}
+    assert set(outputs) == {"Ground", "Ball"}
+    assert ground.hide_render and ball.hide_render
+    assert len(ground.data.vertices) == n_ground_vertices  # the source is not changed
+    db = outputs["Ground"].data
+    lit = np.zeros(len(db.polygons), dtype=bool)
+    db.attributes["umbra_lit"].data.foreach_get("value", lit)
+    areas = np.array([_poly_area(np.array([db.vertices[i].co[:] for i in p.vertices])) for p in db.polygons])
+    assert np.isclose(areas.sum(), 64.0, rtol=1e-5)
+    # A sun straight above: the shadow is the sphere's (faceted) outline, a disc of radius ~1.
+    assert areas[~lit].sum() == pytest.approx(math.pi, rel=0.03)
+    # Lit fragments keep the ground's material, shadowed ones get its darkened copy.
+    names = [db.materials[p.material_index].name for p in db.polygons]
+    assert all(n == "Grass" for n, l in zip(names, lit) if l)
+    assert all(n == "Grass (Umbra shaded)" for n, l in zip(names, lit) if not l)
+    shaded = bpy.data.materials["Grass (Umbra shaded)"]
+    assert shaded.diffuse_color[1] == pytest.approx(0.8 * bpy.context.scene.umbra.polygon_db_shade)
+    # UVs carried: the planar mapping u = x / 8 + 1/2 holds at every fragment corner.
+    uv = np.empty(len(db.loops) * 2, dtype=np.float32)
+    db.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    co = np.array([db.vertices[l.vertex_index].co[:] for l in db.loops])
+    np.testing.assert_allclose(uv.reshape(-1, 2), co[:, :2] / 8.0 + 0.5, atol=1e-5)
+
+
+def test_running_again_replaces_the_database_and_keeps_the_sources(bpy_module, scene):
+    bpy = bpy_module
+    _ground_with_uvs_and_material(bpy, scene)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 60, 30)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    first = sorted(o.name for o in bpy.data.collections["Umbra Polygon DB"].objects)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    coll = bpy.data.collections["Umbra Polygon DB"]
+    assert sorted(o.name for o in coll.objects) == first
+    assert sorted(o["umbra_source"] for o in coll.objects) == ["Ball", "Ground"]
+    assert set(bpy.data.objects) >= {bpy.data.objects["Ground"], bpy.data.objects["Ball"]}
+
+
+def test_database_needs_a_light(bpy_module, scene):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 4.0)
+    with pytest.raises(RuntimeError, match="no light"):
+        bpy.ops.umbra.polygon_db()
+
+
+def test_gltf_export_carries_lit_and_shaded_materials(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    if not hasattr(bpy.ops.export_scene, "gltf"):
+        import addon_utils
+        addon_utils.enable("io_scene_gltf2", default_set=True)
+    _ground_with_uvs_and_material(bpy, scene)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 70, 10)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    path = tmp_path / "db.gltf"
+    bpy.ops.export_scene.gltf(filepath=str(path), export_format='GLTF_SEPARATE', use_visible=True)
+    doc = json.loads(path.read_text())
+    names = {m["name"] for m in doc["materials"]}
+    assert {"Grass", "Grass (Umbra shaded)"} <= names
+    shaded = next(m for m in doc["materials"] if m["name"] == "Grass (Umbra shaded)")
+    lit = next(m for m in doc["materials"] if m["name"] == "Grass")
+    dark = shaded["pbrMetallicRoughness"].get("baseColorFactor", [1, 1, 1, 1])
+    bright = lit["pbrMetallicRoughness"].get("baseColorFactor", [1, 1, 1, 1])
+    assert sum(dark[:3]) < 0.5 * sum(bright[:3])
+    # The hidden sources stay out of the export: only the database's meshes arrive.
+    assert all("Polygon DB" in m["name"] for m in doc["meshes"])
