@@ -1,4 +1,5 @@
 """The shadow polygon database's exact fragments (groundwork for issue 5)."""
+import pytest
 import numpy as np
 
 from addon.core.angular import angular_bounds, shadow_pairs
@@ -78,3 +79,36 @@ def test_fragment_mesh_welds_cut_corners_and_weights_rebuild_the_points():
     rebuilt = np.einsum("cj,cjk->ck", mesh.weights, vertices[faces[np.repeat(mesh.face, mesh.sizes)]])
     np.testing.assert_allclose(rebuilt, points, atol=1e-9)
     assert np.all(mesh.weights > -1e-9) and np.all(np.isfinite(mesh.weights))
+
+
+def test_smooth_terminator_lights_what_the_shading_normals_turn_to_the_light():
+    from pipeline.scene_build import uv_sphere_arrays
+    v, f = uv_sphere_arrays(16, 8, 1.0)
+    light = Light.sun((1.0, 0.0, 0.0))
+    pairs = shadow_pairs(angular_bounds(v, f, light))
+    owners = np.zeros(len(f), dtype=np.int64)
+    smooth = v[f] / np.linalg.norm(v[f], axis=2, keepdims=True)
+    flat = polygon_database(v, f, light, pairs, owners=owners)
+    soft = polygon_database(v, f, light, pairs, owners=owners, corner_normals=smooth)
+
+    def lit_area(fr):
+        return sum(0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]).sum(axis=0))
+                   for p, lit in zip(fr.polygons, fr.lit) if lit)
+    # Lit exactly where the interpolated shading normal faces the light: x > 0 on the
+    # facets' corners, so half the faceted area, to within the facets' terminator zigzag.
+    total = sum(0.5 * np.linalg.norm(np.cross(t[1] - t[0], t[2] - t[0])) for t in v[f])
+    assert lit_area(soft) == pytest.approx(total / 2, rel=0.02)
+    for poly, lit in zip(soft.polygons, soft.lit):
+        if lit:
+            assert poly.mean(axis=0)[0] > -1e-9
+    # Without shading normals the facets shadow each other: no more lit area than that.
+    assert lit_area(flat) <= lit_area(soft) + 1e-9
+
+
+def test_split_by_linear_keeps_the_area():
+    from addon.core.polygon2d import split_by_linear
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], float)
+    pos, neg = split_by_linear(square, square[:, 0] - 0.5)
+    assert signed_area(pos) == pytest.approx(3.0) and signed_area(neg) == pytest.approx(1.0)
+    pos, neg = split_by_linear(square, np.ones(4))
+    assert len(neg) == 0 and signed_area(pos) == pytest.approx(4.0)

@@ -164,3 +164,20 @@ def points_in_polygon(points, poly):
     with np.errstate(divide="ignore", invalid="ignore"):
         xint = a[..., 0] + (y - ay) * (b[..., 0] - a[..., 0]) / (by - ay)
     return (np.sum(crosses & (x < xint), axis=1) % 2) == 1
+
+
+def split_by_linear(poly, values):
+    """Cut ``poly`` ``(k, 2)`` where a function linear along its edges, ``values`` ``(k,)``
+    at its corners, changes sign: ``(positive (j, 2), rest (j', 2))``, either empty."""
+    nxt = np.roll(poly, -1, axis=0)
+    v_n = np.roll(values, -1)
+    crosses = (values > 0) != (v_n > 0)
+    t = np.where(crosses, values / np.where(crosses, values - v_n, 1.0), 0.0)
+    cut = poly + t[:, None] * (nxt - poly)
+    pos, neg = [], []
+    for i in range(len(poly)):
+        (pos if values[i] > 0 else neg).append(poly[i])
+        if crosses[i]:
+            pos.append(cut[i])
+            neg.append(cut[i])
+    return np.array(pos).reshape(-1, 2), np.array(neg).reshape(-1, 2)

@@ -12,7 +12,8 @@ import numpy as np
 
 from .angular import ShadowPairs
 from .geometry import Light, Plane
-from .polygon2d import clip_half_plane, clip_to_convex, drop_repeated_corners, is_simple, signed_area, triangulate
+from .polygon2d import (clip_half_plane, clip_to_convex, drop_repeated_corners, is_simple, signed_area,
+                        split_by_linear, triangulate)
 from .silhouette import boundary_edges, chain_loops
 from .scanline import shadows_on_receiver_planes
 from .tolerance import TOL, Tolerance
@@ -151,7 +152,7 @@ def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
 
 
 def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receivers=None, owners=None,
-                     tol: Tolerance = TOL):
+                     corner_normals=None, tol: Tolerance = TOL):
     """Lit and shadowed fragments of ``receivers`` (face indices; default all faces).
 
     Faces are two-sided: each is cut on the side the light is on, by the shadows of its
@@ -160,7 +161,14 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     shadows lie under the front faces'), which keeps its shadow one layer deep and lets
     the shadows merge into an outline, and its faces turned wholly from the light are
     wholly shadowed without any clipping (a ray from them toward the light runs into the
-    object and must leave it through a light-facing face).  Returns :class:`Fragments`.
+    object and must leave it through a light-facing face).
+
+    ``corner_normals`` ``(m, 3, 3)`` (the shading normals at each face's corners) model a
+    smooth surface's terminator as a renderer shades it: where the shading normal turns
+    from the light the fragment is shadowed, and where it still faces the light on a face
+    near the terminator, the object's own nearby faces do not shadow it (Cycles lifts such
+    points off the facets to the smooth surface for the shadow ray).
+    Returns :class:`Fragments`.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -177,6 +185,16 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                                   .reshape(-1, 3, 3))
         scale = np.linalg.norm(normals, axis=1)[:, None]
         whole_shadow = closed[owners] & np.all(corner_facing < -tol.facing * scale, axis=1)
+    shading = None
+    near_terminator = np.zeros(len(faces), dtype=bool)
+    if corner_normals is not None and len(faces):
+        shading = np.einsum("ikj,ikj->ik", np.asarray(corner_normals, dtype=np.float64),
+                            light.directions_to_light(tri.reshape(-1, 3)).reshape(-1, 3, 3))
+        geometric = np.einsum("ij,ij->i", normals, to_light)
+        near_terminator = np.any(shading > 0, axis=1) & (np.any(shading <= 0, axis=1) | (geometric <= 0))
+        whole_shadow &= ~near_terminator
+        if owners is not None:
+            whole_shadow |= closed[owners] & np.all(shading <= 0, axis=1) & (geometric <= 0)
     cut = receivers[~whole_shadow[receivers]]
     counts = pairs.start[cut + 1] - pairs.start[cut]
     b = np.repeat(cut, counts)
@@ -185,6 +203,11 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     if owners is not None and len(a):
         front = np.einsum("ij,ij->i", normals, to_light) > 0
         keep = ~closed[owners[a]] | front[a]
+        if shading is not None:
+            # Near a smooth terminator, the own object's faces that touch it stand
+            # for the facets Cycles' lifted shadow ray passes over.
+            close = np.any(faces[a][:, :, None] == faces[b][:, None, :], axis=(1, 2))
+            keep &= ~(near_terminator[b] & (owners[a] == owners[b]) & close)
         a, b = a[keep], b[keep]
     on_plane, pair = shadows_on_receiver_planes(vertices, faces, a, b, toward, light, tol)
     by_receiver = {}
@@ -202,11 +225,19 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
             continue
         plane = Plane.from_point_normal(tri[r, 0], toward[r])
         base = plane.to_2d(tri[r])
+        values = shading[r] if shading is not None else None
         if signed_area(base) < 0:
             base = base[::-1]
+            values = values[::-1] if values is not None else None
         shadows = bounded_shadows(np.array([plane.to_2d(on_plane[k]) for k in by_receiver.get(int(r), [])])
                                   .reshape(-1, 3, 2), base, tol)
-        lit, shadowed = split_by_shadows(base, shadows, tol)
+        dark = []
+        if near_terminator[r]:
+            base, rest = split_by_linear(base, values)
+            limit = tol.sliver_area * abs(signed_area(plane.to_2d(tri[r])))
+            dark = [rest] if len(rest) >= 3 and abs(signed_area(rest)) > limit else []
+        lit, shadowed = split_by_shadows(base, shadows, tol) if len(base) >= 3 else ([], [])
+        shadowed = shadowed + dark
         for piece_list, flag in ((lit, True), (shadowed, False)):
             for piece in piece_list:
                 polygons.append(plane.from_2d(piece))

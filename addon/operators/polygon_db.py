@@ -159,7 +159,10 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
             faces_of = np.flatnonzero(np.isin(owners, wanted))
-            fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners)
+            normals = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(owners == i)))
+                                      for i, o in enumerate(meshes)]) if meshes else None
+            fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners,
+                                         corner_normals=normals)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
