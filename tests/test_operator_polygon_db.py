@@ -98,3 +98,19 @@ def test_gltf_export_carries_lit_and_shaded_materials(bpy_module, scene, tmp_pat
     assert sum(dark[:3]) < 0.5 * sum(bright[:3])
     # The hidden sources stay out of the export: only the database's meshes arrive.
     assert all("Polygon DB" in m["name"] for m in doc["meshes"])
+
+
+def test_compare_method_masks_shadow_and_gives_the_scene_back(bpy_module, scene):
+    bpy = bpy_module
+    from pipeline.methods import polygon_db
+    ground = _ground_with_uvs_and_material(bpy, scene)
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 90, 0)
+    sb.camera(scene, (0, -9, 4), (0, 0, 0), size=(40, 40))
+    run = polygon_db(bpy.context, (40, 40))
+    assert run.status == "ok" and run.seconds_build > 0
+    # The camera looks under the ball at its shadow: the disc of radius 1 round the origin.
+    assert 0 < run.shadow.sum() < run.shadow.size / 4
+    assert not run.shadow[:, :5].any() and not run.shadow[:5].any()
+    assert not ground.hide_render
+    assert not bpy.data.collections["Umbra Polygon DB"].objects
