@@ -14,6 +14,9 @@ def _parser():
     c.add_argument("--methods", help="comma-separated method names (default: all)")
     c.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="override the render size")
     c.add_argument("--samples", type=int, default=1, help="Cycles samples per pixel for the reference")
+    c.add_argument("--cameras", type=int, default=1,
+                   help="views to measure from: every camera in the .blend, or the scene camera "
+                        "orbited round the scene (one build per method, a mask per view)")
 
     s = sub.add_parser("scenes", help="(re)build the built-in scenes in blend_scenes/")
     s.add_argument("--if-missing", action="store_true", help="only build scenes whose .blend is missing")
@@ -63,7 +66,7 @@ def main(argv=None):
         elif args.command == "compare":
             from .compare import compare
             methods = args.methods.split(",") if args.methods else None
-            compare(args.scene, args.out, methods, args.resolution, args.samples)
+            compare(args.scene, args.out, methods, args.resolution, args.samples, cameras=args.cameras)
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
         elif args.command == "texture":
             from .texture import format_table as texture_table, texture_report

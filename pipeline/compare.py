@@ -22,9 +22,49 @@ def _metrics_row(run, reference, out_dir):
     return row
 
 
-def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print):
+def _view_rows(runs, views, references, out_dir, methods, context, size, log):
+    """Results of the cameras after the first: ``[{camera, reference_seconds, methods}]``.
+
+    Methods that take ``views`` built once and masked from every camera (``run.views``);
+    the others (the render engines) run again from each camera."""
+    import bpy
+    out = []
+    for k, (camera, reference) in enumerate(zip(views[1:], references[1:]), start=1):
+        view_dir = os.path.join(out_dir, f"view_{k}")
+        os.makedirs(view_dir, exist_ok=True)
+        images.write_png(os.path.join(view_dir, "reference.png"),
+                         images.mask_image(reference.shadow, reference.domain))
+        rows = []
+        for method in methods:
+            run = runs[method]
+            if run.status == "ok" and len(run.views) >= k:
+                shadow, seconds = run.views[k - 1]
+                again = type(run)(run.method, dict(run.params), seconds_mask=seconds, shadow=shadow)
+            else:
+                first = context.scene.camera
+                context.scene.camera = camera
+                bpy.context.view_layer.update()
+                try:
+                    again = METHODS[method](context, size)
+                finally:
+                    context.scene.camera = first
+                    bpy.context.view_layer.update()
+            row = _metrics_row(again, reference, view_dir)
+            row = {key: row[key] for key in ("method", "status", "reason", "seconds_build", "seconds_mask", "iou")}
+            rows.append(row)
+            if row["status"] == "ok":
+                log(f"[view {k}: {camera.name}] {method}: IoU {row['iou']:.4f}, mask {row['seconds_mask']:.3f} s")
+        out.append({"camera": camera.name, "reference_seconds": round(reference.seconds, 6), "methods": rows})
+    return out
+
+
+def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1):
     """Run ``methods`` on ``scene_arg`` (a built-in name or a .blend path) and write
     results.json, the masks, difference images, chart.png and report.html into ``out_dir``.
+
+    With ``cameras`` > 1 the methods are also measured from further cameras (see
+    pipeline.views): one build, a mask per camera, each against its own Cycles reference,
+    in ``results["views"]`` and ``view_K/`` folders.
 
     Returns the results dictionary.
     """
@@ -58,10 +98,27 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     outputs = [o for o in scene.objects if scene_read.is_umbra_output(o)]
     reference = render_visibility(scene, light, size, samples, hidden=outputs)
     images.write_png(os.path.join(out_dir, "reference.png"), images.mask_image(reference.shadow, reference.domain))
-    rows = []
+    import inspect
+    from .views import camera_views, remove_orbits
+    views = camera_views(scene, cameras) if cameras > 1 else [scene.camera]
+    references = [reference]
+    first_camera = scene.camera
+    try:
+        for k, camera in enumerate(views[1:], start=1):
+            log(f"[{name}] Cycles reference from camera {camera.name} ...")
+            scene.camera = camera
+            bpy.context.view_layer.update()
+            references.append(render_visibility(scene, light, size, samples, hidden=outputs))
+    finally:
+        scene.camera = first_camera
+        bpy.context.view_layer.update()
+    rows, runs = [], {}
     for method in methods:
         log(f"[{name}] {method} ...")
-        run = METHODS[method](bpy.context, size)
+        takes_views = "views" in inspect.signature(METHODS[method]).parameters
+        run = METHODS[method](bpy.context, size, views=views) if takes_views and len(views) > 1 \
+            else METHODS[method](bpy.context, size)
+        runs[method] = run
         row = _metrics_row(run, reference, out_dir)
         rows.append(row)
         if row["status"] == "ok":
@@ -69,6 +126,12 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
                 f"mask {row['seconds_mask']:.3f} s")
         else:
             log(f"[{name}] {method}: {row['status']}: {row['reason']}")
+    view_results = []
+    if len(views) > 1:
+        try:
+            view_results = _view_rows(runs, views, references, out_dir, methods, bpy.context, size, log)
+        finally:
+            remove_orbits()
     results = {
         "scene": name,
         "resolution": [int(size[0]), int(size[1])],
@@ -76,6 +139,9 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
                       "light": light.name},
         "methods": rows,
     }
+    if view_results:
+        results["camera"] = first_camera.name
+        results["views"] = view_results
     with open(os.path.join(out_dir, "results.json"), "w", encoding="utf-8") as f:
         json.dump(results, f, indent=2)
     speed_accuracy_chart(os.path.join(out_dir, "chart.png"), rows, reference.seconds,

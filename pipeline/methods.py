@@ -16,6 +16,8 @@ class MethodRun:
     seconds_build: float = 0.0
     seconds_mask: float = 0.0
     shadow: np.ndarray = None
+    #: ``[(shadow, seconds_mask)]`` from the cameras after the first, one build for all.
+    views: list = field(default_factory=list)
 
 
 def _deselect_all(scene):
@@ -23,8 +25,29 @@ def _deselect_all(scene):
         obj.select_set(False)
 
 
-def _run_two_stages(run, build, mask):
-    """Time ``build()`` and ``mask(built)``, core calls that raise UmbraError; fill ``run``."""
+def _other_views(scene, views, mask):
+    """``[(shadow, seconds)]`` of ``mask()`` from each camera of ``views`` after the first;
+    the scene's camera is put back afterwards."""
+    import bpy
+    if not views or len(views) < 2:
+        return []
+    out, first = [], scene.camera
+    try:
+        for camera in (views or [])[1:]:
+            scene.camera = camera
+            bpy.context.view_layer.update()
+            start = time.perf_counter()
+            shadow = mask()[0]
+            out.append((shadow, time.perf_counter() - start))
+    finally:
+        scene.camera = first
+        bpy.context.view_layer.update()
+    return out
+
+
+def _run_two_stages(run, build, mask, scene=None, views=None):
+    """Time ``build()`` and ``mask(built)``, core calls that raise UmbraError; fill ``run``
+    (and ``run.views`` from the further cameras of ``views``, with the same build)."""
     from addon.core.errors import UmbraError
     try:
         start = time.perf_counter()
@@ -33,6 +56,7 @@ def _run_two_stages(run, build, mask):
         start = time.perf_counter()
         run.shadow, info = mask(built)
         run.seconds_mask = time.perf_counter() - start
+        run.views = _other_views(scene, views, lambda: mask(built))
     except UmbraError as err:
         run.status, run.reason = "failed", str(err)
         return run
@@ -40,8 +64,9 @@ def _run_two_stages(run, build, mask):
     return run
 
 
-def _run_operator_method(run, context, problem, build, mask):
-    """Time ``build()`` (an Umbra operator) and ``mask()``; fill ``run``'s status."""
+def _run_operator_method(run, context, problem, build, mask, views=None):
+    """Time ``build()`` (an Umbra operator) and ``mask()``; fill ``run``'s status (and
+    ``run.views`` from the further cameras of ``views``, with the same build)."""
     if problem:
         run.status, run.reason = "unsupported", problem
         return run
@@ -55,11 +80,12 @@ def _run_operator_method(run, context, problem, build, mask):
     start = time.perf_counter()
     run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
     run.seconds_mask = time.perf_counter() - start
+    run.views = _other_views(context.scene, views, lambda: mask(context.scene, context.evaluated_depsgraph_get()))
     run.params.update(info)
     return run
 
 
-def ground_plane(context, size):
+def ground_plane(context, size, views=None):
     """Ground-plane shadows: ``umbra.ground_shadow``, then its shadow meshes from the camera."""
     import bpy
 
@@ -76,10 +102,10 @@ def ground_plane(context, size):
     if not problem:
         run.params.update(light=light.name, ground=ground.name)
     return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
-                                lambda scene, dg: ground_plane_mask(scene, dg, size))
+                                lambda scene, dg: ground_plane_mask(scene, dg, size), views)
 
 
-def shadow_volume(context, size):
+def shadow_volume(context, size, views=None):
     """Shadow volumes: ``umbra.shadow_volume``, then the +1/-1 count from the camera."""
     import bpy
 
@@ -94,10 +120,10 @@ def shadow_volume(context, size):
         run.params["light"] = light.name
     return _run_operator_method(run, context, problem, bpy.ops.umbra.shadow_volume,
                                 lambda scene, dg: shadow_volume_mask(scene, dg, size,
-                                                                     settings.volume_count.lower()))
+                                                                     settings.volume_count.lower()), views)
 
 
-def shadow_map(context, size):
+def shadow_map(context, size, views=None):
     """Shadow maps: pass 1 (the light's depth, as ``umbra.shadow_map`` renders it) is the
     build, pass 2 (each camera point against the map) the mask."""
     from addon.masks import shadow_map_mask, shadow_map_pass1
@@ -114,10 +140,11 @@ def shadow_map(context, size):
     run.params["light"] = light_obj.name
     depsgraph = context.evaluated_depsgraph_get()
     return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
-                           lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size))
+                           lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size),
+                           scene, views)
 
 
-def scanline(context, size):
+def scanline(context, size, views=None):
     """Scan-line shadows: the light-centred preprocessing is the build (reusable for any
     view), the row-by-row render the mask."""
     from addon import scene_read
@@ -131,10 +158,10 @@ def scanline(context, size):
     run.params["light"] = light.name
     depsgraph = context.evaluated_depsgraph_get()
     return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
-                           lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2])
+                           lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2], scene, views)
 
 
-def polygon_db(context, size):
+def polygon_db(context, size, views=None):
     """The shadow polygon database: ``umbra.polygon_db`` is the build (once for every
     view), a raster of its fragments the mask.  The database is removed afterwards and
     its sources shown again, so the methods after it see the scene as it was."""
@@ -151,7 +178,7 @@ def polygon_db(context, size):
     _deselect_all(context.scene)
     try:
         return _run_operator_method(run, context, problem, bpy.ops.umbra.polygon_db,
-                                    lambda scene, dg: polygon_db_mask(scene, dg, size))
+                                    lambda scene, dg: polygon_db_mask(scene, dg, size), views)
     finally:
         remove_database(context.scene)
 

@@ -123,3 +123,24 @@ def test_command_line_as_blender_would_run_it(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "pipeline", "compare", "no_such_scene", "--out", str(out)],
                          cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "Unknown scene" in bad.stderr
+
+
+@pytest.mark.parametrize("name", ["sphere_on_plane", "occluders"])
+def test_polygon_database_is_built_once_and_matches_cycles_from_three_cameras(bpy_module, tmp_path, name):
+    import bpy
+    from pipeline.compare import compare
+    results = compare(name, str(tmp_path), ["polygon_db"], resolution=(64, 64), log=lambda *_: None, cameras=3)
+    first = results["methods"][0]
+    assert first["status"] == "ok" and first["iou"] >= 0.99 and first["seconds_build"] > 0
+    assert len(results["views"]) == 2
+    cameras = {v["camera"] for v in results["views"]}
+    assert results["camera"] not in cameras and len(cameras) == 2
+    for view in results["views"]:
+        row = view["methods"][0]
+        assert row["status"] == "ok" and row["iou"] >= 0.99
+        assert row["seconds_build"] == 0.0 and row["seconds_mask"] > 0  # the one build serves every view
+        assert view["reference_seconds"] > 0
+        assert (tmp_path / f"view_{results['views'].index(view) + 1}" / "diff_polygon_db.png").exists()
+    # The orbit cameras are gone again, and the receivers are back on show.
+    assert not [o for o in bpy.data.objects if o.name.startswith("Umbra Orbit")]
+    assert all(not o.hide_render for o in bpy.context.scene.objects if o.type == 'MESH')
