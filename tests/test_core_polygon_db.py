@@ -112,3 +112,27 @@ def test_split_by_linear_keeps_the_area():
     assert signed_area(pos) == pytest.approx(3.0) and signed_area(neg) == pytest.approx(1.0)
     pos, neg = split_by_linear(square, np.ones(4))
     assert len(neg) == 0 and signed_area(pos) == pytest.approx(4.0)
+
+
+def _area(poly):
+    return 0.5 * np.linalg.norm(np.cross(poly[1:-1] - poly[0], poly[2:] - poly[0]).sum(axis=0))
+
+
+def test_coplanar_overlapping_polygons_do_not_shadow_each_other():
+    v = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.5, 0.5, 0], [2.5, 0.5, 0], [0.5, 2.5, 0]], float)
+    f = np.array([[0, 1, 2], [3, 4, 5]])
+    for light in (Light.sun((0.2, 0.1, 1.0)), Light.point((0.7, 0.6, 3.0))):
+        fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)))
+        assert fr.lit.all()
+        assert sum(_area(p) for p in fr.polygons) == pytest.approx(4.0)
+
+
+def test_a_receiver_edge_on_to_the_light_gives_finite_fragments_of_its_area():
+    # A wall in the plane y = 0 with the sun along +x: edge-on; and a caster in front.
+    v = np.array([[-1, 0, 0], [1, 0, 0], [1, 0, 2], [-1, 0, 2],
+                  [2, -0.5, 0.5], [2, 0.5, 0.5], [2, 0, 1.5]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    light = Light.sun((1.0, 0.0, 0.0))
+    fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), receivers=np.array([0, 1]))
+    assert all(np.isfinite(p).all() for p in fr.polygons)
+    assert sum(_area(p) for p in fr.polygons) == pytest.approx(4.0)
