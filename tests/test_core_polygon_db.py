@@ -25,12 +25,16 @@ def test_split_keeps_the_area_and_is_disjoint():
     assert np.all(in_shadow <= 1) and np.all((in_shadow == 1) == truth)
 
 
-def test_fragments_match_rays_to_the_light():
+def _square_under_a_triangle():
+    """A 4 x 4 square (two triangles) under a tilted triangle, and a point light above."""
     receiver = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], float)
     occluder = np.array([[-0.5, -0.5, 1.0], [0.8, -0.3, 1.2], [0.0, 0.9, 1.1]])
-    v = np.vstack([receiver, occluder])
-    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
-    light = Light.point((0.3, 0.2, 4.0))
+    return (np.vstack([receiver, occluder]), np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]]),
+            Light.point((0.3, 0.2, 4.0)))
+
+
+def test_fragments_match_rays_to_the_light():
+    v, f, light = _square_under_a_triangle()
     fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), receivers=np.array([0, 1]))
     rng = np.random.default_rng(1)
     for poly, lit in zip(fr.polygons, fr.lit):
@@ -65,13 +69,9 @@ def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
 
 def test_fragment_mesh_welds_cut_corners_and_weights_rebuild_the_points():
     from addon.core.polygon_db import fragment_mesh
-    receiver = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], float)
-    occluder = np.array([[-0.5, -0.5, 1.0], [0.8, -0.3, 1.2], [0.0, 0.9, 1.1]])
-    vertices = np.vstack([receiver, occluder])
-    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
-    light = Light.point((0.3, 0.2, 4.0))
-    pairs = shadow_pairs(angular_bounds(vertices, faces, light))
-    frags = polygon_database(vertices, faces, light, pairs, receivers=np.array([0, 1]))
+    vertices, faces, light = _square_under_a_triangle()
+    frags = polygon_database(vertices, faces, light, shadow_pairs(angular_bounds(vertices, faces, light)),
+                             receivers=np.array([0, 1]))
     mesh = fragment_mesh(frags, vertices, faces)
     assert mesh.n_faces == len(frags.polygons)
     assert len(mesh.vertices) < mesh.sizes.sum()  # fragments share corners
