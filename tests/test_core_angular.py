@@ -67,3 +67,12 @@ def test_pairs_hold_every_true_occlusion_and_far_fewer_than_n_squared():
             for j in range(len(f)):
                 if j != i and j not in listed:
                     assert not occluded(pts, d, dist, v, f[j:j + 1]).any(), (i, j)
+
+
+def test_pairs_of_flattens_each_receivers_candidates():
+    from addon.core.angular import ShadowPairs
+    pairs = ShadowPairs(np.array([0, 2, 2, 5]), np.array([1, 2, 0, 1, 4]))
+    shadower, receiver = pairs.pairs_of(np.array([2, 0, 1]))
+    assert receiver.tolist() == [2, 2, 2, 0, 0]
+    assert shadower.tolist() == [0, 1, 4, 1, 2]
+    assert [len(x) for x in pairs.pairs_of(np.zeros(0, np.int64))] == [0, 0]

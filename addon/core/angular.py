@@ -44,6 +44,17 @@ class ShadowPairs:
     def of(self, i):
         return self.shadowers[self.start[i]:self.start[i + 1]]
 
+    def pairs_of(self, receivers):
+        """Every candidate pair of the polygons ``receivers`` ``(r,) int64``, flattened:
+        ``(shadower (p,) int64, receiver (p,) int64)``."""
+        receivers = np.asarray(receivers, dtype=np.int64)
+        counts = self.start[receivers + 1] - self.start[receivers]
+        receiver = np.repeat(receivers, counts)
+        # Position within each receiver's run, plus where that run starts.
+        within = np.arange(len(receiver)) - np.repeat(np.cumsum(counts) - counts, counts)
+        index = (np.repeat(self.start[receivers], counts) + within).astype(np.int64)
+        return self.shadowers[index].astype(np.int64), receiver
+
 
 def angular_bounds(vertices, faces, light: Light, tol: Tolerance = TOL):
     """(theta, psi, r) bounds of each triangle as the light sees it.

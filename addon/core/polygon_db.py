@@ -175,34 +175,28 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     receivers = np.arange(len(faces)) if receivers is None else np.asarray(receivers, dtype=np.int64)
     tri = vertices[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    to_light = light.directions_to_light(tri.mean(axis=1))
-    toward = normals * np.where(np.einsum("ij,ij->i", normals, to_light) >= 0, 1.0, -1.0)[:, None]
+    facing = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
+    toward = normals * np.where(facing >= 0, 1.0, -1.0)[:, None]
+    corner_to_light = light.directions_to_light(tri.reshape(-1, 3)).reshape(-1, 3, 3)
     whole_shadow = np.zeros(len(faces), dtype=bool)
     if owners is not None and len(faces):
         from .silhouette import is_closed
         closed = np.array([is_closed(faces[owners == o], len(vertices)) for o in range(int(owners.max()) + 1)])
-        corner_facing = np.einsum("ij,ikj->ik", normals, light.directions_to_light(tri.reshape(-1, 3))
-                                  .reshape(-1, 3, 3))
+        corner_facing = np.einsum("ij,ikj->ik", normals, corner_to_light)
         scale = np.linalg.norm(normals, axis=1)[:, None]
         whole_shadow = closed[owners] & np.all(corner_facing < -tol.facing * scale, axis=1)
     shading = None
     near_terminator = np.zeros(len(faces), dtype=bool)
     if corner_normals is not None and len(faces):
-        shading = np.einsum("ikj,ikj->ik", np.asarray(corner_normals, dtype=np.float64),
-                            light.directions_to_light(tri.reshape(-1, 3)).reshape(-1, 3, 3))
-        geometric = np.einsum("ij,ij->i", normals, to_light)
-        near_terminator = np.any(shading > 0, axis=1) & (np.any(shading <= 0, axis=1) | (geometric <= 0))
+        shading = np.einsum("ikj,ikj->ik", np.asarray(corner_normals, dtype=np.float64), corner_to_light)
+        near_terminator = np.any(shading > 0, axis=1) & (np.any(shading <= 0, axis=1) | (facing <= 0))
         whole_shadow &= ~near_terminator
         if owners is not None:
-            whole_shadow |= closed[owners] & np.all(shading <= 0, axis=1) & (geometric <= 0)
+            whole_shadow |= closed[owners] & np.all(shading <= 0, axis=1) & (facing <= 0)
     cut = receivers[~whole_shadow[receivers]]
-    counts = pairs.start[cut + 1] - pairs.start[cut]
-    b = np.repeat(cut, counts)
-    a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in cut])
-                        .astype(np.int64)] if len(cut) else np.zeros(0, np.int64)
+    a, b = pairs.pairs_of(cut)
     if owners is not None and len(a):
-        front = np.einsum("ij,ij->i", normals, to_light) > 0
-        keep = ~closed[owners[a]] | front[a]
+        keep = ~closed[owners[a]] | (facing[a] > 0)
         if shading is not None:
             # Near a smooth terminator, the own object's faces that touch it stand
             # for the facets Cycles' lifted shadow ray passes over.

@@ -150,10 +150,7 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     # shading may light them): on the plane with its normal turned to the light.
     toward = normals * np.where(np.einsum("ij,ij->i", normals, to_light_c) >= 0, 1.0, -1.0)[:, None]
     receivers = seen[n_len[seen] > tol.zero]
-    counts = pairs.start[receivers + 1] - pairs.start[receivers]
-    b = np.repeat(receivers, counts)
-    a = pairs.shadowers[np.concatenate([np.arange(pairs.start[r], pairs.start[r + 1]) for r in receivers])
-                        .astype(np.int64)] if len(receivers) else np.zeros(0, np.int64)
+    a, b = pairs.pairs_of(receivers)
     shadow_tris, pair_of = _shadows_on_planes(vertices, faces, a, b, toward, light, cam_matrix,
                                               width, height, tol)
     shadow_own = np.zeros_like(shadow)
