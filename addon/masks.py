@@ -27,10 +27,7 @@ def face_lit(obj, depsgraph):
     mesh = obj.evaluated_get(depsgraph).data
     lit = np.zeros(len(mesh.polygons), dtype=bool)
     mesh.attributes["umbra_lit"].data.foreach_get("value", lit)
-    starts = np.empty(len(mesh.polygons), dtype=np.int64)
-    mesh.polygons.foreach_get("loop_start", starts)
-    corners = scene_read.triangle_corners(mesh)
-    return lit[np.searchsorted(starts, corners[:, 0], side="right") - 1]
+    return lit[scene_read.triangle_polygons(mesh)]
 
 
 def polygon_db_mask(scene, depsgraph, size=None):

@@ -60,6 +60,15 @@ def triangle_corners(mesh):
     return loops.reshape(-1, 3).astype(np.int64)
 
 
+def triangle_polygons(mesh, corners=None):
+    """The polygon ``(m,) int64`` each triangle of :func:`mesh_triangles` comes from, given
+    (or working out) its :func:`triangle_corners`."""
+    corners = triangle_corners(mesh) if corners is None else corners
+    starts = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_start", starts)
+    return np.searchsorted(starts, corners[:, 0], side="right") - 1
+
+
 def world_corner_normals(obj, depsgraph, triangles):
     """World-space corner normals ``(k, 3, 3)`` of the given triangles (indices into the
     order of :func:`mesh_triangles`) of ``obj``'s evaluated mesh, unit length."""

@@ -29,6 +29,10 @@ class Fragments:
     face: np.ndarray
     lit: np.ndarray
 
+    def select(self, indices):
+        """The fragments at ``indices`` ``(k,) int64``."""
+        return Fragments([self.polygons[k] for k in indices], self.face[indices], self.lit[indices])
+
 
 def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
     """Cut a convex polygon into lit and shadowed convex pieces.

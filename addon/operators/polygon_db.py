@@ -1,6 +1,8 @@
 """``umbra.polygon_db``: the shadow polygon database as meshes whose faces are the lit and
 shadowed fragments of the receivers, with the receivers' materials (lit) and darkened
 copies of them (shadowed), so any render or glTF viewer shows the shadows."""
+from dataclasses import dataclass
+
 import bpy
 import numpy as np
 
@@ -61,23 +63,32 @@ def shaded_material(material, factor):
     return shaded
 
 
-def _source_tables(obj, depsgraph):
-    """For the triangles of ``obj`` in the order scene_read gives them: their face corners
-    ``(m, 3)`` (mirrored as scene_read mirrors them), their polygon ``(m,)``, and the
-    evaluated mesh's UV layers ``{name: (loops, 2)}``, materials and smooth flags."""
+@dataclass
+class SourceFaces:
+    """What the fragments take from their source triangles (in the order scene_read gives
+    the triangles of ``obj``): face ``corners`` ``(m, 3) int64`` (turned round for a
+    mirroring transform, as scene_read turns the triangles), ``material`` and ``smooth``
+    ``(m,)`` of their polygons, and the UV layers ``{name: (loops, 2) float64}``."""
+
+    corners: np.ndarray
+    material: np.ndarray
+    smooth: np.ndarray
+    uvs: dict
+
+
+def source_faces(obj, depsgraph):
+    """The :class:`SourceFaces` of a mesh object, None for other types."""
     from .. import scene_read
     evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.data if evaluated.type == 'MESH' else None
-    if mesh is None:
+    if evaluated.type != 'MESH':
         return None
+    mesh = evaluated.data
     corners = scene_read.triangle_corners(mesh)
+    polygon = scene_read.triangle_polygons(mesh, corners)
     if np.linalg.det(np.array(evaluated.matrix_world)[:3, :3]) < 0:
         corners = corners[:, ::-1]
-    starts = np.empty(len(mesh.polygons), dtype=np.int64)
-    mesh.polygons.foreach_get("loop_start", starts)
-    polygon = np.searchsorted(starts, corners[:, 0], side="right") - 1
-    material_index = np.empty(len(mesh.polygons), dtype=np.int32)
-    mesh.polygons.foreach_get("material_index", material_index)
+    material = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("material_index", material)
     smooth = np.empty(len(mesh.polygons), dtype=bool)
     mesh.polygons.foreach_get("use_smooth", smooth)
     uvs = {}
@@ -85,34 +96,32 @@ def _source_tables(obj, depsgraph):
         uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
         layer.uv.foreach_get("vector", uv)
         uvs[layer.name] = uv.reshape(-1, 2).astype(np.float64)
-    return corners, polygon, material_index[polygon], smooth[polygon], uvs, list(obj.material_slots)
+    return SourceFaces(corners, material[polygon], smooth[polygon], uvs)
 
 
-def write_fragments(obj, depsgraph, fmesh, local_face, collection, factor):
-    """A new object in ``collection`` for the fragments ``fmesh`` of ``obj`` (``local_face``:
-    each fragment's triangle within ``obj``)."""
+def write_fragments(obj, depsgraph, fmesh, collection, factor):
+    """A new object in ``collection`` for the fragments ``fmesh`` of ``obj``, whose
+    ``fmesh.face`` number the triangles within ``obj``."""
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
     data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes),
                                    validate=False)
-    tables = _source_tables(obj, depsgraph)
-    slots = [s.material for s in tables[5]] if tables else []
-    slots = slots or [None]
+    source = source_faces(obj, depsgraph)
+    slots = [s.material for s in obj.material_slots] or [None]
     for m in slots:
         data.materials.append(m)
     for m in slots:
         data.materials.append(shaded_material(m, factor))
-    src_mat = tables[2][local_face] if tables and tables[5] else np.zeros(fmesh.n_faces, np.int32)
+    src_mat = source.material[fmesh.face] if source is not None else np.zeros(fmesh.n_faces, np.int32)
     src_mat = np.minimum(src_mat, len(slots) - 1)
     data.polygons.foreach_set("material_index", (src_mat + np.where(fmesh.lit, 0, len(slots))).astype(np.int32))
     lit = data.attributes.new("umbra_lit", 'BOOLEAN', 'FACE')
     lit.data.foreach_set("value", fmesh.lit.astype(bool))
-    if tables:
-        corners, _, _, smooth, uvs, _ = tables
-        data.polygons.foreach_set("use_smooth", smooth[local_face])
-        corner_tri = np.repeat(local_face, fmesh.sizes)
-        for name, uv in uvs.items():
-            carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[corners[corner_tri]])
+    if source is not None:
+        data.polygons.foreach_set("use_smooth", source.smooth[fmesh.face])
+        corner_tri = np.repeat(fmesh.face, fmesh.sizes)
+        for name, uv in source.uvs.items():
+            carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[source.corners[corner_tri]])
             layer = data.uv_layers.new(name=name)
             layer.uv.foreach_set("vector", carried.astype(np.float32).ravel())
     data.update()
@@ -173,11 +182,10 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         hidden, n_lit, n_shadowed = [], 0, 0
         for i in wanted:
             obj = meshes[i]
-            mine = np.flatnonzero(owners[fragments.face] == i)
-            part = type(fragments)([fragments.polygons[k] for k in mine], fragments.face[mine], fragments.lit[mine])
+            part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
             fmesh = fragment_mesh(part, vertices, faces)
             fmesh.face = fmesh.face - first_face[i]
-            write_fragments(obj, depsgraph, fmesh, fmesh.face, coll, scene.umbra.polygon_db_shade)
+            write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade)
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             obj.hide_render = True
