@@ -5,6 +5,7 @@ import os
 from . import images, scenes
 from .blender_env import ensure_addon
 from .methods import DEFAULT_METHODS, METHODS
+from .views import camera_views, looking_from, remove_orbits
 
 
 def _metrics_row(run, reference, out_dir):
@@ -27,7 +28,6 @@ def _view_rows(runs, views, references, out_dir, methods, context, size, log):
 
     Methods that take ``views`` built once and masked from every camera (``run.views``);
     the others (the render engines) run again from each camera."""
-    import bpy
     out = []
     for k, (camera, reference) in enumerate(zip(views[1:], references[1:]), start=1):
         view_dir = os.path.join(out_dir, f"view_{k}")
@@ -41,14 +41,8 @@ def _view_rows(runs, views, references, out_dir, methods, context, size, log):
                 shadow, seconds = run.views[k - 1]
                 again = type(run)(run.method, dict(run.params), seconds_mask=seconds, shadow=shadow)
             else:
-                first = context.scene.camera
-                context.scene.camera = camera
-                bpy.context.view_layer.update()
-                try:
+                with looking_from(context.scene, camera):
                     again = METHODS[method](context, size)
-                finally:
-                    context.scene.camera = first
-                    bpy.context.view_layer.update()
             row = _metrics_row(again, reference, view_dir)
             row = {key: row[key] for key in ("method", "status", "reason", "seconds_build", "seconds_mask", "iou")}
             rows.append(row)
@@ -99,19 +93,12 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     reference = render_visibility(scene, light, size, samples, hidden=outputs)
     images.write_png(os.path.join(out_dir, "reference.png"), images.mask_image(reference.shadow, reference.domain))
     import inspect
-    from .views import camera_views, remove_orbits
     views = camera_views(scene, cameras) if cameras > 1 else [scene.camera]
     references = [reference]
-    first_camera = scene.camera
-    try:
-        for k, camera in enumerate(views[1:], start=1):
-            log(f"[{name}] Cycles reference from camera {camera.name} ...")
-            scene.camera = camera
-            bpy.context.view_layer.update()
+    for camera in views[1:]:
+        log(f"[{name}] Cycles reference from camera {camera.name} ...")
+        with looking_from(scene, camera):
             references.append(render_visibility(scene, light, size, samples, hidden=outputs))
-    finally:
-        scene.camera = first_camera
-        bpy.context.view_layer.update()
     rows, runs = [], {}
     for method in methods:
         log(f"[{name}] {method} ...")
@@ -140,7 +127,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
         "methods": rows,
     }
     if view_results:
-        results["camera"] = first_camera.name
+        results["camera"] = views[0].name
         results["views"] = view_results
     with open(os.path.join(out_dir, "results.json"), "w", encoding="utf-8") as f:
         json.dump(results, f, indent=2)

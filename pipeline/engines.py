@@ -1,6 +1,6 @@
 """Blender's own shadow renderers as methods of the comparison: the built-in alternatives a
 Blender user would reach for, timed and scored like Umbra's methods."""
-from .methods import MethodRun
+from .methods import MethodRun, chosen_light
 from .reference import render_ratio
 
 
@@ -18,10 +18,9 @@ def workbench(context, size):
     """
     from addon import scene_read
     scene = context.scene
-    light_obj = scene_read.chosen_light(scene)
     run = MethodRun("workbench", {"engine": "BLENDER_WORKBENCH"})
+    light_obj = chosen_light(run, scene)
     if light_obj is None:
-        run.status, run.reason = "unsupported", "the scene has no light"
         return run
     if light_obj.data.type != 'SUN':
         run.status, run.reason = "unsupported", (
@@ -52,12 +51,10 @@ def eevee(context, size):
     render of a process compiles its shaders (tens of seconds here); it is rendered once,
     untimed, and reported as ``params.warmup_seconds``.
     """
-    from addon import scene_read
     scene = context.scene
-    light_obj = scene_read.chosen_light(scene)
     run = MethodRun("eevee", {"engine": "BLENDER_EEVEE"})
+    light_obj = chosen_light(run, scene)
     if light_obj is None:
-        run.status, run.reason = "unsupported", "the scene has no light"
         return run
     eevee_settings = scene.eevee
     settings = [

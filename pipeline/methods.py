@@ -25,23 +25,24 @@ def _deselect_all(scene):
         obj.select_set(False)
 
 
+def chosen_light(run, scene):
+    """The light the methods use; with none, ``run`` is marked unsupported and None returned."""
+    from addon import scene_read
+    light = scene_read.chosen_light(scene)
+    if light is None:
+        run.status, run.reason = "unsupported", "the scene has no light"
+    return light
+
+
 def _other_views(scene, views, mask):
-    """``[(shadow, seconds)]`` of ``mask()`` from each camera of ``views`` after the first;
-    the scene's camera is put back afterwards."""
-    import bpy
-    if not views or len(views) < 2:
-        return []
-    out, first = [], scene.camera
-    try:
-        for camera in (views or [])[1:]:
-            scene.camera = camera
-            bpy.context.view_layer.update()
+    """``[(shadow, seconds)]`` of ``mask()`` from each camera of ``views`` after the first."""
+    from .views import looking_from
+    out = []
+    for camera in (views or [])[1:]:
+        with looking_from(scene, camera):
             start = time.perf_counter()
             shadow = mask()[0]
             out.append((shadow, time.perf_counter() - start))
-    finally:
-        scene.camera = first
-        bpy.context.view_layer.update()
     return out
 
 
@@ -147,13 +148,11 @@ def shadow_map(context, size, views=None):
 def scanline(context, size, views=None):
     """Scan-line shadows: the light-centred preprocessing is the build (reusable for any
     view), the row-by-row render the mask."""
-    from addon import scene_read
     from addon.masks import scanline_mask, scanline_preprocess
     scene = context.scene
     run = MethodRun("scanline")
-    light = scene_read.chosen_light(scene)
+    light = chosen_light(run, scene)
     if light is None:
-        run.status, run.reason = "unsupported", "the scene has no light"
         return run
     run.params["light"] = light.name
     depsgraph = context.evaluated_depsgraph_get()
@@ -169,15 +168,14 @@ def polygon_db(context, size, views=None):
 
     from addon.masks import polygon_db_mask
     from addon.operators.polygon_db import remove_database
-    from addon import scene_read
     run = MethodRun("polygon_db", {"shade": round(context.scene.umbra.polygon_db_shade, 4)})
-    light = scene_read.chosen_light(context.scene)
-    problem = "" if light is not None else "the scene has no light"
-    if light is not None:
-        run.params["light"] = light.name
+    light = chosen_light(run, context.scene)
+    if light is None:
+        return run
+    run.params["light"] = light.name
     _deselect_all(context.scene)
     try:
-        return _run_operator_method(run, context, problem, bpy.ops.umbra.polygon_db,
+        return _run_operator_method(run, context, "", bpy.ops.umbra.polygon_db,
                                     lambda scene, dg: polygon_db_mask(scene, dg, size), views)
     finally:
         remove_database(context.scene)

@@ -1,5 +1,6 @@
 """The cameras ``compare --cameras N`` looks from: every camera of the .blend, or the
 scene camera orbited round the scene."""
+import contextlib
 import math
 
 import numpy as np
@@ -50,3 +51,17 @@ def remove_orbits():
     import bpy
     for obj in [o for o in bpy.data.objects if o.name.startswith(ORBIT_PREFIX)]:
         bpy.data.objects.remove(obj)
+
+
+@contextlib.contextmanager
+def looking_from(scene, camera):
+    """Make ``camera`` the scene camera for the ``with`` block, then put the old one back."""
+    import bpy
+    first = scene.camera
+    scene.camera = camera
+    bpy.context.view_layer.update()
+    try:
+        yield camera
+    finally:
+        scene.camera = first
+        bpy.context.view_layer.update()
