@@ -17,6 +17,15 @@ class InputsPollMixin:
         return True
 
 
+def camera_problem(scene):
+    """A sentence for the user when ``scene`` has no camera Umbra can render from, else ""."""
+    if scene.camera is None:
+        return "The scene has no camera to render from"
+    if scene.camera.type != 'CAMERA' or scene.camera.data.type == 'PANO':
+        return "The scene camera is panoramic; Umbra renders from perspective or orthographic cameras"
+    return ""
+
+
 def per_caster(context, casters, compute):
     """``[(caster, compute(caster))]`` with the window manager's progress shown.
 

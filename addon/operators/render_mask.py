@@ -1,6 +1,8 @@
 """``umbra.render_mask``: a method's shadow mask from the scene camera, as an image."""
 import bpy
 
+from .common import InputsPollMixin, camera_problem
+
 METHODS = [
     ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
     ('SHADOW_VOLUME', "Shadow Volume", "Shadow volumes and the +1/-1 count"),
@@ -12,7 +14,7 @@ _BUILD = {'GROUND_PLANE': "ground_shadow", 'SHADOW_VOLUME': "shadow_volume", 'SH
 MASK_IMAGE = "Umbra Mask"
 
 
-class UMBRA_OT_render_mask(bpy.types.Operator):
+class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
     """Compute the chosen method's shadow mask from the scene camera into the image "Umbra Mask" """
 
     bl_idname = "umbra.render_mask"
@@ -21,15 +23,9 @@ class UMBRA_OT_render_mask(bpy.types.Operator):
 
     method: bpy.props.EnumProperty(name="Method", items=METHODS, default='SHADOW_VOLUME')
 
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None or context.scene.camera is None:
-            cls.poll_message_set("The scene has no camera to render the mask from")
-            return False
-        if context.scene.camera.type != 'CAMERA' or context.scene.camera.data.type == 'PANO':
-            cls.poll_message_set("The scene camera is panoramic; masks need a perspective or orthographic camera")
-            return False
-        return True
+    @staticmethod
+    def problem(context):
+        return camera_problem(context.scene)
 
     def execute(self, context):
         from .. import masks, scene_read

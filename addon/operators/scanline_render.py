@@ -1,28 +1,25 @@
 """``umbra.scanline_render``: the scan-line renderer's shaded image, with its shadows."""
 import bpy
 
+from .common import InputsPollMixin, camera_problem
+
 SCANLINE_IMAGE = "Umbra Scanline"
 
 
-class UMBRA_OT_scanline_render(bpy.types.Operator):
+class UMBRA_OT_scanline_render(InputsPollMixin, bpy.types.Operator):
     """Render the scene row by row with scan-line shadows into the image "Umbra Scanline" """
 
     bl_idname = "umbra.scanline_render"
     bl_label = "Scan-Line Render"
     bl_options = {'REGISTER', 'UNDO'}
 
-    @classmethod
-    def poll(cls, context):
+    @staticmethod
+    def problem(context):
         from .. import scene_read
-        scene = context.scene
-        if scene is None or scene.camera is None or scene.camera.type != 'CAMERA' \
-                or scene.camera.data.type == 'PANO':
-            cls.poll_message_set("The scene needs a perspective or orthographic camera")
-            return False
-        if scene_read.chosen_light(scene) is None:
-            cls.poll_message_set("The scene has no light: add a sun, spot or point light")
-            return False
-        return True
+        problem = camera_problem(context.scene)
+        if not problem and scene_read.chosen_light(context.scene) is None:
+            problem = "The scene has no light: add a sun, spot or point light"
+        return problem
 
     def execute(self, context):
         from .. import masks, mesh_write
