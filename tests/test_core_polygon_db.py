@@ -68,7 +68,7 @@ def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
 
 
 def test_fragment_mesh_welds_cut_corners_and_weights_rebuild_the_points():
-    from addon.core.polygon_db import fragment_mesh
+    from addon.core.fragment_mesh import fragment_mesh
     vertices, faces, light = _square_under_a_triangle()
     frags = polygon_database(vertices, faces, light, shadow_pairs(angular_bounds(vertices, faces, light)),
                              receivers=np.array([0, 1]))
@@ -136,3 +136,69 @@ def test_a_receiver_edge_on_to_the_light_gives_finite_fragments_of_its_area():
     fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), receivers=np.array([0, 1]))
     assert all(np.isfinite(p).all() for p in fr.polygons)
     assert sum(_area(p) for p in fr.polygons) == pytest.approx(4.0)
+
+
+def _open_edges(mesh):
+    """Edges ``(e, 2)`` that only one fragment uses (each fragment edge as a vertex pair)."""
+    starts = np.repeat(np.cumsum(mesh.sizes) - mesh.sizes, mesh.sizes)
+    nxt = starts + (np.arange(len(mesh.corners)) - starts + 1) % np.repeat(mesh.sizes, mesh.sizes)
+    edges = np.sort(np.stack([mesh.corners, mesh.corners[nxt]], axis=1), axis=1)
+    keys, counts = np.unique(edges, axis=0, return_counts=True)
+    return keys[counts == 1]
+
+
+def test_fragment_mesh_has_no_cracks_inside_the_receiver():
+    from addon.core.fragment_mesh import fragment_mesh
+    # Several overlapping shadows on the square make fragments with T-junctions.
+    vertices, faces, light = _square_under_a_triangle()
+    extra = np.array([[0.3, 0.2, 0.6], [1.4, 0.5, 0.7], [0.6, 1.5, 0.65],
+                      [-1.2, 0.1, 0.5], [-0.2, 0.4, 0.55], [-0.9, 1.3, 0.6]])
+    vertices = np.vstack([vertices, extra])
+    faces = np.vstack([faces, [[7, 8, 9], [10, 11, 12]]])
+    frags = polygon_database(vertices, faces, light, shadow_pairs(angular_bounds(vertices, faces, light)),
+                             receivers=np.array([0, 1]))
+    for repair in (False, True):
+        mesh = fragment_mesh(frags, vertices, faces, repair=repair)
+        open_edges = mesh.vertices[_open_edges(mesh)]
+        on_border = np.all(np.isclose(np.abs(open_edges[:, :, 0]), 2.0), axis=1) \
+            | np.all(np.isclose(np.abs(open_edges[:, :, 1]), 2.0), axis=1)
+        if not repair:
+            assert not on_border.all()  # the cut fragments do meet at T-junctions
+        else:
+            assert on_border.all()
+    # The repair keeps every corner on its fragment's plane and rebuildable from weights.
+    rebuilt = np.einsum("cj,cjk->ck", mesh.weights, vertices[faces[np.repeat(mesh.face, mesh.sizes)]])
+    np.testing.assert_allclose(rebuilt, mesh.vertices[mesh.corners], atol=1e-9)
+    area = sum(_area(mesh.vertices[mesh.corners[s:s + k]])
+               for s, k in zip(np.cumsum(mesh.sizes) - mesh.sizes, mesh.sizes))
+    assert area == pytest.approx(16.0)
+
+
+def test_a_shadow_sliver_is_merged_not_left_as_a_hole():
+    square = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], float)
+    # A shadow that overhangs the square's right edge by 1e-9: the lit strip beyond
+    # its edge would be a sliver.
+    shadows = [np.array([[1, -1], [4 - 1e-9, -1], [4 - 1e-9, 5]], float)]
+    lit, shadowed = split_by_shadows(square, shadows)
+    assert all(abs(signed_area(p)) > 1e-6 for p in lit + shadowed)
+    assert sum(signed_area(p) for p in lit + shadowed) == pytest.approx(16.0, abs=1e-12)
+
+
+def test_fragment_faces_never_touch_a_vertex_twice():
+    from addon.core.fragment_mesh import fragment_mesh
+    from pipeline.scene_build import uv_sphere_arrays
+    # A sun straight above a sphere: its silhouette runs through the ground's corners'
+    # lines, so clips pass exactly through corners.
+    sv, sf = uv_sphere_arrays(24, 12, 1.0, (0, 0, 2))
+    gv = np.array([[-4, -4, 0], [4, -4, 0], [4, 4, 0], [-4, 4, 0]], float)
+    v, f = np.vstack([gv, sv]), np.vstack([[[0, 1, 2], [0, 2, 3]], sf + 4])
+    owners = np.r_[0, 0, np.ones(len(sf), int)]
+    light = Light.sun((0, 0, 1.0))
+    fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), receivers=np.array([0, 1]),
+                          owners=owners)
+    for repair in (False, True):
+        mesh = fragment_mesh(fr, v, f, repair=repair)
+        starts = np.cumsum(mesh.sizes) - mesh.sizes
+        assert all(len(set(mesh.corners[s:s + k])) == k for s, k in zip(starts, mesh.sizes))
+        area = sum(_area(mesh.vertices[mesh.corners[s:s + k]]) for s, k in zip(starts, mesh.sizes))
+        assert area == pytest.approx(64.0)

@@ -114,3 +114,57 @@ def test_compare_method_masks_shadow_and_gives_the_scene_back(bpy_module, scene)
     assert not run.shadow[:, :5].any() and not run.shadow[:5].any()
     assert not ground.hide_render
     assert not bpy.data.collections["Umbra Polygon DB"].objects
+
+
+def _corner_points(mesh):
+    return np.array([mesh.vertices[l.vertex_index].co[:] for l in mesh.loops])
+
+
+def test_fragments_carry_smooth_normals_and_colour_attributes(bpy_module, scene):
+    bpy = bpy_module
+    from addon.core.fragment_mesh import barycentric
+    ground = sb.plane(scene, "Ground", 8.0)
+    colour = ground.data.attributes.new("Col", 'FLOAT_COLOR', 'POINT')
+    co = np.array([v.co[:] for v in ground.data.vertices])
+    colour.data.foreach_set("color", np.c_[co[:, 0] / 8 + 0.5, co[:, 1] / 8 + 0.5,
+                                           np.zeros(len(co)), np.ones(len(co))].astype(np.float32).ravel())
+    ball = sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
+    ball.data.shade_smooth()
+    sb.sun(scene, "Sun", 50, 20)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    outputs = {o["umbra_source"]: o.data for o in bpy.data.collections["Umbra Polygon DB"].objects}
+    # A point colour blends linearly over the ground, so it must match at every fragment corner.
+    db = outputs["Ground"]
+    got = np.empty(len(db.loops) * 4, dtype=np.float32)
+    db.attributes["Col"].data.foreach_get("color", got)
+    pts = _corner_points(db)
+    np.testing.assert_allclose(got.reshape(-1, 4)[:, :2], pts[:, :2] / 8 + 0.5, atol=1e-5)
+    # The ball's fragments shade with its own smooth normals, blended within each source
+    # facet, not with normals Blender would average over the (flat) fragments.
+    db = outputs["Ball"]
+    assert db.has_custom_normals
+    normals = np.empty(len(db.loops) * 3, dtype=np.float32)
+    db.corner_normals.foreach_get("vector", normals)
+    normals = normals.reshape(-1, 3)
+    src = ball.data
+    src.calc_loop_triangles()
+    tris = np.array([t.vertices[:] for t in src.loop_triangles])
+    tri_loops = np.array([t.loops[:] for t in src.loop_triangles])
+    src_co = np.array([v.co[:] for v in src.vertices])
+    src_n = np.array([c.vector[:] for c in src.corner_normals])
+    pts = _corner_points(db)
+    checked = 0
+    for p, n in zip(pts, normals):
+        w = barycentric(np.repeat(p[None], len(tris), 0), src_co[tris])
+        plane_d = np.abs(np.einsum("ij,ij->i", np.cross(src_co[tris[:, 1]] - src_co[tris[:, 0]],
+                                                        src_co[tris[:, 2]] - src_co[tris[:, 0]]),
+                                   p - src_co[tris[:, 0]]))
+        inside = np.flatnonzero((w.min(axis=1) > -1e-6) & (plane_d < 1e-6))
+        if not len(inside) or w[inside].min(axis=1).max() > 1e-6:
+            continue  # only corners the cuts made on source edges, where blends and averages differ
+        k = inside[0]  # smooth normals are shared, so either facet's blend on an edge will do
+        expected = w[k] @ src_n[tri_loops[k]]
+        expected /= np.linalg.norm(expected)
+        assert np.dot(n, expected) > 0.9999
+        checked += 1
+    assert checked > 20

@@ -1,5 +1,6 @@
 """Planes, lights and per-face quantities shared by the shadow algorithms."""
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,12 +35,17 @@ class Plane:
 
     def basis(self):
         """Origin ``(3,)`` and orthonormal in-plane axes ``u, v`` ``(3,)`` with ``u x v = normal``."""
-        n = self.normal
-        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        u = np.cross(helper, n)
+        return self._basis
+
+    @cached_property
+    def _basis(self):
+        # Worked out once per plane: the polygon database maps thousands of pieces per plane.
+        nx, ny, nz = (float(c) for c in self.normal)
+        # u = helper x n, with helper the x axis (or the y axis when n is near it).
+        u = np.array([0.0, -nz, ny]) if abs(nx) < 0.9 else np.array([nz, 0.0, -nx])
         u /= np.linalg.norm(u)
-        v = np.cross(n, u)
-        return n * self.offset, u, v
+        v = np.array([ny * u[2] - nz * u[1], nz * u[0] - nx * u[2], nx * u[1] - ny * u[0]])
+        return self.normal * self.offset, u, v
 
     def to_2d(self, points):
         """In-plane coordinates ``(n, 2)`` of ``points`` ``(n, 3)`` (projected orthogonally)."""

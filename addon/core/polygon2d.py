@@ -9,8 +9,11 @@ from .tolerance import TOL, Tolerance
 
 def signed_area(poly):
     """Signed area of ``poly`` ``(k, 2)``; positive when counter-clockwise."""
+    if len(poly) < 3:
+        return 0.0
+    # Slices, not np.roll: this runs for every fragment, where roll's overhead dominates.
     x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return 0.5 * float(x[:-1] @ y[1:] - x[1:] @ y[:-1] + x[-1] * y[0] - x[0] * y[-1])
 
 
 def _cross(o, a, b):
@@ -98,14 +101,18 @@ def clip_half_plane(poly, a, b):
     """The part of ``poly`` ``(k, 2)`` left of the directed line a -> b (one Sutherland-
     Hodgman step), ``(k', 2)``."""
     side = _cross(a, b, poly)
-    nxt = np.roll(poly, -1, axis=0)
-    side_n = np.roll(side, -1)
     keep = side >= 0
-    crosses = (side >= 0) != (side_n >= 0)
+    if keep.all() or not keep.any():
+        return poly if keep.all() else poly[:0]
+    nxt = np.concatenate((poly[1:], poly[:1]))
+    side_n = np.concatenate((side[1:], side[:1]))
+    crosses = keep != (side_n >= 0)
     denom = np.where(crosses, side - side_n, 1.0)
     cut = poly + (side / denom)[:, None] * (nxt - poly)
-    slots = np.stack([poly, cut], axis=1).reshape(-1, 2)
-    mask = np.stack([keep, crosses], axis=1).reshape(-1)
+    slots = np.empty((2 * len(poly), 2))
+    slots[0::2], slots[1::2] = poly, cut
+    mask = np.empty(2 * len(poly), dtype=bool)
+    mask[0::2], mask[1::2] = keep, crosses
     return slots[mask]
 
 

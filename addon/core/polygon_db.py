@@ -47,11 +47,13 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
     Returns
     -------
     lit, shadowed : list of (j, 2) float64
-        Convex, counter-clockwise, disjoint, covering the receiver; pieces thinner than
-        ``tol.sliver_area`` of the receiver's area are dropped.
+        Convex, counter-clockwise, disjoint, covering the receiver.  No piece has less
+        than ``tol.fragment_area`` of the receiver's area: such a sliver is merged into
+        the piece beside it (a shadow sliver into the lit piece round it, a lit sliver
+        into the shadow), so the pieces still cover the receiver without a crack.
     """
     total = abs(signed_area(receiver))
-    limit = tol.sliver_area * max(total, 1e-300) * 1e3
+    limit = tol.fragment_area * max(total, 1e-300)
     lit, shadowed = [receiver], []
     for s in shadows:
         s = np.asarray(s, dtype=np.float64)
@@ -73,19 +75,19 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
                 continue
             inside = clip_to_convex(piece, s)
             if len(inside) < 3 or signed_area(inside) <= limit:
+                # A sliver of shadow stays with the lit piece round it.
                 remaining.append(piece)
                 continue
-            shadowed.append(inside)
-            # What is left is the piece outside each edge of s in turn, inside the earlier ones.
+            # What is lit is the piece outside each edge of s in turn, inside the earlier
+            # ones; a sliver outside an edge is not cut off but stays with the shadow.
             rest = piece
             for i in range(3):
                 a, b = s[i], s[(i + 1) % 3]
                 outside = clip_half_plane(rest, b, a)
                 if len(outside) >= 3 and signed_area(outside) > limit:
                     remaining.append(outside)
-                rest = clip_half_plane(rest, a, b)
-                if len(rest) < 3:
-                    break
+                    rest = clip_half_plane(rest, a, b)
+            shadowed.append(rest)
         lit = remaining
     return lit, shadowed
 
@@ -227,13 +229,19 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
         if signed_area(base) < 0:
             base = base[::-1]
             values = values[::-1] if values is not None else None
-        shadows = bounded_shadows(np.array([plane.to_2d(on_plane[k]) for k in by_receiver.get(int(r), [])])
-                                  .reshape(-1, 3, 2), base, tol)
+        mine = by_receiver.get(int(r), [])
+        shadows = bounded_shadows(plane.to_2d(on_plane[mine].reshape(-1, 3)).reshape(-1, 3, 2), base, tol)
         dark = []
         if near_terminator[r]:
+            whole = base
             base, rest = split_by_linear(base, values)
-            limit = tol.sliver_area * abs(signed_area(plane.to_2d(tri[r])))
-            dark = [rest] if len(rest) >= 3 and abs(signed_area(rest)) > limit else []
+            limit = tol.fragment_area * abs(signed_area(whole))
+            if len(rest) < 3 or abs(signed_area(rest)) <= limit:
+                base = whole  # a sliver beyond the terminator stays lit
+            elif len(base) < 3 or abs(signed_area(base)) <= limit:
+                base, dark = np.zeros((0, 2)), [whole]  # and a sliver before it shadowed
+            else:
+                dark = [rest]
         lit, shadowed = split_by_shadows(base, shadows, tol) if len(base) >= 3 else ([], [])
         shadowed = shadowed + dark
         for piece_list, flag in ((lit, True), (shadowed, False)):
@@ -242,63 +250,3 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                 owner.append(r)
                 lit_flags.append(flag)
     return Fragments(polygons, np.array(owner, dtype=np.int64), np.array(lit_flags, dtype=bool))
-
-
-@dataclass
-class FragmentMesh:
-    """Fragments as one polygon mesh, ready for ``foreach_set``.
-
-    ``vertices`` ``(k, 3) float64`` (welded: fragments that meet along a cut share their
-    corners); ``corners`` ``(c,) int64`` vertex of each face corner, face after face;
-    ``sizes`` ``(f,) int64``; ``face`` ``(f,) int64`` source triangle of each fragment;
-    ``lit`` ``(f,) bool``; ``weights`` ``(c, 3) float64`` barycentric weights of each
-    corner in its source triangle, for carrying corner attributes (UVs) across.
-    """
-
-    vertices: np.ndarray
-    corners: np.ndarray
-    sizes: np.ndarray
-    face: np.ndarray
-    lit: np.ndarray
-    weights: np.ndarray
-
-    @property
-    def n_faces(self):
-        return len(self.sizes)
-
-
-def barycentric(points, triangles, tol: Tolerance = TOL):
-    """Barycentric weights ``(c, 3)`` of ``points`` ``(c, 3)`` in ``triangles`` ``(c, 3, 3)``;
-    a degenerate triangle gives its first corner full weight rather than NaN."""
-    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    e1, e2, d = b - a, c - a, points - a
-    d11, d12, d22 = (np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2),
-                     np.einsum("ij,ij->i", e2, e2))
-    p1, p2 = np.einsum("ij,ij->i", d, e1), np.einsum("ij,ij->i", d, e2)
-    det = d11 * d22 - d12 * d12
-    ok = det > tol.zero * np.maximum(d11 * d22, tol.zero)
-    safe = np.where(ok, det, 1.0)
-    v = np.where(ok, (d22 * p1 - d12 * p2) / safe, 0.0)
-    w = np.where(ok, (d11 * p2 - d12 * p1) / safe, 0.0)
-    return np.stack([1.0 - v - w, v, w], axis=1)
-
-
-def fragment_mesh(fragments: Fragments, vertices, faces, tol: Tolerance = TOL):
-    """The :class:`Fragments` of triangles ``faces`` of ``vertices`` as a :class:`FragmentMesh`.
-
-    Corners closer than the tolerance's ``weld`` distance become one vertex, so that the
-    mesh holds together along the cuts.
-    """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    sizes = np.array([len(p) for p in fragments.polygons], dtype=np.int64)
-    if not len(sizes):
-        return FragmentMesh(np.zeros((0, 3)), np.zeros(0, np.int64), sizes, fragments.face,
-                            fragments.lit, np.zeros((0, 3)))
-    points = np.concatenate(fragments.polygons)
-    corner_face = np.repeat(fragments.face, sizes)
-    weights = barycentric(points, vertices[np.asarray(faces)[corner_face]], tol)
-    scale = max(float(np.abs(points).max()), 1.0)
-    keys = np.round(points / (tol.weld * scale)).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    return FragmentMesh(points[first], inverse.reshape(-1).astype(np.int64), sizes, fragments.face,
-                        fragments.lit, weights)

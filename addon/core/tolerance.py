@@ -20,6 +20,9 @@ class Tolerance:
     clip: float = 1e-9
     #: A polygon with less area than this (relative to its bounding box) is a sliver.
     sliver_area: float = 1e-12
+    #: A cut fragment with less area than this fraction of its receiver's is a sliver:
+    #: the polygon database merges it into the fragment beside it instead of emitting it.
+    fragment_area: float = 1e-7
     #: Tolerance of the rasterizer's inside test, in units of the doubled triangle area.
     raster_edge: float = 1e-9
     #: NDC depths closer than this count as the same surface (a shadow volume's near cap

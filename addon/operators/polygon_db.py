@@ -68,12 +68,51 @@ class SourceFaces:
     """What the fragments take from their source triangles (in the order scene_read gives
     the triangles of ``obj``): face ``corners`` ``(m, 3) int64`` (turned round for a
     mirroring transform, as scene_read turns the triangles), ``material`` and ``smooth``
-    ``(m,)`` of their polygons, and the UV layers ``{name: (loops, 2) float64}``."""
+    ``(m,)`` of their polygons, the UV layers ``{name: (loops, 2) float64}``, and the
+    other attributes a fragment can carry: ``corner_values`` ``{name: (data_type,
+    (loops, k) float64)}`` (corner and point attributes, the latter read at each corner's
+    vertex) and ``face_values`` ``{name: (data_type, (m, ...) values)}`` per triangle."""
 
     corners: np.ndarray
     material: np.ndarray
     smooth: np.ndarray
     uvs: dict
+    corner_values: dict
+    face_values: dict
+
+
+#: Attribute types that carry across by barycentric blending, with their value widths.
+_BLENDED = {'FLOAT': ("value", 1), 'FLOAT2': ("vector", 2), 'FLOAT_VECTOR': ("vector", 3),
+            'FLOAT_COLOR': ("color", 4), 'BYTE_COLOR': ("color", 4)}
+#: Face attributes copied from each fragment's source face.
+_COPIED = {'FLOAT': ("value", 1, np.float32), 'INT': ("value", 1, np.int32), 'BOOLEAN': ("value", 1, bool),
+           'FLOAT_VECTOR': ("vector", 3, np.float32), 'FLOAT_COLOR': ("color", 4, np.float32),
+           'BYTE_COLOR': ("color", 4, np.float32)}
+
+
+def _carried_attributes(mesh, polygon):
+    """The :class:`SourceFaces` ``corner_values`` and ``face_values`` of ``mesh``."""
+    corner_vert = np.empty(len(mesh.loops), dtype=np.int64)
+    mesh.loops.foreach_get("vertex_index", corner_vert)
+    uv_names = {layer.name for layer in mesh.uv_layers}
+    corner_values, face_values = {}, {}
+    for attr in mesh.attributes:
+        name = attr.name
+        if name.startswith(".") or name in uv_names or name in ("position", "sharp_face", "material_index") \
+                or name.startswith("umbra_"):
+            continue
+        if attr.domain in ('CORNER', 'POINT') and attr.data_type in _BLENDED:
+            prop, width = _BLENDED[attr.data_type]
+            values = np.empty(len(attr.data) * width, dtype=np.float32)
+            attr.data.foreach_get(prop, values)
+            values = values.reshape(-1, width).astype(np.float64)
+            corner_values[name] = (attr.data_type, values[corner_vert] if attr.domain == 'POINT' else values)
+        elif attr.domain == 'FACE' and attr.data_type in _COPIED:
+            prop, width, dtype = _COPIED[attr.data_type]
+            values = np.empty(len(attr.data) * width, dtype=dtype)
+            attr.data.foreach_get(prop, values)
+            face_values[name] = (attr.data_type, values.reshape(-1, width)[polygon])
+    return corner_values, face_values
 
 
 def source_faces(obj, depsgraph):
@@ -96,12 +135,36 @@ def source_faces(obj, depsgraph):
         uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
         layer.uv.foreach_get("vector", uv)
         uvs[layer.name] = uv.reshape(-1, 2).astype(np.float64)
-    return SourceFaces(corners, material[polygon], smooth[polygon], uvs)
+    corner_values, face_values = _carried_attributes(mesh, polygon)
+    return SourceFaces(corners, material[polygon], smooth[polygon], uvs, corner_values, face_values)
 
 
-def write_fragments(obj, depsgraph, fmesh, collection, factor):
+def _write_carried(data, fmesh, source):
+    """UV layers, corner and point attributes (blended at each fragment corner) and face
+    attributes (copied from the source face) of ``source`` onto the fragments' mesh."""
+    corner_tri = np.repeat(fmesh.face, fmesh.sizes)
+    for name, uv in source.uvs.items():
+        carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[source.corners[corner_tri]])
+        layer = data.uv_layers.new(name=name)
+        layer.uv.foreach_set("vector", carried.astype(np.float32).ravel())
+    for name, (data_type, values) in source.corner_values.items():
+        carried = np.einsum("cj,cjk->ck", fmesh.weights, values[source.corners[corner_tri]])
+        prop, _ = _BLENDED[data_type]
+        attr = data.attributes.new(name, data_type, 'CORNER')
+        attr.data.foreach_set(prop, carried.astype(np.float32).ravel())
+    for name, (data_type, values) in source.face_values.items():
+        prop, _, dtype = _COPIED[data_type]
+        attr = data.attributes.new(name, data_type, 'FACE')
+        attr.data.foreach_set(prop, values[fmesh.face].astype(dtype).ravel())
+
+
+def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=None):
     """A new object in ``collection`` for the fragments ``fmesh`` of ``obj``, whose
-    ``fmesh.face`` number the triangles within ``obj``."""
+    ``fmesh.face`` number the triangles within ``obj``.
+
+    ``corner_normals`` ``(m, 3, 3)`` (world space, per triangle of ``obj``) become the
+    fragments' custom normals, blended at each corner, so a smooth surface shades as
+    its source did rather than as the welded fragments would average it."""
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
     data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes),
@@ -119,12 +182,12 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor):
     lit.data.foreach_set("value", fmesh.lit.astype(bool))
     if source is not None:
         data.polygons.foreach_set("use_smooth", source.smooth[fmesh.face])
-        corner_tri = np.repeat(fmesh.face, fmesh.sizes)
-        for name, uv in source.uvs.items():
-            carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[source.corners[corner_tri]])
-            layer = data.uv_layers.new(name=name)
-            layer.uv.foreach_set("vector", carried.astype(np.float32).ravel())
+        _write_carried(data, fmesh, source)
     data.update()
+    if corner_normals is not None and source is not None and source.smooth.any() and len(fmesh.corners):
+        blended = np.einsum("cj,cjk->ck", fmesh.weights, corner_normals[np.repeat(fmesh.face, fmesh.sizes)])
+        blended /= np.maximum(np.linalg.norm(blended, axis=1, keepdims=True), 1e-300)
+        data.normals_split_custom_set(blended.astype(np.float32))
     out = bpy.data.objects.new(data.name, data)
     out["umbra_kind"] = DB_KIND
     out["umbra_source"] = obj.name
@@ -153,7 +216,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         import time
         from .. import masks, mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.polygon_db import fragment_mesh, polygon_database
+        from ..core.fragment_mesh import fragment_mesh
+        from ..core.polygon_db import polygon_database
         scene = context.scene
         receivers = _receivers(context)
         remove_database(scene)
@@ -185,7 +249,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
             fmesh = fragment_mesh(part, vertices, faces)
             fmesh.face = fmesh.face - first_face[i]
-            write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade)
+            write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
+                            normals[first_face[i]:first_face[i] + np.sum(owners == i)])
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             obj.hide_render = True

@@ -1,0 +1,226 @@
+"""The polygon database's fragments as one mesh that holds together: corners welded along
+the cuts, and no T-junctions (a corner of one fragment in the middle of a neighbour's
+edge), which a renderer would show as hairline cracks where the two edges tessellate
+differently."""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tolerance import TOL, Tolerance
+
+
+@dataclass
+class FragmentMesh:
+    """Fragments as one polygon mesh, ready for ``foreach_set``.
+
+    ``vertices`` ``(k, 3) float64`` (welded: fragments that meet along a cut share their
+    corners); ``corners`` ``(c,) int64`` vertex of each face corner, face after face;
+    ``sizes`` ``(f,) int64``; ``face`` ``(f,) int64`` source triangle of each fragment;
+    ``lit`` ``(f,) bool``; ``weights`` ``(c, 3) float64`` barycentric weights of each
+    corner in its source triangle, for carrying corner attributes (UVs) across.
+    """
+
+    vertices: np.ndarray
+    corners: np.ndarray
+    sizes: np.ndarray
+    face: np.ndarray
+    lit: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def n_faces(self):
+        return len(self.sizes)
+
+
+def barycentric(points, triangles, tol: Tolerance = TOL):
+    """Barycentric weights ``(c, 3)`` of ``points`` ``(c, 3)`` in ``triangles`` ``(c, 3, 3)``;
+    a degenerate triangle gives its first corner full weight rather than NaN."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    e1, e2, d = b - a, c - a, points - a
+    d11, d12, d22 = (np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2),
+                     np.einsum("ij,ij->i", e2, e2))
+    p1, p2 = np.einsum("ij,ij->i", d, e1), np.einsum("ij,ij->i", d, e2)
+    det = d11 * d22 - d12 * d12
+    ok = det > tol.zero * np.maximum(d11 * d22, tol.zero)
+    safe = np.where(ok, det, 1.0)
+    v = np.where(ok, (d22 * p1 - d12 * p2) / safe, 0.0)
+    w = np.where(ok, (d11 * p2 - d12 * p1) / safe, 0.0)
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
+
+def _weld(points, distance):
+    """``(unique points, inverse)``: points within about ``distance`` of each other as one."""
+    keys = np.round(points / distance).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return points[first], inverse.reshape(-1).astype(np.int64)
+
+
+def fragment_mesh(fragments, vertices, faces, tol: Tolerance = TOL, repair=True):
+    """The fragments (a ``polygon_db.Fragments``) of triangles ``faces`` ``(m, 3) int64``
+    of ``vertices`` ``(n, 3) float64`` as a :class:`FragmentMesh`.
+
+    Corners closer than the tolerance's ``weld`` distance become one vertex, so that the
+    mesh holds together along the cuts; with ``repair``, T-junctions are removed too
+    (see :func:`remove_t_junctions`).
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    sizes = np.array([len(p) for p in fragments.polygons], dtype=np.int64)
+    if not len(sizes):
+        return FragmentMesh(np.zeros((0, 3)), np.zeros(0, np.int64), sizes, fragments.face,
+                            fragments.lit, np.zeros((0, 3)))
+    points = np.concatenate(fragments.polygons)
+    corner_face = np.repeat(fragments.face, sizes)
+    weights = barycentric(points, vertices[faces[corner_face]], tol)
+    scale = max(float(np.abs(points).max()), 1.0)
+    welded, corners = _weld(points, tol.weld * scale)
+    mesh = _without_repeats(FragmentMesh(welded, corners, sizes, fragments.face, fragments.lit, weights))
+    return _without_repeats(remove_t_junctions(mesh, vertices, faces, tol)) if repair else mesh
+
+
+def _next_corner(sizes):
+    """Index ``(c,)`` of the next corner of the same face, for faces of ``sizes`` ``(f,)``."""
+    starts = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    return starts + (np.arange(int(sizes.sum())) - starts + 1) % np.repeat(sizes, sizes)
+
+
+def _without_repeats(mesh: FragmentMesh):
+    """``mesh`` with no corner repeating the one before it (a clip through a corner, or a
+    weld, makes them), and without the faces that still touch a vertex twice or have
+    fewer than three corners: those have no area, and Blender needs faces without them."""
+    if not len(mesh.corners):
+        return mesh
+    nxt = _next_corner(mesh.sizes)
+    keep = mesh.corners != mesh.corners[nxt]
+    face_of = np.repeat(np.arange(mesh.n_faces), mesh.sizes)
+    sizes = np.bincount(face_of[keep], minlength=mesh.n_faces)
+    # A vertex twice in one face: (face, vertex) pairs that are not unique.
+    pairs = face_of[keep] * max(len(mesh.vertices), 1) + mesh.corners[keep]
+    uniq, counts = np.unique(pairs, return_counts=True)
+    twice = np.zeros(mesh.n_faces, dtype=bool)
+    twice[uniq[counts > 1] // max(len(mesh.vertices), 1)] = True
+    good = (sizes >= 3) & ~twice
+    if keep.all() and good.all():
+        return mesh
+    keep &= good[face_of]
+    return FragmentMesh(mesh.vertices, mesh.corners[keep], sizes[good], mesh.face[good], mesh.lit[good],
+                        mesh.weights[keep])
+
+
+def _candidates(mesh, vertices, faces, distance):
+    """``(triangle, vertex)`` pairs ``(p,) int64`` each: every fragment vertex that may lie
+    on an edge of a fragment of that source triangle.  Those are the corners of the
+    triangle's own fragments, and the corners of other triangles' fragments that lie on a
+    source edge the triangle shares (found by position, so meshes split at seams count)."""
+    corner_face = np.repeat(mesh.face, mesh.sizes)
+    tri = [corner_face]
+    vert = [mesh.corners]
+    source_points, source_id = _weld(vertices, distance)
+    tri_ids = source_id[faces]
+    # Source edges as sorted welded vertex pairs, and the triangles on each.
+    local = np.array([[1, 2], [2, 0], [0, 1]])  # the edge opposite each corner
+    edge_keys = np.sort(tri_ids[:, local], axis=2).reshape(-1, 2)
+    _, edge_of = np.unique(edge_keys[:, 0] * len(source_points) + edge_keys[:, 1], return_inverse=True)
+    edge_of = edge_of.reshape(-1, 3)
+    # A corner lies on the edge opposite corner k when its weight there is (near) zero,
+    # measured as a distance: the weight times that corner's height over the edge.
+    t = vertices[faces[corner_face]]
+    heights = np.stack([_distance_to_line(t[:, k], t[:, (k + 1) % 3], t[:, (k + 2) % 3]) for k in range(3)],
+                       axis=1)
+    on_edge = np.abs(mesh.weights) * heights <= distance
+    which_corner, which_k = np.nonzero(on_edge)
+    edges_hit = edge_of[corner_face[which_corner], which_k]
+    # Every triangle on each edge hit.
+    by_edge = np.argsort(edge_of.reshape(-1), kind="stable")
+    sorted_edges = edge_of.reshape(-1)[by_edge]
+    lo = np.searchsorted(sorted_edges, edges_hit, side="left")
+    hi = np.searchsorted(sorted_edges, edges_hit, side="right")
+    count = hi - lo
+    first = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(count.sum())
+    tri.append(by_edge[first] // 3)
+    vert.append(np.repeat(mesh.corners[which_corner], count))
+    n = max(len(mesh.vertices), 1)
+    pairs = np.unique(np.concatenate(tri) * n + np.concatenate(vert))
+    return pairs // n, pairs % n
+
+
+def _distance_to_line(p, a, b):
+    d = b - a
+    length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+    return np.linalg.norm(np.cross(p - a, d), axis=1) / length
+
+
+def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL, chunk=2_000_000):
+    """``mesh`` with every vertex that lies inside a fragment's edge inserted into that
+    edge, so that neighbouring fragments share all their vertices along a common edge.
+
+    Only vertices that can lie on the edge are tested: those of the same source
+    triangle's fragments, and those on the source edges it shares.  The polygons stay
+    convex (the new corners are on straight edges) and keep their area; the new
+    corners get barycentric weights in their source triangle like the others.
+    """
+    n_corners = len(mesh.corners)
+    if not n_corners:
+        return mesh
+    scale = max(float(np.abs(mesh.vertices).max()), 1.0)
+    distance = tol.weld * scale * 4.0
+    cand_tri, cand_vert = _candidates(mesh, vertices, faces, distance)
+    # Each corner starts an edge to the next corner of its face.
+    nxt = _next_corner(mesh.sizes)
+    u, v = mesh.corners, mesh.corners[nxt]
+    edge_tri = np.repeat(mesh.face, mesh.sizes)
+    # Only candidates within the edge's range along its triangle's longest axis: sort
+    # them by (triangle, coordinate) in one float key, and search each edge's range.
+    axis = np.argmax(np.ptp(vertices[faces], axis=1), axis=1)
+    low = mesh.vertices.min(axis=0)
+    span = max(float(np.ptp(mesh.vertices, axis=0).max()), 1e-300)
+
+    def coordinate(tri, vert):
+        return (mesh.vertices[vert, axis[tri]] - low[axis[tri]]) / span
+
+    keys = cand_tri * 4.0 + 2.0 * coordinate(cand_tri, cand_vert)
+    order = np.argsort(keys, kind="stable")
+    keys, cand_vert = keys[order], cand_vert[order]
+    cu, cv = coordinate(edge_tri, u), coordinate(edge_tri, v)
+    margin = 2.0 * (distance / span + 1e-9)
+    lo = np.searchsorted(keys, edge_tri * 4.0 + 2.0 * (np.minimum(cu, cv) - margin), side="left")
+    count = np.searchsorted(keys, edge_tri * 4.0 + 2.0 * (np.maximum(cu, cv) + margin), side="right") - lo
+    found_edge, found_t, found_vert = [], [], []
+    # Expand (edge, candidate) pairs a run of edges at a time to bound the memory.
+    before = np.concatenate([[0], np.cumsum(count)])
+    cuts = np.append(np.unique(np.searchsorted(before, np.arange(0, before[-1], chunk), side="right") - 1),
+                     n_corners)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        c = count[a:b]
+        edge = np.repeat(np.arange(a, b), c)
+        pick = np.repeat(lo[a:b] - np.cumsum(c) + c, c) + np.arange(c.sum())
+        w = cand_vert[pick]
+        keep = (w != u[edge]) & (w != v[edge])
+        edge, w = edge[keep], w[keep]
+        pu, pv, pw = mesh.vertices[u[edge]], mesh.vertices[v[edge]], mesh.vertices[w]
+        d = pv - pu
+        length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+        t = np.einsum("ij,ij->i", pw - pu, d) / length2
+        off = pw - pu - t[:, None] * d
+        inside = (t * np.sqrt(length2) > distance) & ((1.0 - t) * np.sqrt(length2) > distance) \
+            & (np.einsum("ij,ij->i", off, off) <= distance * distance)
+        found_edge.append(edge[inside])
+        found_t.append(t[inside])
+        found_vert.append(w[inside])
+    if not found_edge or not sum(len(e) for e in found_edge):
+        return mesh
+    edge, t, w = np.concatenate(found_edge), np.concatenate(found_t), np.concatenate(found_vert)
+    order = np.lexsort((t, edge))
+    edge, w = edge[order], w[order]
+    # The new corner list: each old corner, then the vertices found on its edge.
+    extra = np.bincount(edge, minlength=n_corners)
+    slot = np.arange(n_corners) + np.cumsum(extra) - extra
+    corners = np.empty(n_corners + len(edge), dtype=np.int64)
+    corners[slot] = mesh.corners
+    inserted = np.repeat(slot + 1, extra) + (np.arange(len(edge)) - np.repeat(np.cumsum(extra) - extra, extra))
+    corners[inserted] = w
+    weights = np.empty((len(corners), 3))
+    weights[slot] = mesh.weights
+    weights[inserted] = barycentric(mesh.vertices[w], vertices[faces[edge_tri[edge]]], tol)
+    sizes = mesh.sizes + np.add.reduceat(extra, np.cumsum(mesh.sizes) - mesh.sizes)
+    return FragmentMesh(mesh.vertices, corners, sizes, mesh.face, mesh.lit, weights)
