@@ -30,15 +30,61 @@ def face_lit(obj, depsgraph):
     return lit[scene_read.triangle_polygons(mesh)]
 
 
-def polygon_db_mask(scene, depsgraph, size=None):
+class PolygonDbView:
+    """The polygon database read once for any number of views: its triangles
+    ``vertices`` ``(n, 3)``, ``faces`` ``(m, 3)``, ``lit`` ``(m,) bool``, and for each
+    object whose source was closed, its index in ``closed`` and world box ``boxes``
+    ``{index: (2, 3)}``: the back faces of a closed object are hidden behind its front
+    faces from any camera outside it, so a view need not draw them."""
+
+    def __init__(self, scene, depsgraph):
+        from .operators.polygon_db import DB_KIND
+        objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
+        self.vertices, self.faces, self.owners = scene_read.merged_triangles(objects, depsgraph)
+        self.lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
+        self.boxes = {}
+        for i, obj in enumerate(objects):
+            mine = self.vertices[np.unique(self.faces[self.owners == i])] if obj.get("umbra_closed") else None
+            if mine is not None and len(mine):
+                self.boxes[i] = np.stack([mine.min(axis=0), mine.max(axis=0)])
+        f = self.faces
+        self.normals = np.cross(self.vertices[f[:, 1]] - self.vertices[f[:, 0]],
+                                self.vertices[f[:, 2]] - self.vertices[f[:, 0]]) if len(f) else np.zeros((0, 3))
+
+    def drawn(self, scene, depsgraph):
+        """Indices ``(k,) int64`` of the faces a view from the scene camera must draw."""
+        cam = scene.camera.evaluated_get(depsgraph)
+        matrix = scene_read.matrix_to_numpy(cam.matrix_world)
+        eye, forward = matrix[:3, 3], -matrix[:3, 2]
+        ortho = cam.data.type == 'ORTHO'
+        cull = np.zeros(len(self.faces), dtype=bool)
+        for i, box in self.boxes.items():
+            # Wholly beyond the near plane: no clip opens the object, and the eye is outside it.
+            corners = np.array([[box[a, 0], box[b, 1], box[c, 2]] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+            if np.all((corners - eye) @ forward > cam.data.clip_start * (1.0 + 1e-6)):
+                cull |= self.owners == i
+        if not cull.any():
+            return np.arange(len(self.faces))
+        to_eye = -forward[None, :] if ortho else eye - self.vertices[self.faces[:, 0]]
+        away = np.einsum("ij,ij->i", self.normals, to_eye) < 0
+        return np.flatnonzero(~(cull & away))
+
+
+def polygon_db_mask(scene, depsgraph, size=None, view=None):
     """``(h, w) bool``: where the camera sees a shadowed fragment of the polygon database;
-    the database is the whole scene here, so a view costs one raster of it."""
-    from .operators.polygon_db import DB_KIND
-    objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
-    raster, _ = camera_raster(scene, depsgraph, objects, size)
-    lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
-    return raster.covered & ~lit[np.maximum(raster.face, 0)] if len(lit) else np.zeros_like(raster.covered), {
-        "fragments": int(len(lit))}
+    the database is the whole scene here, so a view costs one raster of it (of its front
+    faces, for closed objects).  ``view`` is a :class:`PolygonDbView` to reuse across
+    cameras (read here when not given)."""
+    from .core.raster import rasterize, to_clip
+    view = view or PolygonDbView(scene, depsgraph)
+    width, height = size or scene_read.render_size(scene)
+    if not len(view.faces):
+        return np.zeros((height, width), dtype=bool), {"fragments": 0}
+    drawn = view.drawn(scene, depsgraph)
+    clip = to_clip(scene_read.camera_matrix(scene, depsgraph, (width, height)), view.vertices)
+    raster = rasterize(clip, view.faces[drawn], width, height)
+    lit = view.lit[drawn]
+    return raster.covered & ~lit[np.maximum(raster.face, 0)], {"fragments": int(len(view.lit))}
 
 
 def read_volume(obj, depsgraph):

@@ -19,7 +19,8 @@ def speed_accuracy_chart(path, rows, reference_seconds, title):
         if row["status"] != "ok":
             continue
         seconds = row["seconds_build"] + row["seconds_mask"]
-        ax.scatter([seconds], [1.0 - row["iou"]], s=40, label=f"{row['method']} ({seconds:.3g} s)")
+        from .report import row_label
+        ax.scatter([seconds], [1.0 - row["iou"]], s=40, label=f"{row_label(row)} ({seconds:.3g} s)")
     ax.scatter([reference_seconds], [0.0], marker="*", s=160, color="black",
                label=f"Cycles reference ({reference_seconds:.3g} s)")
     ax.set_xscale("log")

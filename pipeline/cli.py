@@ -17,6 +17,8 @@ def _parser():
     c.add_argument("--cameras", type=int, default=1,
                    help="views to measure from: every camera in the .blend, or the scene camera "
                         "orbited round the scene (one build per method, a mask per view)")
+    c.add_argument("--bake-sizes", default="256,1024,4096",
+                   help="texture sizes of the cycles_bake method (comma-separated)")
 
     s = sub.add_parser("scenes", help="(re)build the built-in scenes in blend_scenes/")
     s.add_argument("--if-missing", action="store_true", help="only build scenes whose .blend is missing")
@@ -66,7 +68,8 @@ def main(argv=None):
         elif args.command == "compare":
             from .compare import compare
             methods = args.methods.split(",") if args.methods else None
-            compare(args.scene, args.out, methods, args.resolution, args.samples, cameras=args.cameras)
+            compare(args.scene, args.out, methods, args.resolution, args.samples, cameras=args.cameras,
+                    bake_sizes=[int(t) for t in args.bake_sizes.split(",")])
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
         elif args.command == "texture":
             from .texture import format_table as texture_table, texture_report

@@ -16,14 +16,14 @@ def _metrics_row(run, reference, out_dir):
     if run.status != "ok":
         return row
     row.update(compare_masks(run.shadow, reference.shadow, reference.domain))
-    row["mask"] = f"{run.method}.png"
+    row["mask"] = f"{run.label}.png"
     images.write_png(os.path.join(out_dir, row["mask"]), images.mask_image(run.shadow, reference.domain))
-    images.write_png(os.path.join(out_dir, f"diff_{run.method}.png"),
+    images.write_png(os.path.join(out_dir, f"diff_{run.label}.png"),
                      images.diff_image(run.shadow, reference.shadow, reference.domain))
     return row
 
 
-def _view_rows(runs, views, references, out_dir, methods, context, size, log):
+def _view_rows(runs, views, references, out_dir, context, size, log):
     """Results of the cameras after the first: ``[{camera, reference_seconds, methods}]``.
 
     Methods that take ``views`` built once and masked from every camera (``run.views``);
@@ -35,30 +35,32 @@ def _view_rows(runs, views, references, out_dir, methods, context, size, log):
         images.write_png(os.path.join(view_dir, "reference.png"),
                          images.mask_image(reference.shadow, reference.domain))
         rows = []
-        for method in methods:
-            run = runs[method]
+        for run in runs:
             if run.status == "ok" and len(run.views) >= k:
                 shadow, seconds = run.views[k - 1]
-                again = type(run)(run.method, dict(run.params), seconds_mask=seconds, shadow=shadow)
+                again = type(run)(run.method, dict(run.params), seconds_mask=seconds, shadow=shadow,
+                                  variant=run.variant)
             else:
                 with looking_from(context.scene, camera):
-                    again = METHODS[method](context, size)
+                    again = METHODS[run.method](context, size)
             row = _metrics_row(again, reference, view_dir)
             row = {key: row[key] for key in ("method", "status", "reason", "seconds_build", "seconds_mask", "iou")}
             rows.append(row)
             if row["status"] == "ok":
-                log(f"[view {k}: {camera.name}] {method}: IoU {row['iou']:.4f}, mask {row['seconds_mask']:.3f} s")
+                log(f"[view {k}: {camera.name}] {run.label}: IoU {row['iou']:.4f}, mask {row['seconds_mask']:.3f} s")
         out.append({"camera": camera.name, "reference_seconds": round(reference.seconds, 6), "methods": rows})
     return out
 
 
-def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1):
+def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None):
     """Run ``methods`` on ``scene_arg`` (a built-in name or a .blend path) and write
     results.json, the masks, difference images, chart.png and report.html into ``out_dir``.
 
     With ``cameras`` > 1 the methods are also measured from further cameras (see
     pipeline.views): one build, a mask per camera, each against its own Cycles reference,
     in ``results["views"]`` and ``view_K/`` folders.
+
+    ``bake_sizes`` are the texture sizes of ``cycles_bake`` (default 256, 1024, 4096).
 
     Returns the results dictionary.
     """
@@ -99,24 +101,27 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
         log(f"[{name}] Cycles reference from camera {camera.name} ...")
         with looking_from(scene, camera):
             references.append(render_visibility(scene, light, size, samples, hidden=outputs))
-    rows, runs = [], {}
+    rows, runs = [], []
     for method in methods:
         log(f"[{name}] {method} ...")
-        takes_views = "views" in inspect.signature(METHODS[method]).parameters
-        run = METHODS[method](bpy.context, size, views=views) if takes_views and len(views) > 1 \
-            else METHODS[method](bpy.context, size)
-        runs[method] = run
-        row = _metrics_row(run, reference, out_dir)
-        rows.append(row)
-        if row["status"] == "ok":
-            log(f"[{name}] {method}: IoU {row['iou']:.4f}, build {row['seconds_build']:.3f} s, "
-                f"mask {row['seconds_mask']:.3f} s")
-        else:
-            log(f"[{name}] {method}: {row['status']}: {row['reason']}")
+        takes = inspect.signature(METHODS[method]).parameters
+        options = {"views": views} if "views" in takes and len(views) > 1 else {}
+        if "bake_sizes" in takes and bake_sizes:
+            options["bake_sizes"] = tuple(bake_sizes)
+        made = METHODS[method](bpy.context, size, **options)
+        for run in (made if isinstance(made, list) else [made]):
+            runs.append(run)
+            row = _metrics_row(run, reference, out_dir)
+            rows.append(row)
+            if row["status"] == "ok":
+                log(f"[{name}] {run.label}: IoU {row['iou']:.4f}, build {row['seconds_build']:.3f} s, "
+                    f"mask {row['seconds_mask']:.3f} s")
+            else:
+                log(f"[{name}] {run.label}: {row['status']}: {row['reason']}")
     view_results = []
     if len(views) > 1:
         try:
-            view_results = _view_rows(runs, views, references, out_dir, methods, bpy.context, size, log)
+            view_results = _view_rows(runs, views, references, out_dir, bpy.context, size, log)
         finally:
             remove_orbits()
     results = {

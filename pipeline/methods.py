@@ -18,6 +18,13 @@ class MethodRun:
     shadow: np.ndarray = None
     #: ``[(shadow, seconds_mask)]`` from the cameras after the first, one build for all.
     views: list = field(default_factory=list)
+    #: Tells apart the runs one method makes at several settings (``cycles_bake`` at each
+    #: texture size): their masks are ``<method>_<variant>.png``.
+    variant: str = ""
+
+    @property
+    def label(self):
+        return f"{self.method}_{self.variant}" if self.variant else self.method
 
 
 def _deselect_all(scene):
@@ -166,7 +173,7 @@ def polygon_db(context, size, views=None):
     its sources shown again, so the methods after it see the scene as it was."""
     import bpy
 
-    from addon.masks import polygon_db_mask
+    from addon.masks import PolygonDbView, polygon_db_mask
     from addon.operators.polygon_db import remove_database
     run = MethodRun("polygon_db", {"shade": round(context.scene.umbra.polygon_db_shade, 4)})
     light = chosen_light(run, context.scene)
@@ -174,11 +181,21 @@ def polygon_db(context, size, views=None):
         return run
     run.params["light"] = light.name
     _deselect_all(context.scene)
+    read = []  # the database is read once, by the first view, and reused by the others
+
+    def mask(scene, depsgraph):
+        if not read:
+            read.append(PolygonDbView(scene, depsgraph))
+        return polygon_db_mask(scene, depsgraph, size, read[0])
     try:
-        return _run_operator_method(run, context, "", bpy.ops.umbra.polygon_db,
-                                    lambda scene, dg: polygon_db_mask(scene, dg, size), views)
+        return _run_operator_method(run, context, "", bpy.ops.umbra.polygon_db, mask, views)
     finally:
         remove_database(context.scene)
+
+
+def _cycles_bake(context, size, views=None, bake_sizes=None):
+    from .bake import BAKE_SIZES, cycles_bake
+    return [cycles_bake(context, size, texels, views) for texels in (bake_sizes or BAKE_SIZES)]
 
 
 def _workbench(context, size):
@@ -197,10 +214,12 @@ METHODS = {
     "shadow_map": shadow_map,
     "scanline": scanline,
     "polygon_db": polygon_db,
+    "cycles_bake": _cycles_bake,
     "workbench": _workbench,
     "eevee": _eevee,
 }
 
 #: Methods run when none are named: all but EEVEE, whose first render compiles shaders
-#: for tens of seconds (ask for it with --methods ...,eevee).
+#: for tens of seconds, and Cycles' bakes, whose 4096-texel bake takes tens of seconds
+#: per mesh (ask for them with --methods ...,eevee,cycles_bake).
 DEFAULT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "workbench")

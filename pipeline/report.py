@@ -2,6 +2,13 @@
 import html
 
 
+def row_label(row):
+    """A results.json method entry's name for people: the method, with the texture size
+    of a bake (``cycles_bake`` runs at several)."""
+    texels = row.get("params", {}).get("texels")
+    return f"{row['method']} {texels}" if texels else row["method"]
+
+
 def write_report(path, results):
     """Write ``report.html`` for a results.json dictionary (images are referenced by name)."""
     ref = results["reference"]
@@ -11,15 +18,15 @@ def write_report(path, results):
             return "" if m.get(key) is None else format(m[key], fmt)
         rows.append(
             "<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in (
-                m["method"], m["status"], num("iou", ".4f"), num("wrong_fraction", ".4%"),
+                row_label(m), m["status"], num("iou", ".4f"), num("wrong_fraction", ".4%"),
                 num("max_edge_distance_px", ".1f"), num("seconds_build", ".4f"), num("seconds_mask", ".4f"),
                 m["reason"], ", ".join(f"{k}={v}" for k, v in m["params"].items()),
             )) + "</tr>")
     figures = [("reference.png", f"Cycles reference ({ref['samples']} spp, {ref['seconds']:.3f} s)")]
     for m in results["methods"]:
         if m.get("mask"):
-            figures.append((m["mask"], m["method"]))
-            figures.append((f"diff_{m['method']}.png", f"{m['method']}: red false shadow, blue false lit"))
+            figures.append((m["mask"], row_label(m)))
+            figures.append((f"diff_{m['mask']}", f"{row_label(m)}: red false shadow, blue false lit"))
     figs = "\n".join(
         f'<figure><img src="{html.escape(src)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
         for src, cap in figures)

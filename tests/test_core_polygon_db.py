@@ -202,3 +202,19 @@ def test_fragment_faces_never_touch_a_vertex_twice():
         assert all(len(set(mesh.corners[s:s + k])) == k for s, k in zip(starts, mesh.sizes))
         area = sum(_area(mesh.vertices[mesh.corners[s:s + k]]) for s, k in zip(starts, mesh.sizes))
         assert area == pytest.approx(64.0)
+
+
+def test_fragments_keep_their_source_faces_winding():
+    from pipeline.scene_build import uv_sphere_arrays
+    sv, sf = uv_sphere_arrays(12, 6, 1.0, (0, 0, 1.5))
+    gv = np.array([[-4, -4, 0], [4, -4, 0], [4, 4, 0], [-4, 4, 0]], float)
+    v, f = np.vstack([gv, sv]), np.vstack([[[0, 1, 2], [0, 2, 3]], sf + 4])
+    owners = np.r_[0, 0, np.ones(len(sf), int)]
+    source = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    # From above, and from below: the open ground is then cut on its back.
+    for light in (Light.sun((0.6, 0.2, 0.8)), Light.sun((0.6, 0.2, -0.8))):
+        fr = polygon_database(v, f, light, shadow_pairs(angular_bounds(v, f, light)), owners=owners)
+        for poly, face in zip(fr.polygons, fr.face):
+            normal = np.cross(poly[1:-1] - poly[0], poly[2:] - poly[0]).sum(axis=0)
+            assert normal @ source[face] > 0
+        assert (~fr.lit).any()

@@ -219,7 +219,7 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
         if n <= tol.zero:
             continue
         if whole_shadow[r]:
-            polygons.append(tri[r])
+            polygons.append(tri[r].copy())
             owner.append(r)
             lit_flags.append(False)
             continue
@@ -244,9 +244,13 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                 dark = [rest]
         lit, shadowed = split_by_shadows(base, shadows, tol) if len(base) >= 3 else ([], [])
         shadowed = shadowed + dark
+        # Pieces run counter-clockwise seen from the light's side; turned round where the
+        # face looks away from the light, each keeps its source face's winding (and so
+        # its normal, and its front in a viewer that culls back faces).
+        turn = slice(None, None, -1 if facing[r] < 0 else 1)
         for piece_list, flag in ((lit, True), (shadowed, False)):
             for piece in piece_list:
-                polygons.append(plane.from_2d(piece))
+                polygons.append(plane.from_2d(piece[turn]))
                 owner.append(r)
                 lit_flags.append(flag)
     return Fragments(polygons, np.array(owner, dtype=np.int64), np.array(lit_flags, dtype=bool))

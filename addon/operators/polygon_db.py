@@ -218,6 +218,7 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         from ..core.errors import UmbraError
         from ..core.fragment_mesh import fragment_mesh
         from ..core.polygon_db import polygon_database
+        from ..core.silhouette import is_closed
         scene = context.scene
         receivers = _receivers(context)
         remove_database(scene)
@@ -249,8 +250,10 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
             fmesh = fragment_mesh(part, vertices, faces)
             fmesh.face = fmesh.face - first_face[i]
-            write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
-                            normals[first_face[i]:first_face[i] + np.sum(owners == i)])
+            out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
+                                  normals[first_face[i]:first_face[i] + np.sum(owners == i)])
+            # A closed source's fragments close up too: views need not draw their backs.
+            out["umbra_closed"] = bool(is_closed(faces[owners == i], len(vertices)))
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             obj.hide_render = True
