@@ -2,7 +2,7 @@
 import json
 import math
 
-
+import numpy as np
 
 from . import scene_build as sb
 from .methods import METHODS
@@ -52,6 +52,84 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
         with open(out, "w", encoding="utf-8") as f:
             json.dump(rows, f, indent=2)
     return rows
+
+
+def database_scene(receivers, size):
+    """About ``receivers`` triangles in all (every one a receiver of the database): a UV
+    sphere of 1k to 10k triangles (half the total, within those bounds) over a gridded
+    ground holding the rest, one sun, a camera."""
+    casters = int(min(max(receivers // 2, 1000), 10000))
+    ground_triangles = max(receivers - casters, 2)
+    cells = max(1, int(round(math.sqrt(ground_triangles / 2.0))))
+    rings = max(3, int(round(math.sqrt(casters / 4.0))))
+    scene = sb.empty_scene()
+    sb.grid(scene, "Ground", 12.0, cells)
+    sb.uv_sphere(scene, "Caster", 2 * rings, rings, 1.0, (0, 0, 1.5))
+    sb.sun(scene, "Sun", 50.0, -10.0)
+    sb.camera(scene, (3.6, -4.4, 3.0), (-0.4, 0.3, 0.9), lens=30.0, size=size)
+    return scene
+
+
+def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=print):
+    """Database build seconds, and seconds per view from ``views`` cameras round the
+    scene, beside Cycles' two renders per view in the same run; print and return the table."""
+    import bpy
+
+    from addon.core.metrics import compare_masks
+    from pipeline.methods import polygon_db
+    from pipeline.reference import render_visibility
+    from pipeline.views import camera_views, looking_from, remove_orbits
+    rows = []
+    for n in receiver_counts:
+        scene = database_scene(n, size)
+        light = scene.objects["Sun"]
+        counts = {}
+        for obj in scene.objects:
+            if obj.type == 'MESH':
+                obj.data.calc_loop_triangles()
+                counts[obj.name] = len(obj.data.loop_triangles)
+        cameras = camera_views(scene, views)
+        try:
+            references = []
+            for camera in cameras:
+                with looking_from(scene, camera):
+                    references.append(render_visibility(scene, light, size))
+            run = polygon_db(bpy.context, size, views=cameras)
+        finally:
+            remove_orbits()
+        row = {"method": "polygon_db", "receivers": sum(counts.values()), "casters": counts["Caster"],
+               "resolution": list(size), "status": run.status, "views": len(cameras),
+               "cycles_seconds": round(float(np.mean([r.seconds for r in references])), 4)}
+        if run.status == "ok":
+            masks = [(run.shadow, run.seconds_mask)] + run.views
+            ious = [compare_masks(m, r.shadow, r.domain)["iou"] for (m, _), r in zip(masks, references)]
+            row.update(seconds_build=round(run.seconds_build, 4), pairs=run.params.get("pairs"),
+                       seconds_view=round(float(np.mean([t for _, t in masks[1:]] or [masks[0][1]])), 4),
+                       seconds_first_view=round(masks[0][1], 4), iou_min=round(min(ious), 5))
+            row["view_ratio"] = round(row["seconds_view"] / row["cycles_seconds"], 4)
+        else:
+            row["reason"] = run.reason
+        rows.append(row)
+    log(format_database_table(rows))
+    if out:
+        with open(out, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=2)
+    return rows
+
+
+def format_database_table(rows):
+    head = f"{'receivers':>10}{'casters':>9}{'pairs / n^2':>13}{'build s':>10}{'1st view s':>12}{'view s':>9}" \
+           f"{'Cycles s':>10}{'view/Cycles':>13}{'IoU (min)':>11}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r["status"] != "ok":
+            lines.append(f"{r['receivers']:>10}{r['casters']:>9}  {r['status']}: {r.get('reason', '')}")
+            continue
+        pairs = f"{r['pairs'] / r['receivers'] ** 2:.2e}" if r.get("pairs") else "-"
+        lines.append(f"{r['receivers']:>10}{r['casters']:>9}{pairs:>13}{r['seconds_build']:>10.3f}"
+                     f"{r['seconds_first_view']:>12.4f}{r['seconds_view']:>9.4f}{r['cycles_seconds']:>10.4f}"
+                     f"{r['view_ratio']:>13.4f}{r['iou_min']:>11.4f}")
+    return "\n".join(lines)
 
 
 def format_table(rows):

@@ -30,6 +30,9 @@ def _parser():
     b.add_argument("--methods", default="ground_plane,shadow_volume,shadow_map",
                    help="comma-separated method names")
     b.add_argument("--out", help="also write the table as JSON here")
+    b.add_argument("--receivers", help="comma-separated receiver counts: time the polygon database's "
+                                       "build and views instead (e.g. 1000,10000,50000)")
+    b.add_argument("--views", type=int, default=3, help="cameras per scene for --receivers")
     b.add_argument("--texture", action="store_true",
                    help="time texture bakes against Blender's uv.sphere_project instead")
     b.add_argument("--corners", default="10000,100000,1000000", help="mesh sizes for --texture")
@@ -85,7 +88,11 @@ def main(argv=None):
             print(format_table(result["rows"]))
             print(f"charts: {os.path.abspath(args.out)}")
         elif args.command == "bench":
-            from .bench import bench, bench_texture
+            from .bench import bench, bench_polygon_db, bench_texture
+            if args.receivers:
+                bench_polygon_db([int(float(r)) for r in args.receivers.split(",")], tuple(args.resolution),
+                                 args.views, args.out)
+                return 0
             if args.texture:
                 bench_texture([int(float(c)) for c in args.corners.split(",")], args.out)
                 return 0

@@ -174,7 +174,7 @@ def polygon_db(context, size, views=None):
     import bpy
 
     from addon.masks import PolygonDbView, polygon_db_mask
-    from addon.operators.polygon_db import remove_database
+    from addon.operators.polygon_db import DB_COLLECTION, remove_database
     run = MethodRun("polygon_db", {"shade": round(context.scene.umbra.polygon_db_shade, 4)})
     light = chosen_light(run, context.scene)
     if light is None:
@@ -188,7 +188,11 @@ def polygon_db(context, size, views=None):
             read.append(PolygonDbView(scene, depsgraph))
         return polygon_db_mask(scene, depsgraph, size, read[0])
     try:
-        return _run_operator_method(run, context, "", bpy.ops.umbra.polygon_db, mask, views)
+        run = _run_operator_method(run, context, "", bpy.ops.umbra.polygon_db, mask, views)
+        coll = bpy.data.collections.get(DB_COLLECTION)
+        if run.status == "ok" and coll is not None:
+            run.params.update(pairs=int(coll.get("umbra_pairs", 0)), polygons=int(coll.get("umbra_polygons", 0)))
+        return run
     finally:
         remove_database(context.scene)
 

@@ -29,6 +29,16 @@ def mesh_object(scene, name, vertices, faces):
     return obj
 
 
+def grid(scene, name, size, cells):
+    """A square ground of ``size`` on a side, ``cells`` x ``cells`` quads, at z = 0."""
+    xs = np.linspace(-size / 2.0, size / 2.0, cells + 1)
+    x, y = np.meshgrid(xs, xs)
+    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i = np.arange((cells + 1) ** 2).reshape(cells + 1, cells + 1)
+    quads = np.stack([i[:-1, :-1], i[:-1, 1:], i[1:, 1:], i[1:, :-1]], axis=-1).reshape(-1, 4)
+    return mesh_object(scene, name, v, quads)
+
+
 def plane(scene, name, size, location=(0, 0, 0)):
     h = size / 2.0
     v = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]]) + np.asarray(location)

@@ -261,6 +261,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             hidden.append(obj.name)
         coll["umbra_hidden"] = hidden
         n = len(faces)
+        # The pruning's outcome, for the benchmark: pairs clipped against all n^2.
+        coll["umbra_pairs"], coll["umbra_polygons"] = len(pairs.shadowers), n
         self.report({'INFO'}, f"{DB_COLLECTION}: {n_lit} lit and {n_shadowed} shadowed fragments of "
                               f"{len(hidden)} objects in {time.perf_counter() - start:.2f} s; "
                               f"{len(pairs.shadowers)} pairs tested ({len(pairs.shadowers) / max(n * n, 1):.2%} of n^2)")
