@@ -22,8 +22,9 @@ def render_meshes(scene, view_layer=None):
     """Objects with surface geometry that a render of ``scene`` shows (meshes, and curves,
     surfaces, metaballs and text through their evaluated mesh), Umbra's outputs left out."""
     view_layer = view_layer or scene.view_layers[0]
+    # Right after objects are removed the layer can still list them, as None.
     return [o for o in view_layer.objects
-            if o.type in GEOMETRY_TYPES and not o.hide_render and not is_umbra_output(o)]
+            if o is not None and o.type in GEOMETRY_TYPES and not o.hide_render and not is_umbra_output(o)]
 
 
 def _attribute(mesh, name, dtype, width=1):

@@ -60,3 +60,18 @@ def test_bake_lookup_reads_the_texel_under_each_pixel(bpy_module):
     shadow = bake_mask(scene, depsgraph, {"Ground": texture}, {"Ground": uv[faces.corners]}, (32, 32))
     seen = np.flatnonzero(shadow.any(axis=0))
     assert shadow.sum() > 0 and seen.max() < 20 and not shadow[:, 20:].any()
+
+
+def test_bake_runs_after_the_polygon_database_in_one_compare(bpy_module, tmp_path):
+    bpy = bpy_module
+    from pipeline.compare import compare
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 8.0)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    sb.sun(scene, "Sun", 60, 10)
+    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(32, 32))
+    path = str(tmp_path / "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    results = compare(path, str(tmp_path / "out"), ["polygon_db", "cycles_bake"], resolution=(32, 32),
+                      bake_sizes=(64,), log=lambda *_: None)
+    assert [(r["method"], r["status"]) for r in results["methods"]] == [("polygon_db", "ok"), ("cycles_bake", "ok")]

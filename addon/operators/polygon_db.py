@@ -42,6 +42,7 @@ def remove_database(scene):
             obj.hide_set(False)
     coll["umbra_hidden"] = []
     mesh_write.remove_outputs(coll, DB_KIND)
+    bpy.context.view_layer.update()
 
 
 def shaded_material(material, factor):
