@@ -70,6 +70,9 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         row.operator("umbra.render_mask", text="Map Mask").method = 'SHADOW_MAP'
         row = self.layout.row(align=True)
         row.operator("umbra.render_mask", text="Scan-Line Mask").method = 'SCANLINE'
+        row.operator("umbra.render_mask", text="Database Mask").method = 'POLYGON_DB'
+        row = self.layout.row(align=True)
+        row.operator("umbra.render_mask", text="Auto Mask", icon='AUTO').method = 'AUTO'
         row.operator("umbra.scanline_render", text="Scan-Line Render", icon='RENDER_STILL')
         self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")
 

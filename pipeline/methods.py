@@ -197,6 +197,30 @@ def polygon_db(context, size, views=None):
         remove_database(context.scene)
 
 
+def auto(context, size, views=None):
+    """AUTO: the cheapest method exact for the scene (addon.core.auto), run as itself;
+    the row is ``auto`` with ``params.chosen`` and ``params.why``."""
+    from addon.auto_facts import scene_facts
+    from addon.core.auto import choose_method
+
+    from .reference import temporarily
+    scene = context.scene
+    run = MethodRun("auto")
+    if chosen_light(run, scene) is None:
+        return run
+    start = time.perf_counter()
+    choice = choose_method(scene_facts(scene, context.evaluated_depsgraph_get(), len(views or [None]), size))
+    seconds = time.perf_counter() - start
+    settings = [(scene.umbra, "map_resolution", choice.params["resolution"])] if "resolution" in choice.params else []
+    with temporarily(settings):
+        chosen = METHODS[choice.method](context, size, views=views)
+    chosen.method = "auto"
+    chosen.params = {"chosen": choice.method, "why": choice.why, "choose_seconds": round(seconds, 6),
+                     **chosen.params}
+    chosen.seconds_build += seconds
+    return chosen
+
+
 def _cycles_bake(context, size, views=None, bake_sizes=None):
     from .bake import BAKE_SIZES, cycles_bake
     return [cycles_bake(context, size, texels, views) for texels in (bake_sizes or BAKE_SIZES)]
@@ -218,6 +242,7 @@ METHODS = {
     "shadow_map": shadow_map,
     "scanline": scanline,
     "polygon_db": polygon_db,
+    "auto": auto,
     "cycles_bake": _cycles_bake,
     "workbench": _workbench,
     "eevee": _eevee,

@@ -1,0 +1,120 @@
+"""The scene facts the automatic method choice (``addon.core.auto``) reads, gathered
+from Blender: one pass over each rendered mesh's world triangles."""
+import numpy as np
+
+from . import scene_read
+
+
+def _planar(vertices, size):
+    from .core.errors import UmbraError
+    from .core.geometry import fit_plane
+    from .core.tolerance import TOL
+    if len(vertices) < 3:
+        return None
+    try:
+        plane = fit_plane(vertices)
+    except UmbraError:
+        return None
+    return plane if np.abs(plane.heights(vertices)).max() <= TOL.planar * max(size, 1e-30) else None
+
+
+def _edge_manifold(faces):
+    """True when no edge of ``faces`` ``(m, 3)`` joins more than two of them."""
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges[:, 0] * (int(faces.max()) + 1) + edges[:, 1], return_counts=True)
+    return bool(counts.max(initial=0) <= 2)
+
+
+def _light_boxes(parts, light):
+    """2-D boxes ``(k, 2, 2)`` of each part's vertices as the light sees them (an
+    orthographic view for a sun, a gnomonic one for a point light), or None where a part
+    lies beside or behind a point light and no such view holds them all."""
+    from .core.geometry import Plane
+    if light.kind == 'SUN':
+        plane = Plane.from_point_normal(np.zeros(3), light.vector)
+        flat = [plane.to_2d(p) for p in parts]
+    else:
+        centre = np.concatenate(parts).mean(axis=0)
+        axis = centre - light.vector
+        axis /= max(np.linalg.norm(axis), 1e-300)
+        plane = Plane.from_point_normal(np.zeros(3), axis)
+        flat = []
+        for p in parts:
+            d = p - light.vector
+            depth = d @ axis
+            if np.any(depth <= 1e-9 * max(np.abs(d).max(), 1.0)):
+                return None
+            flat.append(plane.to_2d(d / depth[:, None]))
+    return np.array([[f.min(axis=0), f.max(axis=0)] for f in flat])
+
+
+def _overlapping(boxes):
+    lo, hi = boxes[:, 0], boxes[:, 1]
+    apart = np.any((hi[:, None] < lo[None]) | (hi[None] < lo[:, None]), axis=2)
+    np.fill_diagonal(apart, True)
+    return not apart.all()
+
+
+def receiver_pixels(scene, depsgraph, meshes, size):
+    """The largest on-screen extent, in pixels, of any of ``meshes``' bounding boxes
+    (clipped to the image; a box reaching behind the camera counts as the whole image)."""
+    from .core.projection import apply_homogeneous
+    width, height = size
+    matrix = scene_read.camera_matrix(scene, depsgraph, size)
+    boxes = scene_read.scene_boxes(scene, depsgraph)
+    largest = 0.0
+    for obj in meshes:
+        clip = apply_homogeneous(matrix, boxes[obj.name])
+        if np.any(clip[:, 3] <= 1e-9):
+            return float(max(width, height))
+        ndc = clip[:, :2] / clip[:, 3:]
+        x = np.clip((ndc[:, 0] + 1) / 2 * width, 0, width)
+        y = np.clip((ndc[:, 1] + 1) / 2 * height, 0, height)
+        largest = max(largest, float(np.ptp(x)), float(np.ptp(y)))
+    return largest
+
+
+def scene_facts(scene, depsgraph, views=1, size=None):
+    """An ``addon.core.auto.SceneFacts`` for the rendered meshes of ``scene`` under its
+    chosen light, for ``views`` views at ``size`` pixels (default: the render size)."""
+    from .core.auto import SceneFacts, is_convex
+    from .core.silhouette import is_closed
+    size = size or scene_read.render_size(scene)
+    meshes = scene_read.render_meshes(scene)
+    light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
+    facts = SceneFacts(views=int(views))
+    parts, planes, closed = [], [], []
+    for obj in meshes:
+        vertices, faces = scene_read.world_triangles(obj, depsgraph)
+        facts.triangles += len(faces)
+        used = vertices[np.unique(faces)] if len(faces) else np.zeros((0, 3))
+        size_obj = float(np.ptp(used, axis=0).max()) if len(used) else 0.0
+        parts.append((vertices, faces, used))
+        planes.append(_planar(used, size_obj))
+        closed.append(bool(len(faces)) and is_closed(faces, len(vertices)))
+    facts.planes = sum(p is not None for p in planes)
+    facts.receiver_pixels = receiver_pixels(scene, depsgraph, meshes, size) if meshes else 0.0
+    # The casters: every mesh but the ground the ground-plane method would use, when all
+    # the others lie on its lit side.
+    ground = None
+    chosen = scene_read.chosen_ground(scene, depsgraph)
+    i = next((k for k, obj in enumerate(meshes) if obj == chosen), None)
+    if i is not None and planes[i] is not None:
+        plane = planes[i]
+        lit_side = np.sign(plane.normal @ light.vector - (0.0 if light.kind == 'SUN' else plane.offset))
+        others = [parts[j][2] for j in range(len(parts)) if j != i and len(parts[j][2])]
+        scale = max(float(np.ptp(parts[i][2], axis=0).max()), 1e-30)
+        if lit_side != 0 and all(np.all(lit_side * plane.heights(o) >= -1e-7 * scale) for o in others):
+            ground = i
+    casters = [j for j in range(len(parts)) if j != ground and len(parts[j][1])]
+    facts.ground_only = ground is not None
+    facts.closed = all(closed[j] or planes[j] is not None for j in casters)
+    facts.manifold = all(_edge_manifold(parts[j][1]) for j in casters)
+    facts.convex = bool(casters) and all(planes[j] is not None or (closed[j] and is_convex(*parts[j][:2]))
+                                         for j in casters)
+    if len(casters) <= 1:
+        facts.separate = True
+    else:
+        boxes = _light_boxes([parts[j][2] for j in casters], light)
+        facts.separate = boxes is not None and not _overlapping(boxes)
+    return facts

@@ -1,0 +1,117 @@
+"""Automatic method choice: the cheapest of Umbra's methods that is exact for a scene,
+from a few facts about it, with the reason in one line.
+
+Exact here means: the method's assumptions hold for the scene, so its mask agrees with
+the reference up to pixel sampling.  The order is the order of cost:
+
+1. one planar receiver, every other mesh on its lit side, each of them convex and none
+   able to shadow another: nothing is shadowed but the ground, so the ground-plane
+   shadows are the whole answer, at the cost of one outline per caster;
+2. several views of the scene under one light: the polygon database, built once and
+   rasterized per view (while the scene is small enough to cut in seconds);
+3. casters whose edges each join at most two faces (closed, or open with borders):
+   shadow volumes, exact (open borders are silhouettes of their own), while the scene
+   is below VOLUME_LIMIT triangles, past which a shadow map is cheaper;
+4. otherwise a shadow map, at the resolution the receivers' size on screen asks for:
+   a light texel no larger than a camera pixel over the receivers, and no larger map.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Above this many triangles the database's build (about 7 s per 50k on two cores)
+#: stops paying for itself against a per-view method.
+DATABASE_LIMIT = 60_000
+#: Above this many triangles a shadow map's two passes cost less than the volumes'.
+VOLUME_LIMIT = 500_000
+#: Shadow-map resolutions AUTO picks from.
+MAP_SIZES = (256, 512, 1024, 2048, 4096)
+
+
+@dataclass
+class SceneFacts:
+    """What the choice needs to know about a scene.
+
+    ``planes``: how many meshes are flat; ``ground_only``: one of them is a ground with
+    every other mesh wholly on its lit side; ``convex``: every mesh but that ground is
+    closed and convex; ``separate``: no caster's shadow can reach another caster (their
+    bounds as the light sees them do not overlap); ``closed``: every caster is closed
+    (or flat); ``manifold``: no caster edge joins more than two faces;
+    ``views``: how many views will be rendered; ``triangles``: in the scene;
+    ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver.
+    """
+
+    planes: int = 0
+    ground_only: bool = False
+    convex: bool = False
+    separate: bool = False
+    closed: bool = False
+    manifold: bool = False
+    views: int = 1
+    triangles: int = 0
+    receiver_pixels: float = 512.0
+    notes: list = field(default_factory=list)
+
+
+@dataclass
+class Choice:
+    """``method`` (a compare method name), ``params`` for it, and ``why`` in one line."""
+
+    method: str
+    why: str
+    params: dict = field(default_factory=dict)
+
+
+def map_resolution(receiver_pixels):
+    """The smallest map size of MAP_SIZES with at least two texels per receiver pixel
+    across (a texel per pixel along each axis of a light view tilted up to 60 degrees)."""
+    need = 2.0 * max(float(receiver_pixels), 1.0)
+    for size in MAP_SIZES:
+        if size >= need:
+            return size
+    return MAP_SIZES[-1]
+
+
+def choose_method(facts: SceneFacts) -> Choice:
+    """The :class:`Choice` for a scene described by ``facts``."""
+    if facts.ground_only and facts.convex and facts.separate:
+        return Choice("ground_plane", "one planar receiver with every caster above it, each convex and none "
+                                      "shadowing another: ground-plane shadows are exact")
+    if facts.views > 1 and facts.triangles <= DATABASE_LIMIT:
+        return Choice("polygon_db", f"one light and {facts.views} views of {facts.triangles} triangles: the "
+                                    "polygon database is cut once and rasterized per view")
+    if facts.closed and facts.triangles <= VOLUME_LIMIT:
+        return Choice("shadow_volume", "every caster is closed: shadow volumes count exactly")
+    if facts.manifold and facts.triangles <= VOLUME_LIMIT:
+        return Choice("shadow_volume", "every caster edge joins at most two faces: shadow volumes count "
+                                       "exactly, open borders as silhouettes")
+    size = map_resolution(facts.receiver_pixels)
+    reason = "non-manifold casters" if not facts.manifold else f"{facts.triangles} triangles"
+    return Choice("shadow_map", f"{reason}: a shadow map of {size}^2, two texels per pixel across the "
+                                f"largest receiver ({facts.receiver_pixels:.0f} px on screen)",
+                  {"resolution": size})
+
+
+def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000):
+    """True when the closed triangle mesh ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)``
+    lies wholly behind each of its faces' planes (within ``tol_scale`` of its size).
+
+    O(n m), in chunks of about ``chunk`` point-plane tests."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) < 4:
+        return False
+    used = vertices[np.unique(faces)]
+    size = float(np.ptp(used, axis=0).max()) or 1.0
+    a = vertices[faces[:, 0]]
+    n = np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+    length = np.linalg.norm(n, axis=1)
+    good = length > 1e-300
+    n, a = n[good] / length[good, None], a[good]
+    offset = np.einsum("ij,ij->i", n, a)
+    step = max(1, chunk // max(len(used), 1))
+    for lo in range(0, len(n), step):
+        heights = used @ n[lo:lo + step].T - offset[lo:lo + step]
+        if heights.max() > tol_scale * size:
+            return False
+    return True

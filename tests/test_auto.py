@@ -1,0 +1,90 @@
+"""AUTO: the cheapest exact method for a scene, and why."""
+import numpy as np
+import pytest
+
+from addon.core.auto import Choice, SceneFacts, choose_method, is_convex, map_resolution
+from pipeline import scene_build as sb
+
+
+def test_each_branch_of_the_choice():
+    ground = SceneFacts(ground_only=True, convex=True, separate=True, closed=True, manifold=True, triangles=900)
+    assert choose_method(ground).method == "ground_plane"
+    # Casters that can shadow one another: not the ground plane.
+    crowd = SceneFacts(ground_only=True, convex=True, separate=False, closed=True, manifold=True, triangles=900)
+    assert choose_method(crowd).method == "shadow_volume"
+    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3)).method == "polygon_db"
+    # A database too big to cut in seconds: per-view methods instead.
+    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=200_000, views=3)).method \
+        == "shadow_volume"
+    open_manifold = choose_method(SceneFacts(manifold=True, triangles=900))
+    assert open_manifold.method == "shadow_volume" and "two faces" in open_manifold.why
+    tangled = choose_method(SceneFacts(manifold=False, triangles=900, receiver_pixels=300))
+    assert tangled.method == "shadow_map" and tangled.params == {"resolution": 1024}
+    huge = choose_method(SceneFacts(closed=True, manifold=True, triangles=2_000_000, receiver_pixels=100))
+    assert huge.method == "shadow_map" and huge.params["resolution"] == 256
+    assert all(isinstance(choose_method(f), Choice) and choose_method(f).why
+               for f in (ground, crowd, SceneFacts()))
+
+
+def test_map_resolution_is_no_more_than_the_screen_asks():
+    assert map_resolution(100) == 256
+    assert map_resolution(256) == 512
+    assert map_resolution(1000) == 2048
+    assert map_resolution(1e6) == 4096
+
+
+def test_convexity():
+    from pipeline.scene_build import uv_sphere_arrays
+    v, f = uv_sphere_arrays(16, 8)
+    assert is_convex(v, f)
+    dented = v.copy()
+    dented[0] *= 0.5  # push the north pole in
+    assert not is_convex(dented, f)
+
+
+@pytest.mark.parametrize("case, expected", [("one_ball", "ground_plane"), ("two_balls_in_line", "shadow_volume"),
+                                            ("open_fan", "shadow_volume"), ("fin", "shadow_map")])
+def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expected):
+    bpy = bpy_module
+    from addon.auto_facts import scene_facts
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 10.0)
+    sb.sun(scene, "Sun", 60, 0)
+    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(64, 64))
+    if case == "one_ball":
+        sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    elif case == "two_balls_in_line":
+        # The upper ball's shadow falls on the lower one: not ground-only.
+        sb.uv_sphere(scene, "Low", 12, 6, 0.5, (0, 0, 1.0))
+        sb.uv_sphere(scene, "High", 12, 6, 0.5, (1.5, 0, 3.6))
+    elif case == "open_fan":
+        sb.mesh_object(scene, "Fan", np.array([[0, 0, 1], [1, 0, 1.4], [1, 1, 1.0], [0, 1, 1.5]], float),
+                       [[0, 1, 2], [0, 2, 3]])
+    else:
+        # Three triangles on one edge: no volume can count through that.
+        sb.mesh_object(scene, "Fin", np.array([[0, 0, 1], [1, 0, 1], [0.5, 1, 1.5], [0.5, -1, 1.5],
+                                               [0.5, 0, 2]], float), [[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    facts = scene_facts(scene, bpy.context.evaluated_depsgraph_get())
+    assert choose_method(facts).method == expected
+
+
+def test_render_mask_auto_says_what_it_chose(bpy_module, scene):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    sb.sun(scene, "Sun", 60, 0)
+    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(48, 48))
+    kept = scene.umbra.map_resolution
+    assert bpy.ops.umbra.render_mask(method='AUTO') == {'FINISHED'}
+    assert "Umbra Mask" in bpy.data.images
+    assert scene.umbra.map_resolution == kept
+    assert len(bpy.data.collections["Umbra Shadows"].objects) == 1  # the ground plane's shadow
+
+
+def test_compare_auto_row_names_the_chosen_method(bpy_module, tmp_path):
+    from pipeline.compare import compare
+    results = compare("sphere_on_plane", str(tmp_path), ["auto"], resolution=(48, 48), log=lambda *_: None)
+    row = results["methods"][0]
+    assert row["method"] == "auto" and row["status"] == "ok"
+    assert row["params"]["chosen"] == "ground_plane" and row["params"]["why"]
+    assert row["iou"] >= 0.98
