@@ -21,12 +21,16 @@ BAKE_SIZES = (256, 1024, 4096)
 
 
 def _bake_settings(scene, light_obj):
-    """Hard shadows from ``light_obj`` alone, one sample per texel, as the reference renders."""
+    """Hard shadows from ``light_obj`` alone, one sample per texel, as the reference renders
+    (a black world too: with a bright one, light samples of the world would speckle the
+    shadow pass)."""
+    from .reference import _plain_world_and_material
+    world, _ = _plain_world_and_material()
     cycles = scene.cycles
     settings = [(scene.render, "engine", 'CYCLES'), (cycles, "device", 'CPU'), (cycles, "samples", 1),
                 (cycles, "use_adaptive_sampling", False), (cycles, "use_denoising", False),
                 (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
-                (scene.render.bake, "margin", 2), (scene.render.bake, "use_clear", True)]
+                (scene.render.bake, "margin", 2), (scene.render.bake, "use_clear", True), (scene, "world", world)]
     if light_obj.data.type == 'SUN':
         settings.append((light_obj.data, "angle", 0.0))
     elif light_obj.data.type == 'AREA':
@@ -49,7 +53,9 @@ def _unwrap(context, objects):
     view_layer.objects.active = objects[0]
     for obj in objects:
         layer = obj.data.uv_layers.new(name=BAKE_UV)
+        # Both: the unwrap writes the active layer, the bake reads the active render one.
         obj.data.uv_layers.active = layer
+        layer.active_render = True
     bpy.ops.object.mode_set(mode='EDIT')
     bpy.ops.mesh.select_all(action='SELECT')
     bpy.ops.uv.smart_project(angle_limit=1.15, island_margin=0.01, scale_to_bounds=False)

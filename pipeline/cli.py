@@ -49,6 +49,25 @@ def _parser():
     t.add_argument("--out", required=True, help="folder for texture.json, texture.md and the charts")
     t.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="render size (default 160 120)")
 
+    a = sub.add_parser("atlas", help="every method on every built-in scene beside Blender's engines; "
+                                     "'atlas merge FOLDER ...' joins shards")
+    a.add_argument("action", nargs="?", choices=["run", "merge"], default="run")
+    a.add_argument("folders", nargs="*", help="for merge: the shard output folders")
+    a.add_argument("--out", required=True, help="folder for atlas.json, atlas.html and the charts")
+    a.add_argument("--scenes", help="comma-separated built-in scene names (default: all)")
+    a.add_argument("--jobs", type=int, default=2, help="processes at once (one bpy each)")
+    a.add_argument("--shard", help="I/N: run the I-th of N shares of the work")
+    a.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), help="override the render size")
+    a.add_argument("--bake-sizes", default="256,1024", help="texture sizes of cycles_bake")
+    a.add_argument("--quick", action="store_true", help="a miniature atlas: no EEVEE, fewer settings")
+
+    u = sub.add_parser("atlas-unit", help=argparse.SUPPRESS)
+    u.add_argument("unit")
+    u.add_argument("--out", required=True)
+    u.add_argument("--resolution", nargs=2, type=int)
+    u.add_argument("--bake-sizes", default="256,1024")
+    u.add_argument("--quick", action="store_true")
+
     e = sub.add_parser("extension", help="build the installable extension zip")
     e.add_argument("--out", default="dist", help="folder for umbra-<version>.zip")
     return p
@@ -74,6 +93,21 @@ def main(argv=None):
             compare(args.scene, args.out, methods, args.resolution, args.samples, cameras=args.cameras,
                     bake_sizes=[int(t) for t in args.bake_sizes.split(",")])
             print(f"report: {os.path.abspath(os.path.join(args.out, 'report.html'))}")
+        elif args.command == "atlas":
+            from .atlas import atlas, merge
+            from .atlas_report import format_summary
+            if args.action == "merge":
+                doc = merge(args.folders or [args.out], args.out)
+            else:
+                shard = tuple(int(x) for x in args.shard.split("/")) if args.shard else None
+                doc = atlas(args.out, args.scenes.split(",") if args.scenes else None, args.jobs, shard,
+                            args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")), args.quick)
+            if isinstance(doc, dict):
+                print(format_summary(doc["summary"]))
+        elif args.command == "atlas-unit":
+            from .atlas import run_unit
+            run_unit(args.unit, args.out, args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")),
+                     args.quick, log=lambda line: print(line, flush=True))
         elif args.command == "texture":
             from .texture import format_table as texture_table, texture_report
             result = texture_report(args.scene, args.out, args.resolution)

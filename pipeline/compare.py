@@ -52,7 +52,29 @@ def _view_rows(runs, views, references, out_dir, context, size, log):
     return out
 
 
-def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None):
+def _run_method(method, context, size, views, bake_sizes, grid):
+    """``[MethodRun]`` of ``method``: one per setting of its ``grid`` (a list of
+    ``{umbra setting: value}``, each run's variant naming its values), else as it comes."""
+    import inspect
+
+    from .reference import temporarily
+    takes = inspect.signature(METHODS[method]).parameters
+    options = {"views": views} if "views" in takes and len(views) > 1 else {}
+    if "bake_sizes" in takes and bake_sizes:
+        options["bake_sizes"] = tuple(bake_sizes)
+    runs = []
+    for settings in (grid or {}).get(method) or [None]:
+        with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
+            made = METHODS[method](context, size, **options)
+        for run in (made if isinstance(made, list) else [made]):
+            if settings:
+                run.variant = "_".join(str(v) for v in settings.values())
+            runs.append(run)
+    return runs
+
+
+def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None,
+            grid=None):
     """Run ``methods`` on ``scene_arg`` (a built-in name or a .blend path) and write
     results.json, the masks, difference images, chart.png and report.html into ``out_dir``.
 
@@ -60,7 +82,8 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     pipeline.views): one build, a mask per camera, each against its own Cycles reference,
     in ``results["views"]`` and ``view_K/`` folders.
 
-    ``bake_sizes`` are the texture sizes of ``cycles_bake`` (default 256, 1024, 4096).
+    ``bake_sizes`` are the texture sizes of ``cycles_bake`` (default 256, 1024, 4096);
+    ``grid`` ``{method: [{umbra setting: value}]}`` runs a method once per setting.
 
     Returns the results dictionary.
     """
@@ -94,7 +117,6 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     outputs = [o for o in scene.objects if scene_read.is_umbra_output(o)]
     reference = render_visibility(scene, light, size, samples, hidden=outputs)
     images.write_png(os.path.join(out_dir, "reference.png"), images.mask_image(reference.shadow, reference.domain))
-    import inspect
     views = camera_views(scene, cameras) if cameras > 1 else [scene.camera]
     references = [reference]
     for camera in views[1:]:
@@ -104,12 +126,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     rows, runs = [], []
     for method in methods:
         log(f"[{name}] {method} ...")
-        takes = inspect.signature(METHODS[method]).parameters
-        options = {"views": views} if "views" in takes and len(views) > 1 else {}
-        if "bake_sizes" in takes and bake_sizes:
-            options["bake_sizes"] = tuple(bake_sizes)
-        made = METHODS[method](bpy.context, size, **options)
-        for run in (made if isinstance(made, list) else [made]):
+        for run in _run_method(method, bpy.context, size, views, bake_sizes, grid):
             runs.append(run)
             row = _metrics_row(run, reference, out_dir)
             rows.append(row)

@@ -41,6 +41,44 @@ def workbench(context, size):
     return _finish(run, scene, light_obj, size, settings, (shading, "show_shadows"))
 
 
+#: Cycles anchors of the atlas: samples per pixel, with Cycles' default pixel filter.
+CYCLES_SAMPLES = (1, 4, 16, 64)
+
+
+def cycles(context, size, samples=CYCLES_SAMPLES):
+    """Cycles as a user renders it, one run per count of ``samples``: its default pixel
+    filter (Blackman-Harris, 1.5 px) instead of the reference's point samples, no
+    denoising, otherwise the reference's settings.  Seconds are the render with shadows
+    alone, the one render a user would make; the mask is the two renders' ratio below
+    0.5, as for the reference."""
+    scene = context.scene
+    runs = []
+    for n in samples:
+        run = MethodRun("cycles", {"engine": "CYCLES", "samples": int(n), "pixel_filter": "BLACKMAN_HARRIS",
+                                   "filter_width": 1.5}, variant=f"{int(n)}spp")
+        light_obj = chosen_light(run, scene)
+        if light_obj is None:
+            return [run]
+        c = scene.cycles
+        settings = [(scene.render, "engine", 'CYCLES'), (c, "device", 'CPU'), (c, "samples", int(n)),
+                    (c, "use_adaptive_sampling", False), (c, "use_denoising", False),
+                    (c, "pixel_filter_type", 'BLACKMAN_HARRIS'), (c, "filter_width", 1.5),
+                    (c, "max_bounces", 0), (c, "use_light_tree", False)]
+        timings = []
+        visibility, domain, both, _ = render_ratio(scene, light_obj, size, settings, _outputs(scene),
+                                                   timings=timings)
+        run.seconds_mask = timings[0]
+        run.params["seconds_both_renders"] = round(both, 4)
+        run.shadow = domain & (visibility < 0.5)
+        runs.append(run)
+    return runs
+
+
+def _outputs(scene):
+    from addon.scene_read import is_umbra_output
+    return [o for o in scene.objects if is_umbra_output(o)]
+
+
 def eevee(context, size):
     """EEVEE's shadow maps (its virtual shadow maps), soft shadows off.
 

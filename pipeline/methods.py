@@ -226,6 +226,11 @@ def _cycles_bake(context, size, views=None, bake_sizes=None):
     return [cycles_bake(context, size, texels, views) for texels in (bake_sizes or BAKE_SIZES)]
 
 
+def _cycles(context, size):
+    from .engines import cycles
+    return cycles(context, size)
+
+
 def _workbench(context, size):
     from .engines import workbench
     return workbench(context, size)
@@ -244,6 +249,7 @@ METHODS = {
     "polygon_db": polygon_db,
     "auto": auto,
     "cycles_bake": _cycles_bake,
+    "cycles": _cycles,
     "workbench": _workbench,
     "eevee": _eevee,
 }

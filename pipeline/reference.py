@@ -87,14 +87,15 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     return Reference(visibility, domain, seconds, samples)
 
 
-def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False):
+def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False, timings=None):
     """Render twice with ``engine_settings``, the light's shadows on and off; the ratio.
 
     Shared by the Cycles reference and the built-in engines compared against it: only
     ``light`` on (hard: sun angle or radius 0), a black world, one white diffuse material
     over everything, linear colour, 32-bit EXR.  ``toggle`` is the ``(owner, name)`` that
     switches shadows (default: the light's own ``use_shadow``).  With ``warmup``, one
-    untimed render first (an engine's start-up, such as shader compilation).
+    untimed render first (an engine's start-up, such as shader compilation).  ``timings``,
+    a list, receives the seconds of each render (shadows on, then off).
 
     Returns ``(visibility (h, w), domain (h, w) bool, seconds of the two renders,
     warm-up seconds)``.
@@ -136,8 +137,11 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
         start = time.perf_counter()
         images = {}
         for shadows in (True, False):
+            one = time.perf_counter()
             with temporarily([(owner, name, shadows), (render, "filepath", path)]):
                 bpy.ops.render.render(write_still=True)
+            if timings is not None:
+                timings.append(time.perf_counter() - one)
             images[shadows] = read_exr(path, width, height)
         seconds = time.perf_counter() - start
     lit, unshadowed = images[True], images[False]

@@ -5,8 +5,14 @@ import html
 def row_label(row):
     """A results.json method entry's name for people: the method, with the texture size
     of a bake (``cycles_bake`` runs at several)."""
-    texels = row.get("params", {}).get("texels")
-    return f"{row['method']} {texels}" if texels else row["method"]
+    params = row.get("params", {})
+    for key, unit in (("texels", ""), ("samples", " spp")):
+        if key in params:
+            return f"{row['method']} {params[key]}{unit}"
+    mask = row.get("mask") or ""
+    if mask.startswith(row["method"] + "_"):
+        return f"{row['method']} {mask[len(row['method']) + 1:-4]}"
+    return row["method"]
 
 
 def write_report(path, results):
