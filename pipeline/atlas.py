@@ -25,6 +25,9 @@ GRID = {"shadow_map": [{"map_resolution": r} for r in (512, 1024, 2048, 4096)]}
 #: The bakes' texture sizes in the atlas (4096 costs tens of seconds per mesh; ask with --bake-sizes).
 BAKE_SIZES = (256, 1024)
 GROWTH = "growth"
+#: Each method runs this many times per scene and its fastest run counts (the bakes
+#: and EEVEE too: the same rule for everyone).
+REPEATS = 2
 
 
 def work_units(scene_names=None, growth=True):
@@ -43,10 +46,13 @@ def shard_of(units, shard):
     return [u for k, u in enumerate(units) if k % n == i - 1]
 
 
-def expected_rows(unit):
-    """How many method rows a scene unit reports (for the progress estimate)."""
+def expected_rows(unit, quick=False):
+    """How many result lines a unit prints (for the progress estimate)."""
     if unit == GROWTH:
-        return 1
+        from . import growth
+        g = QUICK["growth"] if quick else {}
+        n = len(g.get("methods", growth.METHODS_GROWN))
+        return n * (len(g.get("triangles", growth.TRIANGLES)) + len(g.get("resolutions", growth.RESOLUTIONS)))
     return len(OURS) - 2 + len(GRID["shadow_map"]) + len(BAKE_SIZES) + 4 + 2
 
 
@@ -65,7 +71,7 @@ def run_unit(unit, out_dir, resolution=None, bake_sizes=BAKE_SIZES, quick=False,
     from .compare import compare
     anchors = QUICK["anchors"] if quick else ANCHORS
     return compare(unit, out_dir, list(OURS + anchors), resolution, log=log, bake_sizes=bake_sizes,
-                   grid=QUICK["grid"] if quick else GRID)
+                   grid=QUICK["grid"] if quick else GRID, repeats=1 if quick else REPEATS)
 
 
 def _unit_command(unit, out_dir, resolution, bake_sizes, quick):
@@ -91,7 +97,7 @@ def atlas(out, scene_names=None, jobs=2, shard=None, resolution=None, bake_sizes
     pending = list(units)
     running, done_rows, failed = {}, {u: 0 for u in units}, []
     lines = queue.Queue()
-    total_rows = sum(expected_rows(u) for u in units)
+    total_rows = sum(expected_rows(u, quick) for u in units)
     start = time.perf_counter()
 
     def pump(unit, proc):

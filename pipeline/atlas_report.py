@@ -53,6 +53,13 @@ def summary_rows(results):
                 continue
             row[name] = {"seconds": round(_seconds(anchor), 4), "iou": round(anchor["iou"], 4),
                          "beaten_by_front": _dominated(front, _seconds(anchor), 1 - anchor["iou"])}
+        # AUTO runs the method it picks, plus the choice: on the front when nothing of
+        # ours is as accurate and more than 10% faster.
+        auto = next((r for r in ours if r["method"] == "auto"), None)
+        row["auto"] = None if auto is None else {
+            "chosen": auto["params"].get("chosen"), "seconds": round(_seconds(auto), 4), "iou": round(auto["iou"], 4),
+            "on_front": not any(_seconds(r) < 0.9 * _seconds(auto) and 1 - r["iou"] <= 1 - auto["iou"]
+                                for r in ours if r is not auto)}
         c1 = row["cycles_1spp"]
         row["faster_than_cycles_1spp_within_bar"] = bool(good and c1 and _seconds(good[0]) < c1["seconds"])
         rows.append(row)
@@ -66,12 +73,16 @@ def format_summary(rows):
             return "-"
         mark = " (beaten)" if entry.get("beaten_by_front") else ""
         return f"{entry['seconds']:.3f} s / {entry['iou']:.4f}{mark}"
-    head = f"{'scene':<17}{'ours: fastest within IoU 0.99':<38}{'Cycles 1 spp':<30}{'Workbench':<30}{'EEVEE':<30}"
+    head = f"{'scene':<17}{'ours: fastest within IoU 0.99':<38}{'Cycles 1 spp':<30}{'Workbench':<30}{'EEVEE':<30}" \
+           f"{'AUTO':<40}"
     lines = [head, "-" * len(head)]
     for r in rows:
         best = f"{r['best']['method']}: {r['best']['seconds']:.3f} s / {r['best']['iou']:.4f}" if r["best"] else "-"
+        auto = r.get("auto")
+        auto_text = (f"{auto['chosen']}: {auto['seconds']:.3f} s / {auto['iou']:.4f}"
+                     f"{' (on the front)' if auto['on_front'] else ''}") if auto else "-"
         lines.append(f"{r['scene']:<17}{best:<38}{cell(r['cycles_1spp']):<30}{cell(r['workbench']):<30}"
-                     f"{cell(r['eevee']):<30}")
+                     f"{cell(r['eevee']):<30}{auto_text:<40}")
     return "\n".join(lines)
 
 

@@ -61,6 +61,11 @@ def _parser():
     a.add_argument("--bake-sizes", default="256,1024", help="texture sizes of cycles_bake")
     a.add_argument("--quick", action="store_true", help="a miniature atlas: no EEVEE, fewer settings")
 
+    st = sub.add_parser("stability", help="each method against Cycles as one condition moves toward where it breaks")
+    st.add_argument("--out", required=True, help="folder for stability.json, stability.md and a chart per sweep")
+    st.add_argument("--sweeps", help="comma-separated sweep names (default: all)")
+    st.add_argument("--resolution", nargs=2, type=int, default=(128, 128), metavar=("W", "H"))
+
     u = sub.add_parser("atlas-unit", help=argparse.SUPPRESS)
     u.add_argument("unit")
     u.add_argument("--out", required=True)
@@ -104,6 +109,10 @@ def main(argv=None):
                             args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")), args.quick)
             if isinstance(doc, dict):
                 print(format_summary(doc["summary"]))
+        elif args.command == "stability":
+            from .stability import format_breakdowns, stability
+            result = stability(args.out, args.sweeps.split(",") if args.sweeps else None, tuple(args.resolution))
+            print(format_breakdowns(result["breakdowns"]))
         elif args.command == "atlas-unit":
             from .atlas import run_unit
             run_unit(args.unit, args.out, args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")),

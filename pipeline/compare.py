@@ -52,9 +52,11 @@ def _view_rows(runs, views, references, out_dir, context, size, log):
     return out
 
 
-def _run_method(method, context, size, views, bake_sizes, grid):
+def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats=1):
     """``[MethodRun]`` of ``method``: one per setting of its ``grid`` (a list of
-    ``{umbra setting: value}``, each run's variant naming its values), else as it comes."""
+    ``{umbra setting: value}``, each run's variant naming its values), else as it comes.
+    With ``repeats`` > 1 each is run that many times and the fastest kept (timings of a
+    few milliseconds move with whatever ran just before)."""
     import inspect
 
     from .reference import temporarily
@@ -64,17 +66,24 @@ def _run_method(method, context, size, views, bake_sizes, grid):
         options["bake_sizes"] = tuple(bake_sizes)
     runs = []
     for settings in (grid or {}).get(method) or [None]:
-        with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
-            made = METHODS[method](context, size, **options)
-        for run in (made if isinstance(made, list) else [made]):
+        best = None
+        for _ in range(max(1, repeats)):
+            with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
+                made = METHODS[method](context, size, **options)
+            made = made if isinstance(made, list) else [made]
+            best = made if best is None else [a if a.seconds_build + a.seconds_mask <= b.seconds_build + b.seconds_mask
+                                              else b for a, b in zip(made, best)]
+        for run in best:
             if settings:
                 run.variant = "_".join(str(v) for v in settings.values())
+            if repeats > 1:
+                run.params["repeats"] = int(repeats)
             runs.append(run)
     return runs
 
 
 def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None,
-            grid=None):
+            grid=None, repeats=1):
     """Run ``methods`` on ``scene_arg`` (a built-in name or a .blend path) and write
     results.json, the masks, difference images, chart.png and report.html into ``out_dir``.
 
@@ -83,7 +92,8 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     in ``results["views"]`` and ``view_K/`` folders.
 
     ``bake_sizes`` are the texture sizes of ``cycles_bake`` (default 256, 1024, 4096);
-    ``grid`` ``{method: [{umbra setting: value}]}`` runs a method once per setting.
+    ``grid`` ``{method: [{umbra setting: value}]}`` runs a method once per setting;
+    ``repeats`` runs each that many times and keeps the fastest.
 
     Returns the results dictionary.
     """
@@ -126,7 +136,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     rows, runs = [], []
     for method in methods:
         log(f"[{name}] {method} ...")
-        for run in _run_method(method, bpy.context, size, views, bake_sizes, grid):
+        for run in run_method(method, bpy.context, size, views, bake_sizes, grid, repeats):
             runs.append(run)
             row = _metrics_row(run, reference, out_dir)
             rows.append(row)

@@ -1,0 +1,120 @@
+"""Soft shadows (lesson fig. 2, umbra and penumbra): a light of some size sampled at a
+few stratified positions, each sample a hard light for any of the shadow methods; the
+samples' masks averaged into a visibility, and for the ground plane the samples'
+shadow polygons intersected (umbra) and united (penumbra)."""
+import numpy as np
+
+from .errors import DegenerateInputError
+from .geometry import Light, Plane
+from .polygon2d import signed_area, triangulate
+from .polygon_db import split_by_shadows
+from .tolerance import TOL, Tolerance
+
+GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
+
+
+def disc_samples(n):
+    """``n`` points ``(n, 2)`` spread evenly over the unit disc (a Vogel spiral: equal
+    area per point, no two close), the first at the centre's ring."""
+    if n < 1:
+        raise DegenerateInputError("A soft light needs at least one sample.")
+    k = np.arange(n)
+    r = np.sqrt((k + 0.5) / n)
+    return np.stack([r * np.cos(k * GOLDEN_ANGLE), r * np.sin(k * GOLDEN_ANGLE)], axis=1) if n > 1 \
+        else np.zeros((1, 2))
+
+
+def light_samples(light: Light, size, n, towards=None):
+    """``n`` hard lights standing for a light of ``size``.
+
+    A sun's ``size`` is its angular diameter in radians (Blender's ``angle``): the
+    directions fill the cone of that angle round ``light.vector``.  A point light's
+    ``size`` is its radius (Blender's ``shadow_soft_size``): the positions fill the disc
+    of that radius facing ``towards`` (default: straight down), which is how a sphere
+    light looks from the scene.  ``size`` 0 or ``n`` 1 gives the light itself.
+    """
+    if size <= 0 or n <= 1:
+        return [light]
+    disc = disc_samples(n)
+    if light.kind == 'SUN':
+        plane = Plane.from_point_normal(np.zeros(3), light.vector)
+        _, u, v = plane.basis()
+        spread = np.tan(0.5 * size)
+        return [Light.sun(light.vector + spread * (x * u + y * v)) for x, y in disc]
+    facing = (np.asarray(towards, dtype=np.float64) - light.vector) if towards is not None else np.array([0, 0, -1.0])
+    if np.linalg.norm(facing) <= TOL.zero:
+        facing = np.array([0.0, 0.0, -1.0])
+    _, u, v = Plane.from_point_normal(np.zeros(3), facing).basis()
+    return [Light.point(light.vector + size * (x * u + y * v)) for x, y in disc]
+
+
+def average_visibility(shadows):
+    """Visibility ``(h, w)`` in [0, 1]: the share of the samples' ``(h, w) bool`` shadow
+    masks in which each pixel is lit."""
+    shadows = list(shadows)
+    if not shadows:
+        raise DegenerateInputError("No sample masks to average.")
+    return 1.0 - np.mean(np.stack(shadows).astype(np.float64), axis=0)
+
+
+def penumbra_width(visibility, domain, low=0.05, high=0.95):
+    """Mean width, in pixels, of the penumbra: the pixels of the domain with a
+    visibility strictly between ``low`` and ``high``, divided by the length of the
+    half-lit contour (domain pixels at or above 1/2 beside one below it).  0 for a hard
+    shadow or no shadow."""
+    domain = np.asarray(domain, dtype=bool)
+    v = np.where(domain, visibility, 1.0)
+    soft = domain & (v > low) & (v < high)
+    dark = v < 0.5
+    edge = np.zeros_like(dark)
+    edge[:-1] |= dark[:-1] != dark[1:]
+    edge[:, :-1] |= dark[:, :-1] != dark[:, 1:]
+    length = int((edge & domain).sum())
+    return float(soft.sum()) / length if length else 0.0
+
+
+def _triangles(polygons, tol):
+    """Counter-clockwise triangles of simple polygons ``[(k, 2)]``."""
+    out = []
+    for poly in polygons:
+        poly = np.asarray(poly, dtype=np.float64)
+        if len(poly) < 3:
+            continue
+        if signed_area(poly) < 0:
+            poly = poly[::-1]
+        out.extend(poly[t] for t in triangulate(poly, tol))
+    return out
+
+
+def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
+    """Where every sample is shadowed (umbra) and where some but not all are (penumbra).
+
+    Parameters
+    ----------
+    sample_shadows : list of list of (k, 2) float64
+        For each light sample, its shadow as simple polygons on the receiver's plane.
+
+    Returns
+    -------
+    umbra, penumbra : list of (j, 2) float64
+        Convex, counter-clockwise, disjoint pieces: the intersection of the samples'
+        shadows, and their union less that intersection.
+    """
+    layers = [_triangles(s, tol) for s in sample_shadows]
+    if not layers or not layers[0]:
+        umbra = []
+    else:
+        umbra = list(layers[0])
+        for layer in layers[1:]:
+            umbra = [inside for piece in umbra for inside in split_by_shadows(piece, layer, tol)[1]]
+            if not umbra:
+                break
+    union = []
+    for k, layer in enumerate(layers):
+        earlier = [t for e in layers[:k] for t in e]
+        for t in layer:
+            union.extend(split_by_shadows(t, earlier, tol)[0] if earlier else [t])
+    umbra_tris = _triangles(umbra, tol)
+    penumbra = [outside for piece in union for outside in split_by_shadows(piece, umbra_tris, tol)[0]] \
+        if umbra_tris else union
+    return umbra, penumbra

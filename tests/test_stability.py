@@ -1,0 +1,77 @@
+"""Where methods break, pinned: each breakdown the stability sweeps find, and the
+sweeps' own bookkeeping."""
+import pytest
+
+from pipeline.stability import SWEEPS, breakdowns
+
+SIZE = (64, 64)
+
+
+def _measure(sweep, value, methods):
+    import bpy
+
+    from addon import scene_read
+    from addon.core.metrics import compare_masks
+    from pipeline.compare import run_method
+    from pipeline.reference import render_visibility
+    SWEEPS[sweep]["build"](value, SIZE)
+    scene = bpy.context.scene
+    reference = render_visibility(scene, scene_read.chosen_light(scene), SIZE)
+    out = {}
+    for method in methods:
+        run = run_method(method, bpy.context, SIZE, [scene.camera])[0]
+        out[method] = (run, compare_masks(run.shadow, reference.shadow, reference.domain)["iou"]
+                       if run.status == "ok" else None)
+    return out
+
+
+def test_a_grazing_sun_breaks_the_shadow_map_but_not_the_exact_methods(bpy_module):
+    got = _measure("light_elevation", 1.0, ("shadow_map", "shadow_volume", "polygon_db", "ground_plane"))
+    # One fitted map over a shadow tens of metres long: its texels are far larger than a
+    # pixel, and the shadow falls apart.
+    assert got["shadow_map"][1] < 0.9
+    assert got["shadow_volume"][1] >= 0.98 and got["polygon_db"][1] >= 0.98
+    # The ground plane refuses, with the reason, instead of drawing a shadow to the horizon.
+    run = got["ground_plane"][0]
+    assert run.status == "failed" and "horizon" in run.reason
+
+
+def test_the_camera_deep_in_a_shadow_volume_is_counted_right(bpy_module):
+    got = _measure("camera_into_volume", 1.0, ("shadow_volume",))
+    run, iou = got["shadow_volume"]
+    assert iou >= 0.98 and "zfail" in run.params["count"]
+
+
+@pytest.mark.parametrize("height", [0.0, -0.5])
+def test_a_caster_sunk_into_the_ground_is_cut_at_it(bpy_module, height):
+    got = _measure("caster_sinking", height, ("ground_plane", "shadow_volume"))
+    assert got["ground_plane"][0].status == "ok"
+    assert got["shadow_volume"][1] >= 0.98
+
+
+def test_holes_in_a_caster_let_light_through_for_the_exact_methods(bpy_module):
+    got = _measure("mesh_holes", 0.2, ("shadow_volume", "polygon_db"))
+    assert got["shadow_volume"][1] >= 0.98 and got["polygon_db"][1] >= 0.98
+
+
+def test_a_point_light_almost_touching_the_caster(bpy_module):
+    got = _measure("point_light_near", 0.05, ("shadow_volume", "polygon_db", "ground_plane"))
+    assert all(iou >= 0.98 for _, iou in got.values())
+
+
+def test_breakdowns_find_the_first_failure_along_a_sweep():
+    rows = [{"sweep": "s", "method": "m", "value": v, "status": st, "reason": r, "iou": i, "wrong_fraction": w}
+            for v, st, r, i, w in [(1, "ok", "", 1.0, 0.0), (2, "ok", "", 0.5, 0.0001), (3, "ok", "", 0.9, 0.01),
+                                   (4, "failed", "why", None, None)]]
+    table = breakdowns(rows)
+    # Value 2 is below the IoU bar on a handful of pixels only: not a breakdown.
+    assert table == [{"sweep": "s", "method": "m", "breaks": {"value": 3, "how": "below", "iou": 0.9,
+                                                               "wrong_fraction": 0.01}}]
+
+
+def test_stability_writes_its_table_and_charts(bpy_module, tmp_path):
+    from pipeline.stability import stability
+    result = stability(str(tmp_path), ["point_light_near"], (32, 32), log=lambda *_: None)
+    assert {r["method"] for r in result["rows"]} >= {"ground_plane", "shadow_volume", "workbench"}
+    assert (tmp_path / "stability.json").exists() and (tmp_path / "point_light_near.png").exists()
+    assert "holds" in (tmp_path / "stability.md").read_text() or "at " in (tmp_path / "stability.md").read_text()
