@@ -218,3 +218,22 @@ def test_fragments_keep_their_source_faces_winding():
             normal = np.cross(poly[1:-1] - poly[0], poly[2:] - poly[0]).sum(axis=0)
             assert normal @ source[face] > 0
         assert (~fr.lit).any()
+
+
+@pytest.mark.parametrize("light", [Light.sun((0.3, 0.2, 1.0)), Light.point((0.4, -0.3, 3.0))])
+def test_pruned_ray_test_agrees_with_every_pair(light):
+    from addon.core import terminator
+    from pipeline.scene_build import uv_sphere_arrays
+    v, f = uv_sphere_arrays(16, 8, 1.0, (0, 0, 1.2))
+    rng = np.random.default_rng(3)
+    pts = np.c_[rng.uniform(-2, 2, (600, 2)), rng.uniform(-0.5, 0.4, 600)]
+    d = light.directions_to_light(pts)
+    dist = np.linalg.norm(light.vector - pts, axis=1) if light.kind == "POINT" else np.full(len(pts), np.inf)
+    pruned = terminator.occluded(pts, d, dist, v, f)
+    every = np.zeros(len(pts), dtype=bool)
+    for k in range(len(pts)):  # one point at a time stays below the pruning threshold
+        every[k] = terminator.occluded(pts[k:k + 1], d[k:k + 1], dist[k:k + 1], v, f[:64]).any() \
+            | terminator.occluded(pts[k:k + 1], d[k:k + 1], dist[k:k + 1], v, f[64:128]).any() \
+            | terminator.occluded(pts[k:k + 1], d[k:k + 1], dist[k:k + 1], v, f[128:]).any()
+    assert pruned.any() and (~pruned).any()
+    np.testing.assert_array_equal(pruned, every)
