@@ -77,6 +77,16 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         self.layout.label(text="Writes the image \"Umbra Mask\" (1 lit, 0 shadow)")
 
 
+class UMBRA_PT_soft(_UmbraPanel, bpy.types.Panel):
+    bl_label = "Soft Shadows"
+    bl_parent_id = "UMBRA_PT_main"
+
+    def draw(self, context):
+        self.draw_settings(context, ("soft_shadows", "soft_samples"))
+        self.layout.operator("umbra.ground_penumbra", icon='LIGHT_AREA')
+        self.layout.label(text="Masks average the samples when Soft Shadows is on")
+
+
 class UMBRA_PT_texture(_UmbraPanel, bpy.types.Panel):
     bl_label = "Two-Part Texture Mapping"
     bl_parent_id = "UMBRA_PT_main"

@@ -69,3 +69,10 @@ class UmbraSettings(bpy.types.PropertyGroup):
     polygon_db_shade: FloatProperty(
         name="Shade", default=0.25, min=0.0, max=1.0, subtype='FACTOR',
         description="The shadowed fragments' material is the lit one with its colour multiplied by this")
+    soft_shadows: BoolProperty(
+        name="Soft Shadows", default=False,
+        description="Sample the light's size (a sun's angle, a lamp's radius) and average the samples' masks "
+                    "into a visibility in [0, 1]")
+    soft_samples: IntProperty(
+        name="Light Samples", default=16, min=1, max=256,
+        description="Hard lights standing for the light's size, spread evenly over its disc")

@@ -2,6 +2,7 @@
 import bpy
 
 from .operators.bake_uv import UMBRA_OT_bake_uv, UMBRA_OT_texture_material
+from .operators.ground_penumbra import UMBRA_OT_ground_penumbra
 from .operators.ground_shadow import UMBRA_OT_ground_shadow
 from .operators.polygon_db import UMBRA_OT_polygon_db
 from .operators.render_mask import UMBRA_OT_render_mask
@@ -9,12 +10,13 @@ from .operators.scanline_render import UMBRA_OT_scanline_render
 from .operators.shadow_map import UMBRA_OT_shadow_map
 from .operators.shadow_volume import UMBRA_OT_shadow_volume
 from .panel import (UMBRA_PT_ground_shadow, UMBRA_PT_main, UMBRA_PT_mask, UMBRA_PT_polygon_db, UMBRA_PT_shadow_map,
-                    UMBRA_PT_shadow_volume, UMBRA_PT_texture)
+                    UMBRA_PT_shadow_volume, UMBRA_PT_soft, UMBRA_PT_texture)
 from .properties import UmbraSettings
 
 _classes = (
     UmbraSettings,
     UMBRA_OT_ground_shadow,
+    UMBRA_OT_ground_penumbra,
     UMBRA_OT_shadow_volume,
     UMBRA_OT_shadow_map,
     UMBRA_OT_render_mask,
@@ -28,6 +30,7 @@ _classes = (
     UMBRA_PT_shadow_map,
     UMBRA_PT_polygon_db,
     UMBRA_PT_mask,
+    UMBRA_PT_soft,
     UMBRA_PT_texture,
 )
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)

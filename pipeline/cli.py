@@ -66,6 +66,17 @@ def _parser():
     st.add_argument("--sweeps", help="comma-separated sweep names (default: all)")
     st.add_argument("--resolution", nargs=2, type=int, default=(128, 128), metavar=("W", "H"))
 
+    so = sub.add_parser("soft", help="soft shadows: each method's light-sampled mode against Cycles' soft shadows")
+    so.add_argument("scene", help="a .blend path or a built-in scene name")
+    so.add_argument("--out", required=True, help="folder for soft.json, soft.md, charts and visibility images")
+    so.add_argument("--methods", default=",".join(("ground_plane", "shadow_volume", "shadow_map", "scanline")))
+    so.add_argument("--light-samples", default="1,4,16,64", help="comma-separated counts of light samples")
+    so.add_argument("--light-size", type=float,
+                    help="the light's size (sun: angle in degrees; lamp: radius); default its own, "
+                         "or 5 degrees / 0.2 when it has none")
+    so.add_argument("--reference-samples", type=int, default=256, help="Cycles samples of each of two renders")
+    so.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"))
+
     u = sub.add_parser("atlas-unit", help=argparse.SUPPRESS)
     u.add_argument("unit")
     u.add_argument("--out", required=True)
@@ -113,6 +124,21 @@ def main(argv=None):
             from .stability import format_breakdowns, stability
             result = stability(args.out, args.sweeps.split(",") if args.sweeps else None, tuple(args.resolution))
             print(format_breakdowns(result["breakdowns"]))
+        elif args.command == "soft":
+            import math
+            from .soft import format_table as soft_table, soft_compare
+            size = args.light_size
+            if size is not None:
+                import bpy
+                from . import scenes as scene_names
+                scene_names.load(args.scene)
+                from addon import scene_read
+                if scene_read.chosen_light(bpy.context.scene).data.type == 'SUN':
+                    size = math.radians(size)
+            result = soft_compare(args.scene, args.out, args.methods.split(","),
+                                  [int(n) for n in args.light_samples.split(",")], size, args.reference_samples,
+                                  args.resolution)
+            print(soft_table(result))
         elif args.command == "atlas-unit":
             from .atlas import run_unit
             run_unit(args.unit, args.out, args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")),

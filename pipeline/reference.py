@@ -87,7 +87,8 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     return Reference(visibility, domain, seconds, samples)
 
 
-def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False, timings=None):
+def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False, timings=None,
+                 hard=True):
     """Render twice with ``engine_settings``, the light's shadows on and off; the ratio.
 
     Shared by the Cycles reference and the built-in engines compared against it: only
@@ -95,7 +96,8 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
     over everything, linear colour, 32-bit EXR.  ``toggle`` is the ``(owner, name)`` that
     switches shadows (default: the light's own ``use_shadow``).  With ``warmup``, one
     untimed render first (an engine's start-up, such as shader compilation).  ``timings``,
-    a list, receives the seconds of each render (shadows on, then off).
+    a list, receives the seconds of each render (shadows on, then off).  ``hard=False``
+    keeps the light's size (soft shadows).
 
     Returns ``(visibility (h, w), domain (h, w) bool, seconds of the two renders,
     warm-up seconds)``.
@@ -112,7 +114,9 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
         (scene.view_settings, "exposure", 0.0), (scene.view_settings, "gamma", 1.0),
         (render.image_settings, "file_format", 'OPEN_EXR'), (render.image_settings, "color_depth", '32'),
     ] + list(engine_settings)
-    if light.data.type == 'SUN':
+    if not hard:
+        pass  # the light keeps its size: soft shadows
+    elif light.data.type == 'SUN':
         settings.append((light.data, "angle", 0.0))
     elif light.data.type == 'AREA':
         # An area light of size 0 emits nothing; a tiny one is a point light for shadows.

@@ -79,3 +79,17 @@ def test_simplicity_sweep_agrees_with_brute_force():
         else:
             p = rng.normal(size=(k, 2))
         assert is_simple(p) == _brute_simple(p)
+
+
+def test_triangulation_does_not_cut_across_a_vertex_on_the_diagonal():
+    import numpy as np
+
+    from addon.core.polygon2d import points_in_polygon, signed_area, triangulate
+    # An L whose inner corner (1, 1) lies exactly on the diagonal from (2, 0) to (0, 2).
+    ell = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    tris = triangulate(ell)
+    assert len(tris) == 4
+    assert all(signed_area(ell[t]) > 0 for t in tris)
+    assert sum(signed_area(ell[t]) for t in tris) == 3.0
+    centres = np.array([ell[t].mean(axis=0) for t in tris])
+    assert points_in_polygon(centres, ell).all()

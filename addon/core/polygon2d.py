@@ -149,8 +149,13 @@ def triangulate(poly, tol: Tolerance = TOL):
             others = np.array([j for j in idx if j not in (i0, i1, i2)], dtype=np.int64)
             if len(others):
                 q = poly[others]
-                inside = (_cross(a, b, q) > eps) & (_cross(b, c, q) > eps) & (_cross(c, a, q) > eps)
-                if inside.any():
+                # Closed: a vertex on the diagonal c-a blocks the ear too (the outline
+                # would run through it), except one at a corner of the ear itself.
+                inside = (_cross(a, b, q) >= -eps) & (_cross(b, c, q) >= -eps) & (_cross(c, a, q) >= -eps)
+                at_corner = np.zeros(len(q), dtype=bool)
+                for corner in (a, b, c):
+                    at_corner |= np.abs(q - corner).max(axis=1) <= tol.clip * scale
+                if np.any(inside & ~at_corner):
                     continue
             out.append((i0, i1, i2))
             del idx[k]

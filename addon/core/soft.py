@@ -6,7 +6,7 @@ import numpy as np
 
 from .errors import DegenerateInputError
 from .geometry import Light, Plane
-from .polygon2d import signed_area, triangulate
+from .polygon2d import clip_to_convex, signed_area, triangulate
 from .polygon_db import split_by_shadows
 from .tolerance import TOL, Tolerance
 
@@ -86,6 +86,19 @@ def _triangles(polygons, tol):
     return out
 
 
+def _convex_ccw(poly, tol):
+    """``poly`` counter-clockwise when it is convex, else None."""
+    poly = np.asarray(poly, dtype=np.float64)
+    if len(poly) < 3:
+        return None
+    if signed_area(poly) < 0:
+        poly = poly[::-1]
+    e = np.roll(poly, -1, axis=0) - poly
+    turn = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+    scale = float(np.ptp(poly, axis=0).max()) ** 2 or 1.0
+    return poly if np.all(turn >= -tol.clip * scale) else None
+
+
 def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
     """Where every sample is shadowed (umbra) and where some but not all are (penumbra).
 
@@ -101,7 +114,16 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
         shadows, and their union less that intersection.
     """
     layers = [_triangles(s, tol) for s in sample_shadows]
-    if not layers or not layers[0]:
+    convex = [_convex_ccw(s[0], tol) if len(s) == 1 else None for s in sample_shadows]
+    if layers and all(c is not None for c in convex):
+        # One convex shadow per sample (a convex caster): the umbra is one convex piece.
+        umbra = [convex[0]]
+        for c in convex[1:]:
+            piece = clip_to_convex(umbra[0], c)
+            umbra = [piece] if len(piece) >= 3 and signed_area(piece) > tol.fragment_area * signed_area(c) else []
+            if not umbra:
+                break
+    elif not layers or not layers[0]:
         umbra = []
     else:
         umbra = list(layers[0])

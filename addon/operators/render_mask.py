@@ -46,41 +46,70 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
             settings.map_resolution = kept
 
     def _mask(self, context, method, why):
-        from .. import masks, scene_read
+        from .. import scene_read, soft_light
+        scene = context.scene
+        settings = scene.umbra
+        light_obj = scene_read.chosen_light(scene)
+        soft = settings.soft_shadows and settings.soft_samples > 1 and light_obj is not None \
+            and soft_light.light_size(light_obj) > 0
+        samples = soft_light.sample_lights(scene, context.evaluated_depsgraph_get(), light_obj,
+                                           settings.soft_samples) if soft else [None]
         wm = context.window_manager
-        wm.progress_begin(0, 3)
+        wm.progress_begin(0, len(samples))
+        shadows = []
         try:
-            # The mask is of the method's own outputs: build them first, as the button would.
-            build = getattr(bpy.ops.umbra, _BUILD[method])
-            try:
-                build()
-            except RuntimeError as err:
-                self.report({'ERROR'}, str(err).removeprefix("Error: ").strip())
-                return {'CANCELLED'}
-            wm.progress_update(1)
-            depsgraph = context.evaluated_depsgraph_get()
-            size = scene_read.render_size(context.scene)
-            if method == 'GROUND_PLANE':
-                shadow, info = masks.ground_plane_mask(context.scene, depsgraph, size)
-            elif method == 'POLYGON_DB':
-                shadow, info = masks.polygon_db_mask(context.scene, depsgraph, size)
-            elif method == 'SCANLINE':
-                prepared = masks.scanline_preprocess(context.scene, depsgraph)
-                shadow, info, _ = masks.scanline_mask(context.scene, depsgraph, prepared, size)
-            elif method == 'SHADOW_MAP':
-                light, shadow_map = masks.shadow_map_pass1(context.scene, depsgraph)
-                shadow, info = masks.shadow_map_mask(context.scene, depsgraph, light, shadow_map, size)
-            else:
-                shadow, info = masks.shadow_volume_mask(context.scene, depsgraph, size,
-                                                        context.scene.umbra.volume_count.lower())
-            wm.progress_update(2)
-            write_mask_image(shadow)
+            for k, sample in enumerate(samples):
+                try:
+                    if sample is None:
+                        shadow, info = one_mask(context, method)
+                    else:
+                        with soft_light.posed_as(light_obj, sample):
+                            shadow, info = one_mask(context, method)
+                except RuntimeError as err:
+                    self.report({'ERROR'}, str(err).removeprefix("Error: ").strip())
+                    return {'CANCELLED'}
+                shadows.append(shadow)
+                wm.progress_update(k + 1)
         finally:
             wm.progress_end()
+        name = method.replace('_', ' ').lower()
+        tail = f". Auto: {why}" if why else ""
+        if soft:
+            from ..core.soft import average_visibility
+            visibility = average_visibility(shadows)
+            write_mask_image(visibility)
+            self.report({'INFO'}, f"{MASK_IMAGE}: visibility from {len(samples)} light samples ({name}); "
+                                  f"{int((visibility < 1).sum())} of {visibility.size} pixels not fully lit, "
+                                  f"{int((visibility == 0).sum())} in umbra{tail}")
+            return {'FINISHED'}
+        shadow = shadows[0]
+        write_mask_image(shadow)
         extra = f", {info['count']}" if info.get("count") else ""
         self.report({'INFO'}, f"{MASK_IMAGE}: {int(shadow.sum())} of {shadow.size} pixels in shadow "
-                              f"({method.replace('_', ' ').lower()}{extra})" + (f". Auto: {why}" if why else ""))
+                              f"({name}{extra}){tail}")
         return {'FINISHED'}
+
+
+def one_mask(context, method):
+    """Build ``method``'s outputs (as its button would) and its hard mask from the scene
+    camera: ``(shadow (h, w) bool, info)``.  Raises RuntimeError when the build fails."""
+    from .. import masks, scene_read
+    getattr(bpy.ops.umbra, _BUILD[method])()
+    scene = context.scene
+    depsgraph = context.evaluated_depsgraph_get()
+    size = scene_read.render_size(scene)
+    if method == 'GROUND_PLANE':
+        return masks.ground_plane_mask(scene, depsgraph, size)
+    if method == 'POLYGON_DB':
+        return masks.polygon_db_mask(scene, depsgraph, size)
+    if method == 'SCANLINE':
+        prepared = masks.scanline_preprocess(scene, depsgraph)
+        shadow, info, _ = masks.scanline_mask(scene, depsgraph, prepared, size)
+        return shadow, info
+    if method == 'SHADOW_MAP':
+        light, shadow_map = masks.shadow_map_pass1(scene, depsgraph)
+        return masks.shadow_map_mask(scene, depsgraph, light, shadow_map, size)
+    return masks.shadow_volume_mask(scene, depsgraph, size, scene.umbra.volume_count.lower())
 
 
 def choose(context):
@@ -96,9 +125,11 @@ def choose(context):
     return choice.method.upper(), choice.why, choice.params.get("resolution")
 
 
-def write_mask_image(shadow):
-    """Write ``shadow`` ``(h, w) bool`` (top row first) as the image "Umbra Mask": 1 lit, 0 shadow."""
+def write_mask_image(mask):
+    """Write ``mask`` (top row first) as the image "Umbra Mask": a ``(h, w) bool`` shadow
+    as 1 lit, 0 shadow; a ``(h, w) float`` visibility as it is."""
     import numpy as np
 
     from ..mesh_write import grey_image
-    return grey_image(MASK_IMAGE, np.where(shadow, 0.0, 1.0))
+    mask = np.asarray(mask)
+    return grey_image(MASK_IMAGE, np.where(mask, 0.0, 1.0) if mask.dtype == bool else mask)
