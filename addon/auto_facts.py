@@ -74,15 +74,17 @@ def receiver_pixels(scene, depsgraph, meshes, size):
     return largest
 
 
-def scene_facts(scene, depsgraph, views=1, size=None):
+def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     """An ``addon.core.auto.SceneFacts`` for the rendered meshes of ``scene`` under its
-    chosen light, for ``views`` views at ``size`` pixels (default: the render size)."""
+    chosen light, for ``views`` views at ``size`` pixels (default: the render size) and
+    the accuracy ``target_iou`` (default: the scene's AUTO target setting)."""
     from .core.auto import SceneFacts, is_convex
     from .core.silhouette import is_closed
     size = size or scene_read.render_size(scene)
     meshes = scene_read.render_meshes(scene)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    facts = SceneFacts(views=int(views))
+    facts = SceneFacts(views=int(views), target_iou=float(target_iou if target_iou is not None
+                                                          else scene.umbra.auto_target_iou))
     parts, planes, closed = [], [], []
     for obj in meshes:
         vertices, faces = scene_read.world_triangles(obj, depsgraph)

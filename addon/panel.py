@@ -71,6 +71,7 @@ class UMBRA_PT_mask(_UmbraPanel, bpy.types.Panel):
         row = self.layout.row(align=True)
         row.operator("umbra.render_mask", text="Scan-Line Mask").method = 'SCANLINE'
         row.operator("umbra.render_mask", text="Database Mask").method = 'POLYGON_DB'
+        self.draw_settings(context, ("auto_target_iou",))
         row = self.layout.row(align=True)
         row.operator("umbra.render_mask", text="Auto Mask", icon='AUTO').method = 'AUTO'
         row.operator("umbra.scanline_render", text="Scan-Line Render", icon='RENDER_STILL')

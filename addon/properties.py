@@ -69,6 +69,9 @@ class UmbraSettings(bpy.types.PropertyGroup):
     polygon_db_shade: FloatProperty(
         name="Shade", default=0.25, min=0.0, max=1.0, subtype='FACTOR',
         description="The shadowed fragments' material is the lit one with its colour multiplied by this")
+    auto_target_iou: FloatProperty(
+        name="Auto Target IoU", default=0.99, min=0.5, max=1.0,
+        description="The accuracy Auto Mask aims for: a shadow map it picks is no larger than this asks")
     soft_shadows: BoolProperty(
         name="Soft Shadows", default=False,
         description="Sample the light's size (a sun's angle, a lamp's radius) and average the samples' masks "

@@ -26,11 +26,15 @@ def test_each_branch_of_the_choice():
                for f in (ground, crowd, SceneFacts()))
 
 
-def test_map_resolution_is_no_more_than_the_screen_asks():
+def test_map_resolution_is_no_more_than_the_screen_and_the_target_ask():
     assert map_resolution(100) == 256
     assert map_resolution(256) == 512
     assert map_resolution(1000) == 2048
     assert map_resolution(1e6) == 4096
+    # A looser target asks for fewer texels.
+    assert map_resolution(1000, 0.97) == 1024 and map_resolution(1000, 0.9) == 512
+    loose = choose_method(SceneFacts(manifold=False, triangles=900, receiver_pixels=1000, target_iou=0.95))
+    assert loose.params["resolution"] == 512 and "0.95" in loose.why
 
 
 def test_convexity():

@@ -38,7 +38,9 @@ class SceneFacts:
     bounds as the light sees them do not overlap); ``closed``: every caster is closed
     (or flat); ``manifold``: no caster edge joins more than two faces;
     ``views``: how many views will be rendered; ``triangles``: in the scene;
-    ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver.
+    ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver;
+    ``target_iou``: the accuracy the scene asks for (a shadow map is sized for it; the
+    exact methods meet any target).
     """
 
     planes: int = 0
@@ -50,6 +52,7 @@ class SceneFacts:
     views: int = 1
     triangles: int = 0
     receiver_pixels: float = 512.0
+    target_iou: float = 0.99
     notes: list = field(default_factory=list)
 
 
@@ -62,10 +65,17 @@ class Choice:
     params: dict = field(default_factory=dict)
 
 
-def map_resolution(receiver_pixels):
-    """The smallest map size of MAP_SIZES with at least two texels per receiver pixel
-    across (a texel per pixel along each axis of a light view tilted up to 60 degrees)."""
-    need = 2.0 * max(float(receiver_pixels), 1.0)
+def texels_per_pixel(target_iou):
+    """Texels across per receiver pixel that an accuracy target asks of a shadow map: two
+    for IoU 0.99 and above (a texel per pixel along each axis of a light view tilted up to
+    60 degrees; the built-in scenes' maps reach 0.99 there), one for 0.97, half below."""
+    return 2.0 if target_iou >= 0.99 else (1.0 if target_iou >= 0.97 else 0.5)
+
+
+def map_resolution(receiver_pixels, target_iou=0.99):
+    """The smallest map size of MAP_SIZES with :func:`texels_per_pixel` texels per
+    receiver pixel across, for the accuracy target ``target_iou``."""
+    need = texels_per_pixel(target_iou) * max(float(receiver_pixels), 1.0)
     for size in MAP_SIZES:
         if size >= need:
             return size
@@ -85,11 +95,11 @@ def choose_method(facts: SceneFacts) -> Choice:
     if facts.manifold and facts.triangles <= VOLUME_LIMIT:
         return Choice("shadow_volume", "every caster edge joins at most two faces: shadow volumes count "
                                        "exactly, open borders as silhouettes")
-    size = map_resolution(facts.receiver_pixels)
+    size = map_resolution(facts.receiver_pixels, facts.target_iou)
     reason = "non-manifold casters" if not facts.manifold else f"{facts.triangles} triangles"
-    return Choice("shadow_map", f"{reason}: a shadow map of {size}^2, two texels per pixel across the "
-                                f"largest receiver ({facts.receiver_pixels:.0f} px on screen)",
-                  {"resolution": size})
+    return Choice("shadow_map", f"{reason}: a shadow map of {size}^2, {texels_per_pixel(facts.target_iou):g} "
+                                f"texels per pixel across the largest receiver ({facts.receiver_pixels:.0f} px on "
+                                f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
 
 
 def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000):
