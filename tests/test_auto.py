@@ -44,6 +44,13 @@ def test_convexity():
     dented = v.copy()
     dented[0] *= 0.5  # push the north pole in
     assert not is_convex(dented, f)
+    # The edge test, on a sphere too dense to test every vertex against every face.
+    v, f = uv_sphere_arrays(96, 48)
+    assert is_convex(v, f, exhaustive=1000)
+    dented = v.copy()
+    dented[0] *= 0.97
+    assert not is_convex(dented, f, exhaustive=1000)
+    assert not is_convex(v, f[1:], exhaustive=1000)  # not closed
 
 
 @pytest.mark.parametrize("case, expected", [("one_ball", "ground_plane"), ("two_balls_in_line", "shadow_volume"),

@@ -75,3 +75,27 @@ def test_stability_writes_its_table_and_charts(bpy_module, tmp_path):
     assert {r["method"] for r in result["rows"]} >= {"ground_plane", "shadow_volume", "workbench"}
     assert (tmp_path / "stability.json").exists() and (tmp_path / "point_light_near.png").exists()
     assert "holds" in (tmp_path / "stability.md").read_text() or "at " in (tmp_path / "stability.md").read_text()
+
+
+def test_holes_break_the_ground_plane_only_off_the_ground(bpy_module):
+    import bpy
+    import numpy as np
+
+    from addon import scene_read
+    from addon.camera_view import camera_raster
+    from addon.core.metrics import compare_masks
+    from pipeline.compare import run_method
+    from pipeline.reference import render_visibility
+    size = (96, 96)
+    SWEEPS["mesh_holes"]["build"](0.05, size)
+    scene = bpy.context.scene
+    reference = render_visibility(scene, scene_read.chosen_light(scene), size)
+    run = run_method("ground_plane", bpy.context, size, [scene.camera])[0]
+    meshes = scene_read.render_meshes(scene)
+    _, owner = camera_raster(scene, bpy.context.evaluated_depsgraph_get(), meshes, size)
+    on_ground = owner == [o.name for o in meshes].index("Ground")
+    # Through the holes the camera sees the ball's shadowed inside, which the method,
+    # shadowing the ground alone, does not claim; on the ground it stays right.
+    assert compare_masks(run.shadow, reference.shadow, reference.domain)["iou"] < 0.98
+    assert compare_masks(run.shadow, reference.shadow, reference.domain & on_ground)["iou"] >= 0.98
+    assert np.any(reference.shadow & ~on_ground & ~run.shadow)

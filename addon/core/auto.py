@@ -102,26 +102,50 @@ def choose_method(facts: SceneFacts) -> Choice:
                                 f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
 
 
-def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000):
+def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000, exhaustive=200_000):
     """True when the closed triangle mesh ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)``
     lies wholly behind each of its faces' planes (within ``tol_scale`` of its size).
 
-    O(n m), in chunks of about ``chunk`` point-plane tests."""
+    Up to ``exhaustive`` point-plane tests, every vertex against every face.  Past that,
+    every edge must be convex (the far corner of each face behind its neighbour's plane)
+    and every vertex behind the planes of an even sample of 64 faces: a closed, connected,
+    consistently oriented surface that is convex at every edge is a convex body's surface,
+    unless it winds round more than once, which the sampled planes catch."""
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     if len(faces) < 4:
         return False
-    used = vertices[np.unique(faces)]
+    used_ids = np.unique(faces)
+    used = vertices[used_ids]
     size = float(np.ptp(used, axis=0).max()) or 1.0
     a = vertices[faces[:, 0]]
     n = np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
     length = np.linalg.norm(n, axis=1)
     good = length > 1e-300
-    n, a = n[good] / length[good, None], a[good]
-    offset = np.einsum("ij,ij->i", n, a)
+    unit = np.where(good[:, None], n / np.where(good, length, 1.0)[:, None], 0.0)
+    offset = np.einsum("ij,ij->i", unit, a)
+    eps = tol_scale * size
+    if len(used) * len(faces) > exhaustive:
+        # Each directed edge (u, v) of a face meets (v, u) of its neighbour.
+        u, v = faces[:, [0, 1, 2]].reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
+        far = faces[:, [2, 0, 1]].reshape(-1)
+        face_of = np.repeat(np.arange(len(faces)), 3)
+        key, twin = u * len(vertices) + v, v * len(vertices) + u
+        order = np.argsort(key)
+        at = np.searchsorted(key[order], twin)
+        at = np.minimum(at, len(key) - 1)
+        found = key[order][at] == twin
+        if not found.all():
+            return False
+        other = order[at]
+        heights = np.einsum("ij,ij->i", unit[face_of[other]], vertices[far]) - offset[face_of[other]]
+        if heights.max() > eps:
+            return False
+        sample = np.linspace(0, len(faces) - 1, min(64, len(faces))).astype(np.int64)
+        return bool((used @ unit[sample].T - offset[sample]).max() <= eps)
     step = max(1, chunk // max(len(used), 1))
-    for lo in range(0, len(n), step):
-        heights = used @ n[lo:lo + step].T - offset[lo:lo + step]
-        if heights.max() > tol_scale * size:
+    for lo in range(0, len(faces), step):
+        heights = used @ unit[lo:lo + step].T - offset[lo:lo + step]
+        if heights.max() > eps:
             return False
     return True
