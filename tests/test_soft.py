@@ -34,6 +34,11 @@ def test_sun_samples_fill_its_cone_and_lamp_samples_its_disc():
 def test_visibility_and_penumbra_width():
     shadows = [np.zeros((4, 4), bool), np.ones((4, 4), bool)]
     assert np.allclose(average_visibility(shadows), 0.5)
+    # Weighted: the lit sample carries three quarters of the light; nowhere lit counts 1.
+    weights = np.stack([np.full((4, 4), 3.0), np.ones((4, 4))])
+    weights[:, 0, 0] = 0.0
+    v = average_visibility(shadows, weights)
+    assert np.allclose(v[1:], 0.75) and v[0, 0] == 1.0
     # A ramp three pixels wide across a 20-pixel-high edge.
     v = np.tile(np.r_[np.zeros(5), [0.25, 0.5, 0.75], np.ones(5)], (20, 1))
     assert penumbra_width(v, np.ones_like(v, bool)) == pytest.approx(3.0)
@@ -90,7 +95,9 @@ def test_soft_mask_is_a_visibility_between_zero_and_one(bpy_module, scene):
     v = px.reshape(-1, 4)[:, 0]
     assert v.min() == 0.0 and v.max() == 1.0
     assert np.any((v > 0.05) & (v < 0.95))  # a penumbra
-    assert set(np.round(np.unique(v) * 8, 6)) <= set(range(9))  # eighths: 8 samples averaged
+    # Eight samples, each weighted by its cosine to the surface: fewer than nine grey
+    # levels would mean the samples were not all used.
+    assert len(np.unique(np.round(v, 4))) > 9
 
 
 def test_soft_comparison_against_cycles(bpy_module, tmp_path):

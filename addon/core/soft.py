@@ -48,13 +48,23 @@ def light_samples(light: Light, size, n, towards=None):
     return [Light.point(light.vector + size * (x * u + y * v)) for x, y in disc]
 
 
-def average_visibility(shadows):
-    """Visibility ``(h, w)`` in [0, 1]: the share of the samples' ``(h, w) bool`` shadow
-    masks in which each pixel is lit."""
+def average_visibility(shadows, weights=None):
+    """Visibility ``(h, w)`` in [0, 1] from the samples' ``(h, w) bool`` shadow masks:
+    the share of them in which each pixel is lit, or with ``weights`` ``(k, h, w)`` (each
+    sample's share of the light there: the cosine to a diffuse surface's normal) the
+    weighted share, which is what a renderer's ratio of shadowed to unshadowed light
+    measures near a terminator; pixels no sample lights are 1."""
     shadows = list(shadows)
     if not shadows:
         raise DegenerateInputError("No sample masks to average.")
-    return 1.0 - np.mean(np.stack(shadows).astype(np.float64), axis=0)
+    lit = 1.0 - np.stack(shadows).astype(np.float64)
+    if weights is None:
+        return lit.mean(axis=0)
+    weights = np.asarray(weights, dtype=np.float64)
+    total = weights.sum(axis=0)
+    out = np.ones(lit.shape[1:])
+    np.divide((weights * lit).sum(axis=0), total, out=out, where=total > 0)
+    return out
 
 
 def penumbra_width(visibility, domain, low=0.05, high=0.95):
