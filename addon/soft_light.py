@@ -3,8 +3,6 @@ object posed as each sample in turn, so that any method (its operator or its mas
 hard light there."""
 import contextlib
 
-import numpy as np
-
 from . import scene_read
 
 
@@ -20,12 +18,11 @@ def light_size(light_obj):
 
 
 def sample_lights(scene, depsgraph, light_obj, n):
-    """``n`` core Lights spread over ``light_obj``'s size (its disc faces the scene's centre)."""
+    """``n`` core Lights spread over ``light_obj``'s size: a sun's cone of directions, a
+    lamp's ball of positions that looks like a disc of its radius from every point."""
     from .core.soft import light_samples
     light = scene_read.light_of(light_obj, depsgraph)
-    boxes = list(scene_read.scene_boxes(scene, depsgraph).values())
-    towards = np.concatenate(boxes).mean(axis=0) if boxes else None
-    return light_samples(light, light_size(light_obj), n, towards)
+    return light_samples(light, light_size(light_obj), n)
 
 
 def _matrix_for(light_obj, sample):

@@ -116,3 +116,13 @@ def test_soft_comparison_against_cycles(bpy_module, tmp_path):
         assert rows[(method, 1)]["penumbra_width_px"] == 0.0 < rows[(method, 8)]["penumbra_width_px"]
     assert result["reference"]["penumbra_width_px"] > 0
     assert (tmp_path / "out" / "error_vs_samples.png").exists() and (tmp_path / "out" / "soft.json").exists()
+
+
+def test_ball_samples_look_like_a_disc_from_every_side():
+    from addon.core.soft import ball_samples
+    pts = ball_samples(4000)
+    assert np.linalg.norm(pts, axis=1).max() <= 1.0
+    for axis in np.eye(3):
+        # Seen along any axis, a quarter of the samples fall within half the radius.
+        flat = pts - np.outer(pts @ axis, axis)
+        assert abs(np.mean(np.linalg.norm(flat, axis=1) < 0.5) - 0.25) < 0.02

@@ -24,14 +24,40 @@ def disc_samples(n):
         else np.zeros((1, 2))
 
 
+def ball_samples(n):
+    """``n`` points ``(n, 3)`` in the unit ball whose shadow on any plane is spread evenly
+    over the unit disc: radial density (1 - r^2)^(-1/2), since the chord through the
+    ball at distance r from the centre integrates that to a constant.  So one set of
+    positions stands for a sphere light seen from every side: from every point it is a
+    disc of its radius.  Directions on a Fibonacci sphere, radii by the inverse of the
+    radial distribution at a plastic-ratio sequence."""
+    if n < 1:
+        raise DegenerateInputError("A soft light needs at least one sample.")
+    if n == 1:
+        return np.zeros((1, 3))
+    k = np.arange(n)
+    z = 1.0 - 2.0 * (k + 0.5) / n
+    ring = np.sqrt(1.0 - z * z)
+    directions = np.stack([ring * np.cos(k * GOLDEN_ANGLE), ring * np.sin(k * GOLDEN_ANGLE), z], axis=1)
+    target = (k * 0.7548776662466927 + 0.5 / n) % 1.0  # the plastic ratio: unlike the directions' golden one
+    lo, hi = np.zeros(n), np.ones(n)
+    for _ in range(48):  # bisection on the radial CDF (asin r - r sqrt(1 - r^2)) / (pi / 2)
+        mid = 0.5 * (lo + hi)
+        cdf = (np.arcsin(mid) - mid * np.sqrt(1.0 - mid * mid)) / (0.5 * np.pi)
+        lo, hi = np.where(cdf < target, mid, lo), np.where(cdf < target, hi, mid)
+    return directions * (0.5 * (lo + hi))[:, None]
+
+
 def light_samples(light: Light, size, n, towards=None):
     """``n`` hard lights standing for a light of ``size``.
 
     A sun's ``size`` is its angular diameter in radians (Blender's ``angle``): the
     directions fill the cone of that angle round ``light.vector``.  A point light's
-    ``size`` is its radius (Blender's ``shadow_soft_size``): the positions fill the disc
-    of that radius facing ``towards`` (default: straight down), which is how a sphere
-    light looks from the scene.  ``size`` 0 or ``n`` 1 gives the light itself.
+    ``size`` is its radius (Blender's ``shadow_soft_size``, a sphere light): with
+    ``towards`` the positions fill the disc of that radius facing it; without, they fill
+    the ball so that from every point the light is a disc of that radius
+    (:func:`ball_samples`), as a renderer samples a sphere light.  ``size`` 0 or ``n`` 1
+    gives the light itself.
     """
     if size <= 0 or n <= 1:
         return [light]
@@ -41,7 +67,9 @@ def light_samples(light: Light, size, n, towards=None):
         _, u, v = plane.basis()
         spread = np.tan(0.5 * size)
         return [Light.sun(light.vector + spread * (x * u + y * v)) for x, y in disc]
-    facing = (np.asarray(towards, dtype=np.float64) - light.vector) if towards is not None else np.array([0, 0, -1.0])
+    if towards is None:
+        return [Light.point(light.vector + size * p) for p in ball_samples(n)]
+    facing = np.asarray(towards, dtype=np.float64) - light.vector
     if np.linalg.norm(facing) <= TOL.zero:
         facing = np.array([0.0, 0.0, -1.0])
     _, u, v = Plane.from_point_normal(np.zeros(3), facing).basis()
