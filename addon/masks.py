@@ -31,22 +31,46 @@ def face_lit(obj, depsgraph):
 
 
 class PolygonDbView:
-    """The polygon database read once for any number of views: its triangles
-    ``vertices`` ``(n, 3)``, ``faces`` ``(m, 3)``, ``lit`` ``(m,) bool``, and for each
-    object whose source was closed, its index in ``closed`` and world box ``boxes``
-    ``{index: (2, 3)}``: the back faces of a closed object are hidden behind its front
-    faces from any camera outside it, so a view need not draw them."""
+    """The polygon database read once for any number of views.
+
+    Its triangles ``vertices`` ``(n, 3)``, ``faces`` ``(m, 3)``, ``lit`` ``(m,) bool``,
+    with two savings for the views.  Flat regions (a ground cut into thousands of
+    fragments) are drawn as their outline's few triangles, lit, with only their
+    shadowed fragments drawn over them, a hair nearer the camera
+    (``addon.core.fragment_mesh.planar_regions``); and for each object whose source was
+    closed, ``boxes`` ``{index: (2, 3)}`` lets a view skip its back faces, hidden behind
+    its front faces from any camera outside it."""
+
+    #: How much nearer (in NDC depth, times w) the shadowed fragments over a region's
+    #: cover are drawn, so that they win the tie with the cover they lie in.
+    BIAS = 1e-7
 
     def __init__(self, scene, depsgraph):
+        from .core.fragment_mesh import planar_regions
         from .operators.polygon_db import DB_KIND
         objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
-        self.vertices, self.faces, self.owners = scene_read.merged_triangles(objects, depsgraph)
-        self.lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
+        vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
+        lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
         self.boxes = {}
         for i, obj in enumerate(objects):
-            mine = self.vertices[np.unique(self.faces[self.owners == i])] if obj.get("umbra_closed") else None
+            mine = vertices[np.unique(faces[owners == i])] if obj.get("umbra_closed") else None
             if mine is not None and len(mine):
                 self.boxes[i] = np.stack([mine.min(axis=0), mine.max(axis=0)])
+        cover, cover_owner, covered = planar_regions(vertices, faces, owners)
+        over = covered & ~lit
+        keep = ~covered
+        # The shadowed fragments over a cover get their own copies of their vertices,
+        # which the view moves nearer.
+        used = np.unique(faces[over]) if over.any() else np.zeros(0, np.int64)
+        remap = np.full(len(vertices), -1, dtype=np.int64)
+        remap[used] = len(vertices) + np.arange(len(used))
+        self.vertices = np.concatenate([vertices, vertices[used]])
+        self.raised = np.zeros(len(self.vertices), dtype=bool)
+        self.raised[len(vertices):] = True
+        self.faces = np.concatenate([faces[keep], cover, remap[faces[over]]]).astype(np.int64)
+        self.owners = np.concatenate([owners[keep], cover_owner, owners[over]])
+        self.lit = np.concatenate([lit[keep], np.ones(len(cover), bool), np.zeros(int(over.sum()), bool)])
+        self.fragments = int(len(lit))
         f = self.faces
         self.normals = np.cross(self.vertices[f[:, 1]] - self.vertices[f[:, 0]],
                                 self.vertices[f[:, 2]] - self.vertices[f[:, 0]]) if len(f) else np.zeros((0, 3))
@@ -72,9 +96,9 @@ class PolygonDbView:
 
 def polygon_db_mask(scene, depsgraph, size=None, view=None):
     """``(h, w) bool``: where the camera sees a shadowed fragment of the polygon database;
-    the database is the whole scene here, so a view costs one raster of it (of its front
-    faces, for closed objects).  ``view`` is a :class:`PolygonDbView` to reuse across
-    cameras (read here when not given)."""
+    the database is the whole scene here, so a view costs one raster of it (see
+    :class:`PolygonDbView` for what it leaves out).  ``view`` is a PolygonDbView to
+    reuse across cameras (read here when not given)."""
     from .core.raster import rasterize, to_clip
     view = view or PolygonDbView(scene, depsgraph)
     width, height = size or scene_read.render_size(scene)
@@ -82,9 +106,10 @@ def polygon_db_mask(scene, depsgraph, size=None, view=None):
         return np.zeros((height, width), dtype=bool), {"fragments": 0}
     drawn = view.drawn(scene, depsgraph)
     clip = to_clip(scene_read.camera_matrix(scene, depsgraph, (width, height)), view.vertices)
+    clip[view.raised, 2] -= view.BIAS * np.abs(clip[view.raised, 3])
     raster = rasterize(clip, view.faces[drawn], width, height)
     lit = view.lit[drawn]
-    return raster.covered & ~lit[np.maximum(raster.face, 0)], {"fragments": int(len(view.lit))}
+    return raster.covered & ~lit[np.maximum(raster.face, 0)], {"fragments": view.fragments}
 
 
 def visible_shading(scene, depsgraph, size=None):

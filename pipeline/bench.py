@@ -103,6 +103,7 @@ def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=pr
         if run.status == "ok":
             masks = [(run.shadow, run.seconds_mask)] + run.views
             ious = [compare_masks(m, r.shadow, r.domain)["iou"] for (m, _), r in zip(masks, references)]
+            row["reference_shadow_pixels"] = [int(r.shadow.sum()) for r in references]
             row.update(seconds_build=round(run.seconds_build, 4), pairs=run.params.get("pairs"),
                        seconds_view=round(float(np.mean([t for _, t in masks[1:]] or [masks[0][1]])), 4),
                        seconds_first_view=round(masks[0][1], 4), iou_min=round(min(ious), 5))

@@ -30,6 +30,8 @@ def camera_views(scene, count):
     """
     import bpy
     from mathutils import Matrix, Vector
+    # World matrices of objects made in this script are only worked out on an update.
+    bpy.context.view_layer.update()
     cameras = [scene.camera] + [o for o in scene.objects if o.type == 'CAMERA' and o != scene.camera]
     if len(cameras) >= 2 or count <= 1:
         return cameras[:max(count, 1)]

@@ -237,3 +237,28 @@ def test_pruned_ray_test_agrees_with_every_pair(light):
             | terminator.occluded(pts[k:k + 1], d[k:k + 1], dist[k:k + 1], v, f[128:]).any()
     assert pruned.any() and (~pruned).any()
     np.testing.assert_array_equal(pruned, every)
+
+
+def test_planar_regions_cover_a_flat_region_with_its_outline():
+    from addon.core.fragment_mesh import planar_regions
+    # A 3 x 3 grid of squares on z = 0, two triangles each, and one square lifted to z = 1.
+    xs = np.arange(4.0)
+    gx, gy = np.meshgrid(xs, xs)
+    v = np.stack([gx.ravel(), gy.ravel(), np.zeros(16)], axis=1)
+    i = np.arange(16).reshape(4, 4)
+    q = np.stack([i[:-1, :-1], i[:-1, 1:], i[1:, 1:], i[1:, :-1]], -1).reshape(-1, 4)
+    f = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    lifted = np.array([[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float) + [5, 5, 0]
+    v = np.vstack([v, lifted])
+    f = np.vstack([f, [[16, 17, 18], [16, 18, 19]]])
+    groups = np.zeros(len(f), np.int64)
+    cover, cover_group, covered = planar_regions(v, f, groups)
+    # The grid is one region, covered by its outline; the lone square is left as it is.
+    assert covered[:18].all() and not covered[18:].any()
+    area = sum(0.5 * np.linalg.norm(np.cross(v[b] - v[a], v[c] - v[a])) for a, b, c in cover)
+    assert area == pytest.approx(9.0)
+    assert len(cover) < 18
+    # A region with a hole has two outline loops: it keeps its faces.
+    holed = np.delete(f, [4, 13], axis=0)  # the middle square's two triangles
+    _, _, covered = planar_regions(v, holed, np.zeros(len(holed), np.int64))
+    assert not covered.any()

@@ -168,3 +168,24 @@ def test_fragments_carry_smooth_normals_and_colour_attributes(bpy_module, scene)
         assert np.dot(n, expected) > 0.9999
         checked += 1
     assert checked > 20
+
+
+def test_the_database_view_draws_the_same_mask_as_every_fragment(bpy_module, scene):
+    bpy = bpy_module
+    from addon.camera_view import camera_raster
+    from addon.masks import PolygonDbView, face_lit, polygon_db_mask
+    sb.grid(scene, "Ground", 8.0, 12)
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 55, 20)
+    sb.camera(scene, (2, -9, 5), (0, 0, 0.5), size=(96, 96))
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    objects = list(bpy.data.collections["Umbra Polygon DB"].objects)
+    raster, _ = camera_raster(scene, depsgraph, objects, (96, 96))
+    lit = np.concatenate([face_lit(o, depsgraph) for o in objects])
+    plain = raster.covered & ~lit[np.maximum(raster.face, 0)]
+    view = PolygonDbView(scene, depsgraph)
+    assert len(view.faces) < len(lit)  # the ground's lit fragments are one cover
+    shadow, _ = polygon_db_mask(scene, depsgraph, (96, 96), view)
+    assert plain.sum() > 50
+    assert np.sum(shadow != plain) <= 2  # ties along fragment edges may fall either way

@@ -144,3 +144,22 @@ def test_polygon_database_is_built_once_and_matches_cycles_from_three_cameras(bp
     # The orbit cameras are gone again, and the receivers are back on show.
     assert not [o for o in bpy.data.objects if o.name.startswith("Umbra Orbit")]
     assert all(not o.hide_render for o in bpy.context.scene.objects if o.type == 'MESH')
+
+
+def test_orbit_cameras_of_a_scene_built_in_this_script_look_at_it(bpy_module):
+    import bpy
+    import numpy as np
+
+    from pipeline.views import camera_views, remove_orbits
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 8.0)
+    sb.camera(scene, (0, -9, 4), (0, 0, 0), size=(32, 32))
+    try:
+        views = camera_views(scene, 3)
+        positions = np.array([v.matrix_world.translation[:] for v in views])
+        # Turned by 120 degrees round the centre: same height and distance, not the origin.
+        assert np.allclose(positions[:, 2], 4.0, atol=1e-5)
+        assert np.allclose(np.linalg.norm(positions[:, :2], axis=1), 9.0, atol=1e-4)
+        assert np.linalg.norm(positions[1] - positions[0]) > 10
+    finally:
+        remove_orbits()

@@ -224,3 +224,81 @@ def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL
     weights[inserted] = barycentric(mesh.vertices[w], vertices[faces[edge_tri[edge]]], tol)
     sizes = mesh.sizes + np.add.reduceat(extra, np.cumsum(mesh.sizes) - mesh.sizes)
     return FragmentMesh(mesh.vertices, corners, sizes, mesh.face, mesh.lit, weights)
+
+
+def planar_regions(vertices, faces, groups, tol: Tolerance = TOL):
+    """Triangles that draw the same surface as ``faces`` with fewer of them, for a view.
+
+    The triangles ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)`` (welded, without
+    T-junctions, as :func:`fragment_mesh` makes them) that share a plane and a group
+    (``groups`` ``(m,) int64``: the object each belongs to) form a region; where the
+    region's outline is one simple loop, the loop's triangulation stands for all of it.
+
+    Returns ``(cover (c, 3) int64, cover_group (c,) int64, covered (m,) bool)``: the
+    outline triangles and, per input face, whether such a cover stands for it.  A view
+    draws the covers and then only those faces it must tell apart (a database's
+    shadowed fragments) slightly nearer, in place of all of them.
+    """
+    from .geometry import Plane
+    from .polygon2d import is_simple, signed_area, triangulate
+    from .silhouette import boundary_edges, chain_loops
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    covered = np.zeros(len(faces), dtype=bool)
+    if not len(faces):
+        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64), covered
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    unit = normal / np.maximum(length, 1e-300)[:, None]
+    scale = max(float(np.abs(vertices).max()), 1.0)
+    offset = np.einsum("ij,ij->i", unit, tri[:, 0]) / scale
+    # Planes as rounded keys: faces of one flat mesh agree to far better than this.
+    keys = np.column_stack([np.asarray(groups, dtype=np.int64), np.round(unit * 1e6).astype(np.int64),
+                            np.round(offset * 1e6).astype(np.int64)])
+    _, region = np.unique(keys, axis=0, return_inverse=True)
+    region = region.reshape(-1)
+    # Slivers of no area (the triangulation of a polygon with corners inserted along its
+    # edges) have no plane of their own: they join the region of a neighbour across an
+    # edge, passing it along a run of them.
+    flat = length <= tol.zero * scale * scale
+    if flat.any():
+        edge_key = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        edge_key = edge_key[:, 0] * len(vertices) + edge_key[:, 1]
+        face_of = np.repeat(np.arange(len(faces)), 3)
+        for _ in range(8):
+            known = ~flat[face_of]
+            table = dict(zip(edge_key[known], region[face_of[known]]))
+            todo = np.flatnonzero(flat)
+            if not len(todo):
+                break
+            for f in todo:
+                for k in edge_key[3 * f:3 * f + 3]:
+                    if k in table:
+                        region[f] = table[k]
+                        flat[f] = False
+                        break
+    covers, cover_groups = [], []
+    order = np.argsort(region, kind="stable")
+    bounds = np.flatnonzero(np.diff(region[order])) + 1
+    for members in np.split(order, bounds):
+        if len(members) < 3 or np.any(flat[members]):
+            continue
+        loops = chain_loops(boundary_edges(faces[members], len(vertices)), len(vertices))
+        if loops is None or len(loops) != 1:
+            continue
+        solid = members[np.argmax(length[members])]
+        plane = Plane.from_point_normal(tri[solid, 0], unit[solid])
+        loop = loops[0]
+        outline = plane.to_2d(vertices[loop])
+        if signed_area(outline) <= 0 or not is_simple(outline, tol):
+            continue
+        pieces = triangulate(outline, tol)
+        if len(pieces) != len(loop) - 2:
+            continue
+        covers.append(loop[pieces])
+        cover_groups.append(np.full(len(pieces), groups[members[0]], dtype=np.int64))
+        covered[members] = True
+    if not covers:
+        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64), covered
+    return np.concatenate(covers), np.concatenate(cover_groups), covered

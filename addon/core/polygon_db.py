@@ -89,6 +89,10 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
                     rest = clip_half_plane(rest, a, b)
             shadowed.append(rest)
         lit = remaining
+    if shadowed and not lit:
+        # Wholly shadowed, though cut along the shadows' own edges (a merged outline's
+        # triangulation): one piece, not dozens.
+        return [], [receiver]
     return lit, shadowed
 
 
