@@ -51,25 +51,38 @@ class PolygonDbView:
         objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
         vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
         lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
+        polygons, first = [], 0
+        for obj in objects:
+            mesh = obj.evaluated_get(depsgraph).data
+            polygons.append(scene_read.triangle_polygons(mesh) + first)
+            first += len(mesh.polygons)
+        polygons = np.concatenate(polygons) if polygons else np.zeros(0, np.int64)
         self.boxes = {}
         for i, obj in enumerate(objects):
             mine = vertices[np.unique(faces[owners == i])] if obj.get("umbra_closed") else None
             if mine is not None and len(mine):
                 self.boxes[i] = np.stack([mine.min(axis=0), mine.max(axis=0)])
-        cover, cover_owner, covered = planar_regions(vertices, faces, owners)
+        cover, cover_owner, covered = planar_regions(vertices, faces, owners, polygons=polygons)
         over = covered & ~lit
         keep = ~covered
+        # The shadowed fragments over a cover, in turn, as their own outlines (each
+        # shadow on a flat region is a few loops).
+        dark = np.flatnonzero(over)
+        dark_cover, dark_owner, dark_covered = planar_regions(vertices, faces[dark], owners[dark],
+                                                              loops_allowed=64, polygons=polygons[dark])
+        over[dark[dark_covered]] = False
         # The shadowed fragments over a cover get their own copies of their vertices,
         # which the view moves nearer.
-        used = np.unique(faces[over]) if over.any() else np.zeros(0, np.int64)
+        used = np.unique(np.concatenate([faces[over].reshape(-1), dark_cover.reshape(-1)]))
         remap = np.full(len(vertices), -1, dtype=np.int64)
         remap[used] = len(vertices) + np.arange(len(used))
         self.vertices = np.concatenate([vertices, vertices[used]])
         self.raised = np.zeros(len(self.vertices), dtype=bool)
         self.raised[len(vertices):] = True
-        self.faces = np.concatenate([faces[keep], cover, remap[faces[over]]]).astype(np.int64)
-        self.owners = np.concatenate([owners[keep], cover_owner, owners[over]])
-        self.lit = np.concatenate([lit[keep], np.ones(len(cover), bool), np.zeros(int(over.sum()), bool)])
+        self.faces = np.concatenate([faces[keep], cover, remap[faces[over]], remap[dark_cover]]).astype(np.int64)
+        self.owners = np.concatenate([owners[keep], cover_owner, owners[over], dark_owner])
+        self.lit = np.concatenate([lit[keep], np.ones(len(cover), bool),
+                                   np.zeros(int(over.sum()) + len(dark_cover), bool)])
         self.fragments = int(len(lit))
         f = self.faces
         self.normals = np.cross(self.vertices[f[:, 1]] - self.vertices[f[:, 0]],

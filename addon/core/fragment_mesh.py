@@ -226,13 +226,35 @@ def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL
     return FragmentMesh(mesh.vertices, corners, sizes, mesh.face, mesh.lit, weights)
 
 
-def planar_regions(vertices, faces, groups, tol: Tolerance = TOL):
+def _tiles(outline, triangles):
+    """True when ``triangles`` of ``outline`` ``(k, 2)`` are counter-clockwise and their
+    areas add up to the outline's."""
+    t = outline[triangles]
+    areas = 0.5 * ((t[:, 1, 0] - t[:, 0, 0]) * (t[:, 2, 1] - t[:, 0, 1])
+                   - (t[:, 2, 0] - t[:, 0, 0]) * (t[:, 1, 1] - t[:, 0, 1]))
+    total = abs(0.5 * float(np.sum(outline[:, 0] * np.roll(outline[:, 1], -1)
+                                   - np.roll(outline[:, 0], -1) * outline[:, 1])))
+    return bool(areas.min() >= -1e-9 * total and abs(areas.sum() - total) <= 1e-9 * total)
+
+
+def _loops_nest(outlines):
+    """True when some outline's first corner lies inside another (counter-clockwise loops
+    of one region nest only around a hole, which such a region would need)."""
+    from .polygon2d import points_in_polygon
+    return any(points_in_polygon(a[:1], b)[0] for i, a in enumerate(outlines)
+               for j, b in enumerate(outlines) if i != j)
+
+
+def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=1, polygons=None):
     """Triangles that draw the same surface as ``faces`` with fewer of them, for a view.
 
     The triangles ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)`` (welded, without
     T-junctions, as :func:`fragment_mesh` makes them) that share a plane and a group
     (``groups`` ``(m,) int64``: the object each belongs to) form a region; where the
-    region's outline is one simple loop, the loop's triangulation stands for all of it.
+    region's outline is one simple loop (or up to ``loops_allowed`` disjoint simple
+    counter-clockwise loops, none a hole), the loops' triangulations stand for it.
+    ``polygons`` ``(m,) int64`` (the polygon each triangle was cut from) gives every
+    triangle of a polygon that polygon's plane, slivers included.
 
     Returns ``(cover (c, 3) int64, cover_group (c,) int64, covered (m,) bool)``: the
     outline triangles and, per input face, whether such a cover stands for it.  A view
@@ -240,7 +262,7 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL):
     shadowed fragments) slightly nearer, in place of all of them.
     """
     from .geometry import Plane
-    from .polygon2d import is_simple, signed_area, triangulate
+    from .polygon2d import signed_area, triangulate
     from .silhouette import boundary_edges, chain_loops
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -258,26 +280,18 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL):
                             np.round(offset * 1e6).astype(np.int64)])
     _, region = np.unique(keys, axis=0, return_inverse=True)
     region = region.reshape(-1)
-    # Slivers of no area (the triangulation of a polygon with corners inserted along its
-    # edges) have no plane of their own: they join the region of a neighbour across an
-    # edge, passing it along a run of them.
     flat = length <= tol.zero * scale * scale
-    if flat.any():
-        edge_key = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-        edge_key = edge_key[:, 0] * len(vertices) + edge_key[:, 1]
-        face_of = np.repeat(np.arange(len(faces)), 3)
-        for _ in range(8):
-            known = ~flat[face_of]
-            table = dict(zip(edge_key[known], region[face_of[known]]))
-            todo = np.flatnonzero(flat)
-            if not len(todo):
-                break
-            for f in todo:
-                for k in edge_key[3 * f:3 * f + 3]:
-                    if k in table:
-                        region[f] = table[k]
-                        flat[f] = False
-                        break
+    if polygons is not None and flat.any():
+        # Slivers of no area (a polygon with corners inserted along its edges) take
+        # the plane of their polygon's largest triangle.
+        polygons = np.asarray(polygons, dtype=np.int64)
+        by_size = np.lexsort((-length, polygons))
+        first = np.ones(len(by_size), dtype=bool)
+        first[1:] = polygons[by_size][1:] != polygons[by_size][:-1]
+        largest = np.empty(int(polygons.max()) + 1, dtype=np.int64)
+        largest[polygons[by_size][first]] = by_size[first]
+        region = region[largest[polygons]]
+        flat = flat[largest[polygons]]
     covers, cover_groups = [], []
     order = np.argsort(region, kind="stable")
     bounds = np.flatnonzero(np.diff(region[order])) + 1
@@ -285,19 +299,24 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL):
         if len(members) < 3 or np.any(flat[members]):
             continue
         loops = chain_loops(boundary_edges(faces[members], len(vertices)), len(vertices))
-        if loops is None or len(loops) != 1:
+        if loops is None or not 1 <= len(loops) <= loops_allowed:
             continue
         solid = members[np.argmax(length[members])]
         plane = Plane.from_point_normal(tri[solid, 0], unit[solid])
-        loop = loops[0]
-        outline = plane.to_2d(vertices[loop])
-        if signed_area(outline) <= 0 or not is_simple(outline, tol):
+        outlines = [plane.to_2d(vertices[loop]) for loop in loops]
+        if any(signed_area(o) <= 0 for o in outlines):
+            continue  # a hole
+        # The loops bound a tiling without T-junctions, so they are simple up to
+        # rounding (corners a weld apart may touch); the triangulation is checked by
+        # its area instead: ears that overlap or fold over would not add up.
+        pieces = [triangulate(o, tol) for o in outlines]
+        if any(len(p) != len(loop) - 2 or not _tiles(o, p) for p, loop, o in zip(pieces, loops, outlines)):
             continue
-        pieces = triangulate(outline, tol)
-        if len(pieces) != len(loop) - 2:
+        if len(loops) > 1 and _loops_nest(outlines):
             continue
-        covers.append(loop[pieces])
-        cover_groups.append(np.full(len(pieces), groups[members[0]], dtype=np.int64))
+        for p, loop in zip(pieces, loops):
+            covers.append(loop[p])
+            cover_groups.append(np.full(len(p), groups[members[0]], dtype=np.int64))
         covered[members] = True
     if not covers:
         return np.zeros((0, 3), np.int64), np.zeros(0, np.int64), covered
