@@ -53,7 +53,7 @@ class UmbraSettings(bpy.types.PropertyGroup):
                ('ZFAIL', "z-fail", "Count volume faces behind the point (needs closed volumes)")],
         description="How the +1/-1 count of shadow-volume faces is taken")
     map_resolution: IntProperty(
-        name="Resolution", default=2048, min=256, max=4096,
+        name="Resolution", default=2048, min=64, max=4096,
         description="Shadow map size in texels; each face of a point light's cube map gets half")
     map_bias: FloatProperty(
         name="Bias", default=1.0, min=0.0, soft_max=20.0,

@@ -64,7 +64,7 @@ def _parser():
     st = sub.add_parser("stability", help="each method against Cycles as one condition moves toward where it breaks")
     st.add_argument("--out", required=True, help="folder for stability.json, stability.md and a chart per sweep")
     st.add_argument("--sweeps", help="comma-separated sweep names (default: all)")
-    st.add_argument("--resolution", nargs=2, type=int, default=(128, 128), metavar=("W", "H"))
+    st.add_argument("--resolution", nargs=2, type=int, default=(256, 256), metavar=("W", "H"))
 
     so = sub.add_parser("soft", help="soft shadows: each method's light-sampled mode against Cycles' soft shadows")
     so.add_argument("scene", help="a .blend path or a built-in scene name")

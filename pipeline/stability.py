@@ -11,9 +11,9 @@ from . import scene_build as sb
 METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "workbench")
 #: The accuracy bar of the breakdown table.
 IOU_BAR = 0.98
-#: ... counted only where more than this share of the domain is wrong: a shadow of a
-#: few pixels (a sunk caster's) has an IoU that one pixel moves by tens of percent.
-WRONG_BAR = 0.002
+#: ... counted only where more than this many pixels are wrong: a shadow of a few
+#: pixels (a sunk caster's) has an IoU that one pixel moves by tens of percent.
+WRONG_BAR = 16
 
 
 def _base(size, elevation=50.0, sphere_z=1.5, camera=(0.0, -9.0, 5.0), target=(0.0, 0.0, 0.5)):
@@ -67,10 +67,12 @@ def _camera_in_volume(value, size):
     sb.camera(scene, (x, -2.5 * (1.0 - value), 1.5), (0.0, 0.0, 0.0), lens=20.0, size=size)
 
 
-def _map_setting(name):
+def _map_setting(name, **fixed):
     def build(value, size):
         scene, _, _ = _base(size)
         setattr(scene.umbra, name, value)
+        for key, other in fixed.items():
+            setattr(scene.umbra, key, other)
     return build
 
 
@@ -79,9 +81,10 @@ SWEEPS = {
                         "breaks_toward": "low"},
     "camera_into_volume": {"values": [0.0, 0.25, 0.5, 0.75, 0.9, 1.0], "build": _camera_in_volume,
                            "unit": "share of the way in", "breaks_toward": "high"},
-    "map_bias": {"values": [0.0, 1e-4, 1e-3, 5e-3, 0.02, 0.1], "build": _map_setting("map_bias"),
-                 "unit": "bias (NDC depth)", "methods": ("shadow_map",), "breaks_toward": "both"},
-    "map_resolution": {"values": [4096, 2048, 1024, 512, 256, 128], "build": _map_setting("map_resolution"),
+    "map_bias": {"values": [0.0, 0.25, 1.0, 4.0, 16.0, 64.0], "build": _map_setting("map_bias", map_slope_bias=0.0),
+                 "unit": "constant bias in texels (slope bias off)", "methods": ("shadow_map",),
+                 "breaks_toward": "both"},
+    "map_resolution": {"values": [4096, 2048, 1024, 512, 256, 128, 64], "build": _map_setting("map_resolution"),
                        "unit": "texels across", "methods": ("shadow_map",), "breaks_toward": "low"},
     "caster_sinking": {"values": [1.5, 1.0, 0.5, 0.0, -0.5, -0.9], "build": _sinking,
                        "unit": "sphere centre height (radius 1)", "breaks_toward": "low"},
@@ -92,7 +95,7 @@ SWEEPS = {
 }
 
 
-def run_sweep(name, size=(128, 128), log=print):
+def run_sweep(name, size=(256, 256), log=print):
     """One sweep's rows: ``{value, method, status, reason, iou, seconds}`` per point."""
     import bpy
 
@@ -109,12 +112,13 @@ def run_sweep(name, size=(128, 128), log=print):
         for method in sweep.get("methods", METHODS):
             for run in run_method(method, bpy.context, size, [scene.camera], None, None):
                 row = {"sweep": name, "value": value, "method": run.method, "status": run.status,
-                       "reason": run.reason, "iou": None, "wrong_fraction": None,
+                       "reason": run.reason, "iou": None, "wrong_fraction": None, "wrong_pixels": None,
                        "reference_shadow_pixels": int(reference.shadow.sum()),
                        "seconds": round(run.seconds_build + run.seconds_mask, 5)}
                 if run.status == "ok":
                     scores = compare_masks(run.shadow, reference.shadow, reference.domain)
                     row["iou"], row["wrong_fraction"] = round(scores["iou"], 5), round(scores["wrong_fraction"], 6)
+                    row["wrong_pixels"] = int(round(scores["wrong_fraction"] * reference.domain.sum()))
                 rows.append(row)
                 shown = f"IoU {row['iou']:.4f}" if row["iou"] is not None else f"{run.status}: {run.reason}"
                 log(f"[{name} = {value}] {run.method}: {shown}")
@@ -133,21 +137,21 @@ def breakdowns(rows):
         out.setdefault(key, None)
         if row["status"] != "ok":
             out[key] = {"value": row["value"], "how": row["status"], "reason": row["reason"]}
-        elif row["iou"] < IOU_BAR and row["wrong_fraction"] > WRONG_BAR:
+        elif row["iou"] < IOU_BAR and row["wrong_pixels"] > WRONG_BAR:
             out[key] = {"value": row["value"], "how": "below", "iou": row["iou"],
-                        "wrong_fraction": row["wrong_fraction"]}
+                        "wrong_pixels": row["wrong_pixels"]}
     return [{"sweep": s, "method": m, "breaks": b} for (s, m), b in out.items()]
 
 
 def format_breakdowns(table):
-    lines = [f"{'sweep':<20}{'method':<15}where it stops (IoU < {IOU_BAR} and over {WRONG_BAR:.1%} wrong, "
+    lines = [f"{'sweep':<20}{'method':<15}where it stops (IoU < {IOU_BAR} with over {WRONG_BAR} pixels wrong, "
              "or an error)", "-" * 100]
     for row in table:
         b = row["breaks"]
         if b is None:
             text = "holds over the whole sweep"
         elif b["how"] == "below":
-            text = f"at {b['value']}: IoU {b['iou']:.4f}, {b['wrong_fraction']:.2%} of pixels wrong"
+            text = f"at {b['value']}: IoU {b['iou']:.4f}, {b['wrong_pixels']} pixels wrong"
         else:
             text = f"at {b['value']}: {b['how']}: {b['reason'][:70]}"
         lines.append(f"{row['sweep']:<20}{row['method']:<15}{text}")
@@ -173,6 +177,8 @@ def _chart(path, name, rows):
     ax.set_title(name.replace("_", " "))
     if name in ("map_resolution", "light_elevation", "point_light_near"):
         ax.set_xscale("log")
+    elif name == "map_bias":
+        ax.set_xscale("symlog", linthresh=0.25)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -180,7 +186,7 @@ def _chart(path, name, rows):
     plt.close(fig)
 
 
-def stability(out_dir, names=None, size=(128, 128), log=print):
+def stability(out_dir, names=None, size=(256, 256), log=print):
     """Run the sweeps, write stability.json, stability.md and one chart per sweep;
     returns ``{"rows": [...], "breakdowns": [...]}``."""
     os.makedirs(out_dir, exist_ok=True)

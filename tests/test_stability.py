@@ -7,19 +7,20 @@ from pipeline.stability import SWEEPS, breakdowns
 SIZE = (64, 64)
 
 
-def _measure(sweep, value, methods):
+def _measure(sweep, value, methods, size=None):
     import bpy
 
     from addon import scene_read
     from addon.core.metrics import compare_masks
     from pipeline.compare import run_method
     from pipeline.reference import render_visibility
-    SWEEPS[sweep]["build"](value, SIZE)
+    size = size or SIZE
+    SWEEPS[sweep]["build"](value, size)
     scene = bpy.context.scene
-    reference = render_visibility(scene, scene_read.chosen_light(scene), SIZE)
+    reference = render_visibility(scene, scene_read.chosen_light(scene), size)
     out = {}
     for method in methods:
-        run = run_method(method, bpy.context, SIZE, [scene.camera])[0]
+        run = run_method(method, bpy.context, size, [scene.camera])[0]
         out[method] = (run, compare_masks(run.shadow, reference.shadow, reference.domain)["iou"]
                        if run.status == "ok" else None)
     return out
@@ -60,13 +61,13 @@ def test_a_point_light_almost_touching_the_caster(bpy_module):
 
 
 def test_breakdowns_find_the_first_failure_along_a_sweep():
-    rows = [{"sweep": "s", "method": "m", "value": v, "status": st, "reason": r, "iou": i, "wrong_fraction": w}
-            for v, st, r, i, w in [(1, "ok", "", 1.0, 0.0), (2, "ok", "", 0.5, 0.0001), (3, "ok", "", 0.9, 0.01),
+    rows = [{"sweep": "s", "method": "m", "value": v, "status": st, "reason": r, "iou": i, "wrong_pixels": w}
+            for v, st, r, i, w in [(1, "ok", "", 1.0, 0), (2, "ok", "", 0.5, 3), (3, "ok", "", 0.9, 400),
                                    (4, "failed", "why", None, None)]]
     table = breakdowns(rows)
     # Value 2 is below the IoU bar on a handful of pixels only: not a breakdown.
     assert table == [{"sweep": "s", "method": "m", "breaks": {"value": 3, "how": "below", "iou": 0.9,
-                                                               "wrong_fraction": 0.01}}]
+                                                               "wrong_pixels": 400}}]
 
 
 def test_stability_writes_its_table_and_charts(bpy_module, tmp_path):
@@ -99,3 +100,21 @@ def test_holes_break_the_ground_plane_only_off_the_ground(bpy_module):
     assert compare_masks(run.shadow, reference.shadow, reference.domain)["iou"] < 0.98
     assert compare_masks(run.shadow, reference.shadow, reference.domain & on_ground)["iou"] >= 0.98
     assert np.any(reference.shadow & ~on_ground & ~run.shadow)
+
+
+def test_shadow_map_acne_without_bias_and_blur_at_low_resolution(bpy_module):
+    full = (256, 256)
+    assert _measure("map_bias", 0.0, ("shadow_map",), full)["shadow_map"][1] < 0.5  # acne everywhere
+    assert _measure("map_bias", 4.0, ("shadow_map",), full)["shadow_map"][1] >= 0.98
+    assert _measure("map_resolution", 2048, ("shadow_map",), full)["shadow_map"][1] >= 0.99
+    coarse = _measure("map_resolution", 256, ("shadow_map",), full)["shadow_map"][1]
+    assert 0.9 < coarse < 0.98  # blocky edges, not a wrong shadow
+
+
+def test_workbench_misses_the_terminator_and_point_lights(bpy_module):
+    got = _measure("light_elevation", 60, ("workbench", "shadow_volume"), (256, 256))
+    # Workbench's volumes shadow a smooth sphere's facets near the terminator, which
+    # Cycles lifts its shadow rays over.
+    assert got["workbench"][1] < 0.98 <= got["shadow_volume"][1]
+    run = _measure("point_light_near", 1.0, ("workbench",))["workbench"][0]
+    assert run.status == "unsupported" and "one direction" in run.reason

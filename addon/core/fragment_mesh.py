@@ -293,10 +293,13 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=
         region = region[largest[polygons]]
         flat = flat[largest[polygons]]
     covers, cover_groups = [], []
-    order = np.argsort(region, kind="stable")
+    # Only regions of three faces or more can be drawn with fewer.
+    sizes = np.bincount(region)
+    big = sizes[region] >= 3
+    order = np.flatnonzero(big)[np.argsort(region[big], kind="stable")]
     bounds = np.flatnonzero(np.diff(region[order])) + 1
-    for members in np.split(order, bounds):
-        if len(members) < 3 or np.any(flat[members]):
+    for members in (np.split(order, bounds) if len(order) else []):
+        if np.any(flat[members]):
             continue
         loops = chain_loops(boundary_edges(faces[members], len(vertices)), len(vertices))
         if loops is None or not 1 <= len(loops) <= loops_allowed:
