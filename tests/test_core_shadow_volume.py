@@ -158,3 +158,17 @@ def test_degenerate_reach_is_a_clear_error():
     v, f = cube_arrays()
     with pytest.raises(DegenerateInputError, match="reach"):
         shadow_volume(v, f, LIGHTS[0], reach=0.0)
+
+
+def test_a_suns_reach_per_caster_is_just_past_the_scene():
+    import numpy as np
+
+    from addon.core.geometry import Light
+    from addon.core.shadow_volume import scene_reach
+    light = Light.sun((0.0, 0.0, 1.0))
+    scene = np.array([[-5, -5, 0], [5, 5, 0], [-5, 5, 3], [5, -5, 3]], float)
+    caster = np.array([[0, 0, 2.0], [0.5, 0, 2.5]])
+    reach = scene_reach(light, scene, caster)
+    # Its highest point (the one nearest the light) must reach the ground, and a hair more.
+    assert 2.5 < reach < 2.5 + 0.2
+    assert scene_reach(light, scene) > reach  # the whole scene's width without the caster

@@ -42,11 +42,19 @@ class ShadowVolume:
         return np.where(w > 0, v[:, :3] / safe, v[:, :3] * reach)
 
 
-def scene_reach(light: Light, points):
-    """A distance from the light (or, for a sun, along it) past every one of ``points`` ``(n, 3)``."""
+def scene_reach(light: Light, points, caster=None):
+    """A distance from the light (or, for a sun, along it) past every one of ``points``
+    ``(n, 3)``.  With the ``caster``'s vertices ``(k, 3)``, a sun's reach is only as long
+    as that caster needs: from its nearest vertex along the light to the farthest of
+    ``points``, so its volume's sides stop where the scene does rather than a scene's
+    width beyond (less to rasterize, the same count)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     size = scene_scale(points)
     if light.kind == "SUN":
+        if caster is not None and len(points) and len(caster):
+            along = -light.vector
+            need = float((points @ along).max() - (np.asarray(caster, dtype=np.float64) @ along).min())
+            return max(need, 0.0) + 0.01 * size + 1e-9
         return 1.1 * size + 1e-9
     return 1.1 * float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) + 0.1 * size + 1e-9
 

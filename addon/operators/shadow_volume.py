@@ -50,7 +50,7 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
         try:
             light = scene_read.light_of(light_obj, depsgraph)
             boxes = scene_read.scene_boxes(context.scene, depsgraph)
-            reach = scene_reach(light, np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3)))
+            scene_points = np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3))
 
             def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
@@ -59,8 +59,9 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
                     # Model no more than the scene needs: a flat receiver with everything
                     # on its lit side would get a volume that holds nothing.
                     return None
+                reach = scene_reach(light, scene_points, vertices)
                 return shadow_volume(vertices, faces, light, reach=reach,
-                                     infinite=settings.volume_infinite, face_edges=face_edges)
+                                     infinite=settings.volume_infinite, face_edges=face_edges), reach
 
             results = per_caster(context, casters, compute)
         except UmbraError as err:
@@ -70,7 +71,8 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
         collection = mesh_write.output_collection(context.scene, VOLUME_COLLECTION)
         mesh_write.remove_outputs(collection, VOLUME_KIND, {c.name for c in casters})
         paths = []
-        for caster, volume in results:
+        for caster, result in results:
+            volume, reach = result if result is not None else (None, None)
             if volume is None:
                 paths.append(f"{caster.name}: flat, nothing behind it, no volume needed")
                 continue
