@@ -3,6 +3,8 @@ object posed as each sample in turn, so that any method (its operator or its mas
 hard light there."""
 import contextlib
 
+import numpy as np
+
 from . import scene_read
 
 
@@ -54,3 +56,43 @@ def posed_as(light_obj, sample):
     finally:
         light_obj.matrix_world = kept
         bpy.context.view_layer.update()
+
+
+def visible_shading(scene, depsgraph, size=None):
+    """What the camera sees at each pixel, for weighting soft-shadow samples: world
+    ``points`` ``(h * w, 3)``, unit shading ``normals`` ``(h * w, 3)`` (smooth faces'
+    corner normals blended, as Cycles shades them) and ``covered`` ``(h * w,) bool``."""
+    from .core.fragment_mesh import barycentric
+    from .core.raster import rasterize, to_clip
+    from .masks import _unproject
+    size = size or scene_read.render_size(scene)
+    meshes = scene_read.render_meshes(scene)
+    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
+    matrix = scene_read.camera_matrix(scene, depsgraph, size)
+    raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
+    covered = raster.covered.reshape(-1)
+    points = np.zeros((len(covered), 3))
+    normals = np.zeros((len(covered), 3))
+    if not covered.any():
+        return points, normals, covered
+    face = raster.face.reshape(-1)[covered]
+    pts = _unproject(matrix, raster.depth, size)[covered]
+    corner = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(owners == i)))
+                             for i, o in enumerate(meshes)])
+    w = barycentric(pts, vertices[faces[face]])
+    n = np.einsum("pj,pjk->pk", w, corner[face])
+    points[covered] = pts
+    normals[covered] = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return points, normals, covered
+
+
+def sample_weights(shading, samples, shape):
+    """``(k, h, w)``: each light sample's share of the light at each pixel, the cosine of
+    its direction to the shading normal (0 where it is below the surface), as a diffuse
+    surface weighs the parts of a light with a size."""
+    points, normals, covered = shading
+    out = np.zeros((len(samples),) + tuple(shape))
+    for k, light in enumerate(samples):
+        cos = np.einsum("ij,ij->i", normals, light.directions_to_light(points))
+        out[k] = np.where(covered, np.maximum(cos, 0.0), 0.0).reshape(shape)
+    return out

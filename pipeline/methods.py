@@ -173,7 +173,7 @@ def polygon_db(context, size, views=None):
     its sources shown again, so the methods after it see the scene as it was."""
     import bpy
 
-    from addon.masks import PolygonDbView, polygon_db_mask
+    from addon.database_view import PolygonDbView, polygon_db_mask
     from addon.operators.polygon_db import DB_COLLECTION, remove_database
     run = MethodRun("polygon_db", {"shade": round(context.scene.umbra.polygon_db_shade, 4)})
     light = chosen_light(run, context.scene)

@@ -46,14 +46,15 @@ def cycles_soft(scene, light_obj, size, samples, seed=0):
 def soft_visibility(method, context, size, n):
     """Method ``method`` in soft mode with ``n`` light samples: ``(visibility or None,
     seconds, status, reason)``."""
-    from addon import masks, scene_read, soft_light
+    from addon import scene_read, soft_light
     from addon.core.soft import average_visibility
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)
     depsgraph = context.evaluated_depsgraph_get()
     start = time.perf_counter()
     samples = soft_light.sample_lights(scene, depsgraph, light_obj, n)
-    weights = masks.sample_weights(masks.visible_shading(scene, depsgraph, size), samples, (size[1], size[0]))
+    weights = soft_light.sample_weights(soft_light.visible_shading(scene, depsgraph, size), samples,
+                                        (size[1], size[0]))
     shadows, seconds = [], time.perf_counter() - start
     for sample in samples:
         with soft_light.posed_as(light_obj, sample):

@@ -173,7 +173,7 @@ def test_fragments_carry_smooth_normals_and_colour_attributes(bpy_module, scene)
 def test_the_database_view_draws_the_same_mask_as_every_fragment(bpy_module, scene):
     bpy = bpy_module
     from addon.camera_view import camera_raster
-    from addon.masks import PolygonDbView, face_lit, polygon_db_mask
+    from addon.database_view import PolygonDbView, face_lit, polygon_db_mask
     sb.grid(scene, "Ground", 8.0, 12)
     sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
     sb.sun(scene, "Sun", 55, 20)

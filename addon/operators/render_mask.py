@@ -75,11 +75,11 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
         name = method.replace('_', ' ').lower()
         tail = f". Auto: {why}" if why else ""
         if soft:
-            from .. import masks
             from ..core.soft import average_visibility
             depsgraph = context.evaluated_depsgraph_get()
             size = scene_read.render_size(scene)
-            weights = masks.sample_weights(masks.visible_shading(scene, depsgraph, size), samples, (size[1], size[0]))
+            weights = soft_light.sample_weights(soft_light.visible_shading(scene, depsgraph, size), samples,
+                                                (size[1], size[0]))
             visibility = average_visibility(shadows, weights)
             write_mask_image(visibility)
             self.report({'INFO'}, f"{MASK_IMAGE}: visibility from {len(samples)} light samples ({name}); "
@@ -105,7 +105,8 @@ def one_mask(context, method):
     if method == 'GROUND_PLANE':
         return masks.ground_plane_mask(scene, depsgraph, size)
     if method == 'POLYGON_DB':
-        return masks.polygon_db_mask(scene, depsgraph, size)
+        from ..database_view import polygon_db_mask
+        return polygon_db_mask(scene, depsgraph, size)
     if method == 'SCANLINE':
         prepared = masks.scanline_preprocess(scene, depsgraph)
         shadow, info, _ = masks.scanline_mask(scene, depsgraph, prepared, size)

@@ -1,0 +1,110 @@
+"""The polygon database as the views see it: read once, then drawn from any camera
+with as few triangles as give the same mask."""
+import numpy as np
+
+from . import scene_read
+from .core.raster import rasterize, to_clip
+from .masks import _outputs
+
+
+def face_lit(obj, depsgraph):
+    """``(m,) bool``: the ``umbra_lit`` flag of each triangle of a polygon-database object,
+    in the order scene_read gives its triangles."""
+    mesh = obj.evaluated_get(depsgraph).data
+    lit = np.zeros(len(mesh.polygons), dtype=bool)
+    mesh.attributes["umbra_lit"].data.foreach_get("value", lit)
+    return lit[scene_read.triangle_polygons(mesh)]
+
+
+class PolygonDbView:
+    """The polygon database read once for any number of views.
+
+    Its triangles ``vertices`` ``(n, 3)``, ``faces`` ``(m, 3)``, ``lit`` ``(m,) bool``,
+    with two savings for the views.  Flat regions (a ground cut into thousands of
+    fragments) are drawn as their outline's few triangles, lit, with only their
+    shadowed fragments drawn over them, a hair nearer the camera
+    (``addon.core.fragment_mesh.planar_regions``); and for each object whose source was
+    closed, ``boxes`` ``{index: (2, 3)}`` lets a view skip its back faces, hidden behind
+    its front faces from any camera outside it."""
+
+    #: How much nearer (in NDC depth, times w) the shadowed fragments over a region's
+    #: cover are drawn, so that they win the tie with the cover they lie in.
+    BIAS = 1e-7
+
+    def __init__(self, scene, depsgraph):
+        from .core.fragment_mesh import planar_regions
+        from .operators.polygon_db import DB_KIND
+        objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
+        vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
+        lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
+        polygons, first = [], 0
+        for obj in objects:
+            mesh = obj.evaluated_get(depsgraph).data
+            polygons.append(scene_read.triangle_polygons(mesh) + first)
+            first += len(mesh.polygons)
+        polygons = np.concatenate(polygons) if polygons else np.zeros(0, np.int64)
+        self.boxes = {}
+        for i, obj in enumerate(objects):
+            mine = vertices[np.unique(faces[owners == i])] if obj.get("umbra_closed") else None
+            if mine is not None and len(mine):
+                self.boxes[i] = np.stack([mine.min(axis=0), mine.max(axis=0)])
+        cover, cover_owner, covered = planar_regions(vertices, faces, owners, polygons=polygons)
+        over = covered & ~lit
+        keep = ~covered
+        # The shadowed fragments over a cover, in turn, as their own outlines (each
+        # shadow on a flat region is a few loops).
+        dark = np.flatnonzero(over)
+        dark_cover, dark_owner, dark_covered = planar_regions(vertices, faces[dark], owners[dark],
+                                                              loops_allowed=64, polygons=polygons[dark])
+        over[dark[dark_covered]] = False
+        # The shadowed fragments over a cover get their own copies of their vertices,
+        # which the view moves nearer.
+        used = np.unique(np.concatenate([faces[over].reshape(-1), dark_cover.reshape(-1)]))
+        remap = np.full(len(vertices), -1, dtype=np.int64)
+        remap[used] = len(vertices) + np.arange(len(used))
+        self.vertices = np.concatenate([vertices, vertices[used]])
+        self.raised = np.zeros(len(self.vertices), dtype=bool)
+        self.raised[len(vertices):] = True
+        self.faces = np.concatenate([faces[keep], cover, remap[faces[over]], remap[dark_cover]]).astype(np.int64)
+        self.owners = np.concatenate([owners[keep], cover_owner, owners[over], dark_owner])
+        self.lit = np.concatenate([lit[keep], np.ones(len(cover), bool),
+                                   np.zeros(int(over.sum()) + len(dark_cover), bool)])
+        self.fragments = int(len(lit))
+        f = self.faces
+        self.normals = np.cross(self.vertices[f[:, 1]] - self.vertices[f[:, 0]],
+                                self.vertices[f[:, 2]] - self.vertices[f[:, 0]]) if len(f) else np.zeros((0, 3))
+
+    def drawn(self, scene, depsgraph):
+        """Indices ``(k,) int64`` of the faces a view from the scene camera must draw."""
+        cam = scene.camera.evaluated_get(depsgraph)
+        matrix = scene_read.matrix_to_numpy(cam.matrix_world)
+        eye, forward = matrix[:3, 3], -matrix[:3, 2]
+        ortho = cam.data.type == 'ORTHO'
+        cull = np.zeros(len(self.faces), dtype=bool)
+        for i, box in self.boxes.items():
+            # Wholly beyond the near plane: no clip opens the object, and the eye is outside it.
+            corners = np.array([[box[a, 0], box[b, 1], box[c, 2]] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+            if np.all((corners - eye) @ forward > cam.data.clip_start * (1.0 + 1e-6)):
+                cull |= self.owners == i
+        if not cull.any():
+            return np.arange(len(self.faces))
+        to_eye = -forward[None, :] if ortho else eye - self.vertices[self.faces[:, 0]]
+        away = np.einsum("ij,ij->i", self.normals, to_eye) < 0
+        return np.flatnonzero(~(cull & away))
+
+
+def polygon_db_mask(scene, depsgraph, size=None, view=None):
+    """``(h, w) bool``: where the camera sees a shadowed fragment of the polygon database;
+    the database is the whole scene here, so a view costs one raster of it (see
+    :class:`PolygonDbView` for what it leaves out).  ``view`` is a PolygonDbView to
+    reuse across cameras (read here when not given)."""
+    view = view or PolygonDbView(scene, depsgraph)
+    width, height = size or scene_read.render_size(scene)
+    if not len(view.faces):
+        return np.zeros((height, width), dtype=bool), {"fragments": 0}
+    drawn = view.drawn(scene, depsgraph)
+    clip = to_clip(scene_read.camera_matrix(scene, depsgraph, (width, height)), view.vertices)
+    clip[view.raised, 2] -= view.BIAS * np.abs(clip[view.raised, 3])
+    raster = rasterize(clip, view.faces[drawn], width, height)
+    lit = view.lit[drawn]
+    return raster.covered & ~lit[np.maximum(raster.face, 0)], {"fragments": view.fragments}
