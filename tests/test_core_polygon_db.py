@@ -252,7 +252,7 @@ def test_planar_regions_cover_a_flat_region_with_its_outline():
     v = np.vstack([v, lifted])
     f = np.vstack([f, [[16, 17, 18], [16, 18, 19]]])
     groups = np.zeros(len(f), np.int64)
-    cover, cover_group, covered = planar_regions(v, f, groups)
+    cover, cover_group, covered = planar_regions(v, f, groups, min_faces=3)
     # The grid is one region, covered by its outline; the lone square is left as it is.
     assert covered[:18].all() and not covered[18:].any()
     area = sum(0.5 * np.linalg.norm(np.cross(v[b] - v[a], v[c] - v[a])) for a, b, c in cover)
@@ -260,5 +260,5 @@ def test_planar_regions_cover_a_flat_region_with_its_outline():
     assert len(cover) < 18
     # A region with a hole has two outline loops: it keeps its faces.
     holed = np.delete(f, [4, 13], axis=0)  # the middle square's two triangles
-    _, _, covered = planar_regions(v, holed, np.zeros(len(holed), np.int64))
+    _, _, covered = planar_regions(v, holed, np.zeros(len(holed), np.int64), min_faces=3)
     assert not covered.any()

@@ -245,7 +245,7 @@ def _loops_nest(outlines):
                for j, b in enumerate(outlines) if i != j)
 
 
-def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=1, polygons=None):
+def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=1, polygons=None, min_faces=16):
     """Triangles that draw the same surface as ``faces`` with fewer of them, for a view.
 
     The triangles ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)`` (welded, without
@@ -254,7 +254,8 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=
     region's outline is one simple loop (or up to ``loops_allowed`` disjoint simple
     counter-clockwise loops, none a hole), the loops' triangulations stand for it.
     ``polygons`` ``(m,) int64`` (the polygon each triangle was cut from) gives every
-    triangle of a polygon that polygon's plane, slivers included.
+    triangle of a polygon that polygon's plane, slivers included.  Regions of fewer than
+    ``min_faces`` faces are left as they are.
 
     Returns ``(cover (c, 3) int64, cover_group (c,) int64, covered (m,) bool)``: the
     outline triangles and, per input face, whether such a cover stands for it.  A view
@@ -293,9 +294,9 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=
         region = region[largest[polygons]]
         flat = flat[largest[polygons]]
     covers, cover_groups = [], []
-    # Only regions of three faces or more can be drawn with fewer.
+    # Only regions of many faces are worth their outline (a few is not worth the work).
     sizes = np.bincount(region)
-    big = sizes[region] >= 3
+    big = sizes[region] >= min_faces
     order = np.flatnonzero(big)[np.argsort(region[big], kind="stable")]
     bounds = np.flatnonzero(np.diff(region[order])) + 1
     for members in (np.split(order, bounds) if len(order) else []):

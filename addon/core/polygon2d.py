@@ -100,7 +100,8 @@ def convex_hull(points):
 def clip_half_plane(poly, a, b):
     """The part of ``poly`` ``(k, 2)`` left of the directed line a -> b (one Sutherland-
     Hodgman step), ``(k', 2)``."""
-    side = _cross(a, b, poly)
+    ax, ay = float(a[0]), float(a[1])
+    side = (float(b[0]) - ax) * (poly[:, 1] - ay) - (float(b[1]) - ay) * (poly[:, 0] - ax)
     keep = side >= 0
     if keep.all() or not keep.any():
         return poly if keep.all() else poly[:0]

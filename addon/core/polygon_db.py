@@ -55,6 +55,9 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
     total = abs(signed_area(receiver))
     limit = tol.fragment_area * max(total, 1e-300)
     lit, shadowed = [receiver], []
+    # The lit pieces' boxes, kept beside them, so that each shadow skips the pieces it
+    # cannot touch in one array test instead of one per piece.
+    boxes = np.array([[receiver.min(axis=0), receiver.max(axis=0)]])
     for s in shadows:
         s = np.asarray(s, dtype=np.float64)
         area = signed_area(s)
@@ -63,21 +66,23 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
         if area < 0:
             s = s[::-1]
         lo, hi = s.min(axis=0), s.max(axis=0)
+        near = np.flatnonzero(np.all(boxes[:, 1] > lo, axis=1) & np.all(boxes[:, 0] < hi, axis=1))
+        if not len(near):
+            continue
         # Each edge's outward test as a line equation, to reject pieces wholly outside one.
-        edge_a, edge_b = s, np.roll(s, -1, axis=0)
+        edge_a, edge_b = s, s[[1, 2, 0]]
         edge_n = np.stack([edge_b[:, 1] - edge_a[:, 1], edge_a[:, 0] - edge_b[:, 0]], axis=1)
         edge_c = np.einsum("ij,ij->i", edge_n, edge_a)
-        remaining = []
-        for piece in lit:
-            if np.any(piece.max(axis=0) <= lo) or np.any(piece.min(axis=0) >= hi) \
-                    or np.any(np.all(piece @ edge_n.T - edge_c >= 0, axis=0)):
-                remaining.append(piece)
+        keep = np.ones(len(lit), dtype=bool)
+        added = []
+        for k in near:
+            piece = lit[k]
+            if np.any(np.all(piece @ edge_n.T - edge_c >= 0, axis=0)):
                 continue
             inside = clip_to_convex(piece, s)
             if len(inside) < 3 or signed_area(inside) <= limit:
-                # A sliver of shadow stays with the lit piece round it.
-                remaining.append(piece)
-                continue
+                continue  # a sliver of shadow stays with the lit piece round it
+            keep[k] = False
             # What is lit is the piece outside each edge of s in turn, inside the earlier
             # ones; a sliver outside an edge is not cut off but stays with the shadow.
             rest = piece
@@ -85,14 +90,54 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
                 a, b = s[i], s[(i + 1) % 3]
                 outside = clip_half_plane(rest, b, a)
                 if len(outside) >= 3 and signed_area(outside) > limit:
-                    remaining.append(outside)
+                    added.append(outside)
                     rest = clip_half_plane(rest, a, b)
             shadowed.append(rest)
-        lit = remaining
+        if keep.all():
+            continue
+        lit = [p for p, kept in zip(lit, keep) if kept] + added
+        new_boxes = np.array([[p.min(axis=0), p.max(axis=0)] for p in added]).reshape(-1, 2, 2)
+        boxes = np.concatenate([boxes[keep], new_boxes])
     if shadowed and not lit:
         # Wholly shadowed, though cut along the shadows' own edges (a merged outline's
         # triangulation): one piece, not dozens.
         return [], [receiver]
+    return lit, shadowed
+
+
+#: A receiver with more shadow triangles than this is cut cell by cell (see split_in_cells).
+CELL_SHADOWS = 48
+
+
+def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
+    """:func:`split_by_shadows`, in a grid of cells when the shadows are many.
+
+    Cutting a piece by each shadow in turn costs (shadows x pieces); a receiver under an
+    open caster's unmerged shadow (hundreds of overlapping triangles) would take seconds.
+    Cut into k x k convex cells first, each cell meets only the shadows over it, so the
+    work falls by about k^2.  The cells' pieces together are the same L and U, with cuts
+    along the grid lines too (the mesh's T-junction repair keeps those closed).
+    """
+    if len(shadows) <= CELL_SHADOWS:
+        return split_by_shadows(receiver, shadows, tol)
+    shadows = [np.asarray(t, dtype=np.float64) for t in shadows]
+    k = int(min(16, np.ceil(np.sqrt(len(shadows) / CELL_SHADOWS * 4))))
+    lo, hi = receiver.min(axis=0), receiver.max(axis=0)
+    xs, ys = np.linspace(lo[0], hi[0], k + 1), np.linspace(lo[1], hi[1], k + 1)
+    boxes = np.array([[t.min(axis=0), t.max(axis=0)] for t in shadows])
+    limit = tol.fragment_area * abs(signed_area(receiver))
+    lit, shadowed = [], []
+    for i in range(k):
+        for j in range(k):
+            cell = np.array([[xs[i], ys[j]], [xs[i + 1], ys[j]], [xs[i + 1], ys[j + 1]], [xs[i], ys[j + 1]]])
+            piece = clip_to_convex(receiver, cell)
+            if len(piece) < 3 or signed_area(piece) <= limit:
+                continue
+            p_lo, p_hi = piece.min(axis=0), piece.max(axis=0)
+            over = np.flatnonzero(np.all(boxes[:, 0] < p_hi, axis=1) & np.all(boxes[:, 1] > p_lo, axis=1))
+            a, b = split_by_shadows(piece, [shadows[m] for m in over], tol)
+            lit += a
+            shadowed += b
     return lit, shadowed
 
 
@@ -246,7 +291,7 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                 base, dark = np.zeros((0, 2)), [whole]  # and a sliver before it shadowed
             else:
                 dark = [rest]
-        lit, shadowed = split_by_shadows(base, shadows, tol) if len(base) >= 3 else ([], [])
+        lit, shadowed = split_in_cells(base, shadows, tol) if len(base) >= 3 else ([], [])
         shadowed = shadowed + dark
         # Pieces run counter-clockwise seen from the light's side; turned round where the
         # face looks away from the light, each keeps its source face's winding (and so
