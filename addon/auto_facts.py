@@ -110,6 +110,7 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
             ground = i
     casters = [j for j in range(len(parts)) if j != ground and len(parts[j][1])]
     facts.ground_only = ground is not None
+    facts.casters = len(casters)
     facts.closed = all(closed[j] or planes[j] is not None for j in casters)
     facts.manifold = all(_edge_manifold(parts[j][1]) for j in casters)
     facts.convex = bool(casters) and all(planes[j] is not None or (closed[j] and is_convex(*parts[j][:2]))

@@ -26,6 +26,11 @@ def test_each_branch_of_the_choice():
                for f in (ground, crowd, SceneFacts()))
 
 
+def test_a_scene_with_nothing_to_cast_a_shadow_says_so():
+    choice = choose_method(SceneFacts(casters=0, ground_only=True))
+    assert choice.method == "shadow_volume" and "nothing but the ground" in choice.why
+
+
 def test_map_resolution_is_no_more_than_the_screen_and_the_target_ask():
     assert map_resolution(100) == 256
     assert map_resolution(256) == 512

@@ -32,7 +32,8 @@ MAP_SIZES = (256, 512, 1024, 2048, 4096)
 class SceneFacts:
     """What the choice needs to know about a scene.
 
-    ``planes``: how many meshes are flat; ``ground_only``: one of them is a ground with
+    ``planes``: how many meshes are flat; ``casters``: how many meshes may cast a
+    shadow (all but a ground with everything on its lit side); ``ground_only``: one of them is a ground with
     every other mesh wholly on its lit side; ``convex``: every mesh but that ground is
     closed and convex; ``separate``: no caster's shadow can reach another caster (their
     bounds as the light sees them do not overlap); ``closed``: every caster is closed
@@ -44,6 +45,7 @@ class SceneFacts:
     """
 
     planes: int = 0
+    casters: int = 1
     ground_only: bool = False
     convex: bool = False
     separate: bool = False
@@ -84,6 +86,9 @@ def map_resolution(receiver_pixels, target_iou=0.99):
 
 def choose_method(facts: SceneFacts) -> Choice:
     """The :class:`Choice` for a scene described by ``facts``."""
+    if facts.casters == 0:
+        return Choice("shadow_volume", "nothing but the ground: no shadow to draw, so the cheapest count "
+                                       "(shadow volumes, none of them needed)")
     if facts.ground_only and facts.convex and facts.separate:
         return Choice("ground_plane", "one planar receiver with every caster above it, each convex and none "
                                       "shadowing another: ground-plane shadows are exact")
