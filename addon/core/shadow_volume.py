@@ -230,13 +230,17 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
                                                      far_clip=False, tol=tol):
                 pixels.append(pix)
                 weights.append(np.where(front, -1.0, 1.0))
-        rest = volume.faces[volume.n_cap:]
-        for pix, z, _, front in fragment_batches(clip, rest, width, height, far_clip=False, tol=tol):
+        # An open caster's volume has each terminator side twice (once from its light-
+        # facing faces, once from the others turned round): the same triangle, drawn once
+        # and counted as often as it occurs.
+        rest, times = np.unique(volume.faces[volume.n_cap:], axis=0, return_counts=True)
+        for pix, z, face, front in fragment_batches(clip, rest, width, height, far_clip=False, tol=tol):
             behind = z >= flat_depth[pix] - tol.depth
             sel = behind if how == "zfail" else ~behind
             entering = front[sel]
             pixels.append(pix[sel])
-            weights.append(np.where(entering, -1.0, 1.0) if how == "zfail" else np.where(entering, 1.0, -1.0))
+            sign = np.where(entering, -1.0, 1.0) if how == "zfail" else np.where(entering, 1.0, -1.0)
+            weights.append(sign * times[face[sel]])
         own = np.zeros(width * height)
         if pixels:
             own = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
