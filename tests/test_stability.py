@@ -118,3 +118,10 @@ def test_workbench_misses_the_terminator_and_point_lights(bpy_module):
     assert got["workbench"][1] < 0.98 <= got["shadow_volume"][1]
     run = _measure("point_light_near", 1.0, ("workbench",))["workbench"][0]
     assert run.status == "unsupported" and "one direction" in run.reason
+
+
+def test_holes_blur_the_shadow_map_where_the_exact_methods_hold(bpy_module):
+    got = _measure("mesh_holes", 0.2, ("shadow_map", "shadow_volume"), (256, 256))
+    # Light through a fifth of the faces removed: spots of a few texels, which the map's
+    # bias and filtering round off, while the count sees them exactly.
+    assert 0.9 < got["shadow_map"][1] < 0.98 <= got["shadow_volume"][1]
