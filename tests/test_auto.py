@@ -58,7 +58,7 @@ def test_convexity():
     assert not is_convex(v, f[1:], exhaustive=1000)  # not closed
 
 
-@pytest.mark.parametrize("case, expected", [("one_ball", "ground_plane"), ("two_balls_in_line", "shadow_volume"),
+@pytest.mark.parametrize("case, expected", [("one_ball", "ground_plane"), ("blender_ball", "ground_plane"), ("two_balls_in_line", "shadow_volume"),
                                             ("open_fan", "shadow_volume"), ("fin", "shadow_map")])
 def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expected):
     bpy = bpy_module
@@ -69,6 +69,9 @@ def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expe
     sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(64, 64))
     if case == "one_ball":
         sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    elif case == "blender_ball":
+        # Blender's own UV sphere: quads, in float32, that bend a hair when split.
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, location=(0, 0, 1.5))
     elif case == "two_balls_in_line":
         # The upper ball's shadow falls on the lower one: not ground-only.
         sb.uv_sphere(scene, "Low", 12, 6, 0.5, (0, 0, 1.0))

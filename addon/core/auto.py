@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .tolerance import TOL
+
 #: Above this many triangles the database's build (about 7 s per 50k on two cores)
 #: stops paying for itself against a per-view method.
 DATABASE_LIMIT = 60_000
@@ -107,9 +109,11 @@ def choose_method(facts: SceneFacts) -> Choice:
                                 f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
 
 
-def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000, exhaustive=200_000):
+def is_convex(vertices, faces, tol_scale=None, chunk=4_000_000, exhaustive=200_000):
     """True when the closed triangle mesh ``faces`` ``(m, 3)`` of ``vertices`` ``(n, 3)``
-    lies wholly behind each of its faces' planes (within ``tol_scale`` of its size).
+    lies wholly behind each of its faces' planes (within ``tol_scale`` of its size; by
+    default the tolerance's ``planar``, since a flat quad split in two, stored in
+    float32, bends by about that much).
 
     Up to ``exhaustive`` point-plane tests, every vertex against every face.  Past that,
     every edge must be convex (the far corner of each face behind its neighbour's plane)
@@ -129,7 +133,7 @@ def is_convex(vertices, faces, tol_scale=1e-7, chunk=4_000_000, exhaustive=200_0
     good = length > 1e-300
     unit = np.where(good[:, None], n / np.where(good, length, 1.0)[:, None], 0.0)
     offset = np.einsum("ij,ij->i", unit, a)
-    eps = tol_scale * size
+    eps = (TOL.planar if tol_scale is None else tol_scale) * size
     if len(used) * len(faces) > exhaustive:
         # Each directed edge (u, v) of a face meets (v, u) of its neighbour.
         u, v = faces[:, [0, 1, 2]].reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
