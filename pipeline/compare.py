@@ -34,17 +34,23 @@ def _view_rows(runs, views, references, out_dir, context, size, log):
         os.makedirs(view_dir, exist_ok=True)
         images.write_png(os.path.join(view_dir, "reference.png"),
                          images.mask_image(reference.shadow, reference.domain))
-        rows = []
+        rows, rerun = [], {}
         for run in runs:
             if run.status == "ok" and len(run.views) >= k:
                 shadow, seconds = run.views[k - 1]
                 again = type(run)(run.method, dict(run.params), seconds_mask=seconds, shadow=shadow,
                                   variant=run.variant)
             else:
-                with looking_from(context.scene, camera):
-                    again = METHODS[run.method](context, size)
+                # Run again from this camera, once per method (a method may give several
+                # runs, one per setting: take the one of the same variant).
+                if run.method not in rerun:
+                    with looking_from(context.scene, camera):
+                        made = METHODS[run.method](context, size)
+                    rerun[run.method] = made if isinstance(made, list) else [made]
+                again = next((r for r in rerun[run.method] if r.variant == run.variant), rerun[run.method][0])
             row = _metrics_row(again, reference, view_dir)
-            row = {key: row[key] for key in ("method", "status", "reason", "seconds_build", "seconds_mask", "iou")}
+            row = {key: row[key] for key in ("method", "params", "status", "reason", "seconds_build", "seconds_mask",
+                                             "iou")}
             rows.append(row)
             if row["status"] == "ok":
                 log(f"[view {k}: {camera.name}] {run.label}: IoU {row['iou']:.4f}, mask {row['seconds_mask']:.3f} s")

@@ -163,3 +163,21 @@ def test_orbit_cameras_of_a_scene_built_in_this_script_look_at_it(bpy_module):
         assert np.linalg.norm(positions[1] - positions[0]) > 10
     finally:
         remove_orbits()
+
+
+def test_engines_with_several_runs_are_measured_again_from_each_camera(bpy_module, tmp_path):
+    import bpy
+
+    from pipeline.compare import compare
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 8.0)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    sb.sun(scene, "Sun", 60, 10)
+    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(24, 24))
+    path = str(tmp_path / "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    results = compare(path, str(tmp_path / "out"), ["shadow_volume", "cycles"], cameras=2, log=lambda *_: None)
+    view = results["views"][0]
+    assert [r["method"] for r in view["methods"]] == ["shadow_volume"] + ["cycles"] * 4
+    assert all(r["status"] == "ok" for r in view["methods"])
+    assert [r["params"].get("samples") for r in view["methods"][1:]] == [1, 4, 16, 64]
