@@ -29,7 +29,7 @@ def _bake_settings(scene, light_obj):
     cycles = scene.cycles
     settings = [(scene.render, "engine", 'CYCLES'), (cycles, "device", 'CPU'), (cycles, "samples", 1),
                 (cycles, "use_adaptive_sampling", False), (cycles, "use_denoising", False),
-                (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
+                (cycles, "max_bounces", 0), (cycles, "use_light_tree", False), (cycles, "light_sampling_threshold", 0.0),
                 (scene.render.bake, "margin", 2), (scene.render.bake, "use_clear", True), (scene, "world", world)]
     if light_obj.data.type == 'SUN':
         settings.append((light_obj.data, "angle", 0.0))

@@ -82,6 +82,9 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
         (cycles, "device", 'CPU'), (cycles, "samples", samples), (cycles, "use_adaptive_sampling", False),
         (cycles, "use_denoising", False), (cycles, "pixel_filter_type", 'BOX'), (cycles, "filter_width", 0.01),
         (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
+        # A dim light would otherwise be skipped at random (its samples terminated below
+        # the 0.01 light threshold), which speckles the ratio.
+        (cycles, "light_sampling_threshold", 0.0),
     ]
     visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden)
     return Reference(visibility, domain, seconds, samples)

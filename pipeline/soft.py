@@ -37,7 +37,8 @@ def cycles_soft(scene, light_obj, size, samples, seed=0):
     settings = [(scene.render, "engine", 'CYCLES'), (scene.render, "use_persistent_data", False),
                 (c, "device", 'CPU'), (c, "samples", int(samples)), (c, "use_adaptive_sampling", False),
                 (c, "use_denoising", False), (c, "pixel_filter_type", 'BOX'), (c, "filter_width", 0.01),
-                (c, "max_bounces", 0), (c, "use_light_tree", False), (c, "seed", int(seed))]
+                (c, "max_bounces", 0), (c, "use_light_tree", False), (c, "seed", int(seed)),
+                (c, "light_sampling_threshold", 0.0)]
     hidden = [o for o in scene.objects if o.get("umbra_kind")]
     visibility, domain, seconds, _ = render_ratio(scene, light_obj, size, settings, hidden, hard=False)
     return visibility, domain, seconds

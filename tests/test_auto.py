@@ -12,14 +12,18 @@ def test_each_branch_of_the_choice():
     # Casters that can shadow one another: not the ground plane.
     crowd = SceneFacts(ground_only=True, convex=True, separate=False, closed=True, manifold=True, triangles=900)
     assert choose_method(crowd).method == "shadow_volume"
-    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3)).method == "polygon_db"
-    # A database too big to cut in seconds: per-view methods instead.
-    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=200_000, views=3)).method \
+    # A few views: volumes per view cost less than cutting the database; many views: not.
+    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3)).method == "shadow_volume"
+    many = choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=20))
+    assert many.method == "polygon_db" and "20 views" in many.why
+    # Open casters cut the database slowly: the same views go to the volumes.
+    assert choose_method(SceneFacts(closed=False, manifold=True, triangles=900, views=20)).method \
         == "shadow_volume"
     open_manifold = choose_method(SceneFacts(manifold=True, triangles=900))
     assert open_manifold.method == "shadow_volume" and "two faces" in open_manifold.why
+    # An edge of three faces: volumes cannot count it, the scan-line method can.
     tangled = choose_method(SceneFacts(manifold=False, triangles=900, receiver_pixels=300))
-    assert tangled.method == "shadow_map" and tangled.params == {"resolution": 1024}
+    assert tangled.method == "scanline" and "estimated" in tangled.why
     huge = choose_method(SceneFacts(closed=True, manifold=True, triangles=2_000_000, receiver_pixels=100))
     assert huge.method == "shadow_map" and huge.params["resolution"] == 256
     assert all(isinstance(choose_method(f), Choice) and choose_method(f).why
@@ -38,7 +42,7 @@ def test_map_resolution_is_no_more_than_the_screen_and_the_target_ask():
     assert map_resolution(1e6) == 4096
     # A looser target asks for fewer texels.
     assert map_resolution(1000, 0.97) == 1024 and map_resolution(1000, 0.9) == 512
-    loose = choose_method(SceneFacts(manifold=False, triangles=900, receiver_pixels=1000, target_iou=0.95))
+    loose = choose_method(SceneFacts(manifold=False, triangles=900_000, receiver_pixels=1000, target_iou=0.95))
     assert loose.params["resolution"] == 512 and "0.95" in loose.why
 
 
@@ -59,7 +63,7 @@ def test_convexity():
 
 
 @pytest.mark.parametrize("case, expected", [("one_ball", "ground_plane"), ("blender_ball", "ground_plane"), ("two_balls_in_line", "shadow_volume"),
-                                            ("open_fan", "shadow_volume"), ("fin", "shadow_map")])
+                                            ("open_fan", "shadow_volume"), ("fin", "exact, not volumes")])
 def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expected):
     bpy = bpy_module
     from addon.auto_facts import scene_facts
@@ -84,7 +88,11 @@ def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expe
         sb.mesh_object(scene, "Fin", np.array([[0, 0, 1], [1, 0, 1], [0.5, 1, 1.5], [0.5, -1, 1.5],
                                                [0.5, 0, 2]], float), [[0, 1, 2], [1, 0, 3], [0, 1, 4]])
     facts = scene_facts(scene, bpy.context.evaluated_depsgraph_get())
-    assert choose_method(facts).method == expected
+    if expected == "exact, not volumes":
+        # Three faces on an edge: the scan-line method or the database, whichever is cheaper.
+        assert choose_method(facts).method in ("scanline", "polygon_db")
+    else:
+        assert choose_method(facts).method == expected
 
 
 def test_render_mask_auto_says_what_it_chose(bpy_module, scene):

@@ -181,3 +181,13 @@ def test_engines_with_several_runs_are_measured_again_from_each_camera(bpy_modul
     assert [r["method"] for r in view["methods"]] == ["shadow_volume"] + ["cycles"] * 4
     assert all(r["status"] == "ok" for r in view["methods"])
     assert [r["params"].get("samples") for r in view["methods"][1:]] == [1, 4, 16, 64]
+
+
+def test_the_reference_of_a_dim_lamp_has_no_speckle(bpy_module, scene):
+    from pipeline.reference import render_visibility
+    sb.plane(scene, "Ground", 40.0)
+    lamp = sb.point_light(scene, "Lamp", (0, 0, 5), power=2.0)  # far below Cycles' 0.01 light threshold
+    sb.camera(scene, (0, -2, 6), (0, 0, 0), size=(48, 48))
+    ref = render_visibility(scene, lamp, (48, 48))
+    # The ground fills the view: every pixel is lit, none dropped at random.
+    assert ref.domain.all() and not ref.shadow.any()

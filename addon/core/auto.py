@@ -2,18 +2,18 @@
 from a few facts about it, with the reason in one line.
 
 Exact here means: the method's assumptions hold for the scene, so its mask agrees with
-the reference up to pixel sampling.  The order is the order of cost:
+the reference up to pixel sampling.
 
-1. one planar receiver, every other mesh on its lit side, each of them convex and none
+1. One planar receiver, every other mesh on its lit side, each of them convex and none
    able to shadow another: nothing is shadowed but the ground, so the ground-plane
-   shadows are the whole answer, at the cost of one outline per caster;
-2. several views of the scene under one light: the polygon database, built once and
-   rasterized per view (while the scene is small enough to cut in seconds);
-3. casters whose edges each join at most two faces (closed, or open with borders):
-   shadow volumes, exact (open borders are silhouettes of their own), while the scene
-   is below VOLUME_LIMIT triangles, past which a shadow map is cheaper;
-4. otherwise a shadow map, at the resolution the receivers' size on screen asks for:
-   a light texel no larger than a camera pixel over the receivers, and no larger map.
+   shadows are the whole answer, at the cost of one outline per caster.
+2. Otherwise, of the exact methods that hold for the casters (shadow volumes when every
+   caster edge joins at most two faces; the scan-line method and the polygon database
+   for any polygons), the one whose estimated seconds for the scene's views are fewest:
+   the database pays its cut once, the others pay per view (COSTS, measured by the
+   atlas on two cores at 256 x 256).
+3. A scene too large for any of them: a shadow map, at the resolution the receivers'
+   size on screen and the accuracy target ask for, and no larger.
 """
 from dataclasses import dataclass, field
 
@@ -22,10 +22,19 @@ import numpy as np
 from .tolerance import TOL
 
 #: Above this many triangles the database's build (about 7 s per 50k on two cores)
-#: stops paying for itself against a per-view method.
+#: is not considered.
 DATABASE_LIMIT = 60_000
 #: Above this many triangles a shadow map's two passes cost less than the volumes'.
 VOLUME_LIMIT = 500_000
+#: ... and than the scan-line method's rows.
+SCANLINE_LIMIT = 200_000
+#: Seconds as (fixed, per triangle), from the atlas's growth runs (two cores, 256 x 256):
+#: per view for the volumes, the scan-line method and a view of the database; once for
+#: the database's cut, whose shadows merge into outlines only for closed casters (open
+#: ones cut about ten times slower).
+COSTS = {"shadow_volume": (0.02, 1.4e-6), "scanline": (0.03, 2e-5), "polygon_db_view": (0.003, 5e-7),
+         "polygon_db_build": (0.02, 1.5e-4)}
+OPEN_CUT_FACTOR = 10.0
 #: Shadow-map resolutions AUTO picks from.
 MAP_SIZES = (256, 512, 1024, 2048, 4096)
 
@@ -94,17 +103,34 @@ def choose_method(facts: SceneFacts) -> Choice:
     if facts.ground_only and facts.convex and facts.separate:
         return Choice("ground_plane", "one planar receiver with every caster above it, each convex and none "
                                       "shadowing another: ground-plane shadows are exact")
-    if facts.views > 1 and facts.triangles <= DATABASE_LIMIT:
-        return Choice("polygon_db", f"one light and {facts.views} views of {facts.triangles} triangles: the "
-                                    "polygon database is cut once and rasterized per view")
-    if facts.closed and facts.triangles <= VOLUME_LIMIT:
-        return Choice("shadow_volume", "every caster is closed: shadow volumes count exactly")
-    if facts.manifold and facts.triangles <= VOLUME_LIMIT:
-        return Choice("shadow_volume", "every caster edge joins at most two faces: shadow volumes count "
-                                       "exactly, open borders as silhouettes")
+    t, views = facts.triangles, max(1, facts.views)
+
+    def per_view(method):
+        fixed, per = COSTS[method]
+        return views * (fixed + per * t)
+
+    options = {}
+    if facts.manifold and t <= VOLUME_LIMIT:
+        options["shadow_volume"] = per_view("shadow_volume")
+    if t <= SCANLINE_LIMIT:
+        options["scanline"] = per_view("scanline")
+    if t <= DATABASE_LIMIT:
+        fixed, per = COSTS["polygon_db_build"]
+        cut = fixed + per * t * (1.0 if facts.closed else OPEN_CUT_FACTOR)
+        options["polygon_db"] = cut + per_view("polygon_db_view")
+    if options:
+        method = min(options, key=options.get)
+        rivals = ", ".join(f"{m} {s:.2g} s" for m, s in sorted(options.items(), key=lambda kv: kv[1]))
+        why = {"shadow_volume": "every caster is closed: shadow volumes count exactly" if facts.closed else
+               "every caster edge joins at most two faces: shadow volumes count exactly, open borders as "
+               "silhouettes",
+               "scanline": "casters that volumes cannot count (an edge of three faces or more): the scan-line "
+               "method cuts every span exactly",
+               "polygon_db": f"one light and {views} views: the polygon database is cut once and rasterized "
+               "per view"}[method]
+        return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles: {rivals})")
     size = map_resolution(facts.receiver_pixels, facts.target_iou)
-    reason = "non-manifold casters" if not facts.manifold else f"{facts.triangles} triangles"
-    return Choice("shadow_map", f"{reason}: a shadow map of {size}^2, {texels_per_pixel(facts.target_iou):g} "
+    return Choice("shadow_map", f"{t} triangles, too many to count exactly in time: a shadow map of {size}^2, {texels_per_pixel(facts.target_iou):g} "
                                 f"texels per pixel across the largest receiver ({facts.receiver_pixels:.0f} px on "
                                 f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
 
