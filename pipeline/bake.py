@@ -24,23 +24,10 @@ def _bake_settings(scene, light_obj):
     """Hard shadows from ``light_obj`` alone, one sample per texel, as the reference renders
     (a black world too: with a bright one, light samples of the world would speckle the
     shadow pass)."""
-    from .reference import _plain_world_and_material
+    from .reference import _plain_world_and_material, cycles_settings, no_size_settings, only_light_settings
     world, _ = _plain_world_and_material()
-    cycles = scene.cycles
-    settings = [(scene.render, "engine", 'CYCLES'), (cycles, "device", 'CPU'), (cycles, "samples", 1),
-                (cycles, "use_adaptive_sampling", False), (cycles, "use_denoising", False),
-                (cycles, "max_bounces", 0), (cycles, "use_light_tree", False), (cycles, "light_sampling_threshold", 0.0),
-                (scene.render.bake, "margin", 2), (scene.render.bake, "use_clear", True), (scene, "world", world)]
-    if light_obj.data.type == 'SUN':
-        settings.append((light_obj.data, "angle", 0.0))
-    elif light_obj.data.type == 'AREA':
-        settings += [(light_obj.data, "size", 1e-3), (light_obj.data, "size_y", 1e-3)]
-    else:
-        settings.append((light_obj.data, "shadow_soft_size", 0.0))
-    for obj in scene.objects:
-        if obj.type == 'LIGHT' and obj != light_obj:
-            settings.append((obj, "hide_render", True))
-    return settings
+    return cycles_settings(scene, 1) + no_size_settings(light_obj) + only_light_settings(scene, light_obj) + [
+        (scene.render.bake, "margin", 2), (scene.render.bake, "use_clear", True), (scene, "world", world)]
 
 
 def _unwrap(context, objects):

@@ -66,7 +66,36 @@ def read_exr(path, width, height):
     return pixels.reshape(height, width, 4)[::-1, :, :3].mean(axis=2).astype(np.float64)
 
 
-def render_visibility(scene, light, size, samples=1, hidden=()):
+def cycles_settings(scene, samples):
+    """The ``(owner, attribute, value)`` triples that make Cycles sample only what the
+    shadow measures need, the same on every run: CPU, ``samples`` per pixel (or texel),
+    no adaptive sampling, no denoising, no bounces, no light tree, and no light
+    threshold (a dim light's samples would otherwise be dropped at random below the
+    0.01 default, which speckles the ratio)."""
+    cycles = scene.cycles
+    return [(scene.render, "engine", 'CYCLES'), (cycles, "device", 'CPU'), (cycles, "samples", int(samples)),
+            (cycles, "use_adaptive_sampling", False), (cycles, "use_denoising", False),
+            (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
+            (cycles, "light_sampling_threshold", 0.0)]
+
+
+def only_light_settings(scene, light):
+    """Triples that turn every light but ``light`` off for a render."""
+    return [(obj, "hide_render", True) for obj in scene.objects if obj.type == 'LIGHT' and obj != light] \
+        + [(light, "hide_render", False)]
+
+
+def no_size_settings(light):
+    """Triples that give ``light`` no size, for hard shadows: a sun's angle 0, a lamp's
+    radius 0, an area light a millimetre across (of size 0 it emits nothing)."""
+    if light.data.type == 'SUN':
+        return [(light.data, "angle", 0.0)]
+    if light.data.type == 'AREA':
+        return [(light.data, "size", 1e-3), (light.data, "size_y", 1e-3)]
+    return [(light.data, "shadow_soft_size", 0.0)]
+
+
+def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=None):
     """Render the light's visibility at every camera pixel with Cycles.
 
     Hard shadows at pixel centres, as ../shared/notes/bpy-facts.md sets out: sun angle
@@ -74,19 +103,15 @@ def render_visibility(scene, light, size, samples=1, hidden=()):
     bounces, a black world and one white diffuse material over every object, only
     ``light`` on.  One render with the light's shadows on, one with them off; their
     ratio is the visibility.  ``hidden`` objects are left out of both renders.
+    ``hard=False`` keeps the light's size (soft shadows); ``seed`` sets Cycles' seed.
     """
-    width, height = size
-    cycles, render = scene.cycles, scene.render
-    settings = [
-        (render, "engine", 'CYCLES'), (render, "use_persistent_data", False),
-        (cycles, "device", 'CPU'), (cycles, "samples", samples), (cycles, "use_adaptive_sampling", False),
-        (cycles, "use_denoising", False), (cycles, "pixel_filter_type", 'BOX'), (cycles, "filter_width", 0.01),
-        (cycles, "max_bounces", 0), (cycles, "use_light_tree", False),
-        # A dim light would otherwise be skipped at random (its samples terminated below
-        # the 0.01 light threshold), which speckles the ratio.
-        (cycles, "light_sampling_threshold", 0.0),
+    settings = cycles_settings(scene, samples) + [
+        (scene.render, "use_persistent_data", False),
+        (scene.cycles, "pixel_filter_type", 'BOX'), (scene.cycles, "filter_width", 0.01),
     ]
-    visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden)
+    if seed is not None:
+        settings.append((scene.cycles, "seed", int(seed)))
+    visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden, hard=hard)
     return Reference(visibility, domain, seconds, samples)
 
 
@@ -117,19 +142,8 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
         (scene.view_settings, "exposure", 0.0), (scene.view_settings, "gamma", 1.0),
         (render.image_settings, "file_format", 'OPEN_EXR'), (render.image_settings, "color_depth", '32'),
     ] + list(engine_settings)
-    if not hard:
-        pass  # the light keeps its size: soft shadows
-    elif light.data.type == 'SUN':
-        settings.append((light.data, "angle", 0.0))
-    elif light.data.type == 'AREA':
-        # An area light of size 0 emits nothing; a tiny one is a point light for shadows.
-        settings += [(light.data, "size", 1e-3), (light.data, "size_y", 1e-3)]
-    else:
-        settings.append((light.data, "shadow_soft_size", 0.0))
-    for obj in scene.objects:
-        if obj.type == 'LIGHT' and obj != light:
-            settings.append((obj, "hide_render", True))
-    settings.append((light, "hide_render", False))
+    # Soft shadows (``hard=False``) keep the light's size.
+    settings += (no_size_settings(light) if hard else []) + only_light_settings(scene, light)
     for obj in hidden:
         settings.append((obj, "hide_render", True))
     owner, name = toggle or (light.data, "use_shadow")

@@ -32,16 +32,10 @@ def _set_light_size(light_obj, size):
 def cycles_soft(scene, light_obj, size, samples, seed=0):
     """Cycles' soft visibility at pixel centres (BOX 0.01 px, as the hard reference, so
     only the light's sampling is left): ``(visibility, domain, seconds)``."""
-    from .reference import render_ratio
-    c = scene.cycles
-    settings = [(scene.render, "engine", 'CYCLES'), (scene.render, "use_persistent_data", False),
-                (c, "device", 'CPU'), (c, "samples", int(samples)), (c, "use_adaptive_sampling", False),
-                (c, "use_denoising", False), (c, "pixel_filter_type", 'BOX'), (c, "filter_width", 0.01),
-                (c, "max_bounces", 0), (c, "use_light_tree", False), (c, "seed", int(seed)),
-                (c, "light_sampling_threshold", 0.0)]
+    from .reference import render_visibility
     hidden = [o for o in scene.objects if o.get("umbra_kind")]
-    visibility, domain, seconds, _ = render_ratio(scene, light_obj, size, settings, hidden, hard=False)
-    return visibility, domain, seconds
+    ref = render_visibility(scene, light_obj, size, samples, hidden, hard=False, seed=seed)
+    return ref.visibility, ref.domain, ref.seconds
 
 
 def soft_visibility(method, context, size, n):
