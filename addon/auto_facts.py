@@ -6,16 +6,13 @@ from . import scene_read
 
 
 def _planar(vertices, size):
-    from .core.errors import UmbraError
-    from .core.geometry import fit_plane
+    """The plane of a flat mesh's vertices (``addon.core.geometry.flat_plane``), held to
+    the planar tolerance of its longest side rather than its diagonal."""
+    from .core.geometry import flat_plane
     from .core.tolerance import TOL
-    if len(vertices) < 3:
-        return None
-    try:
-        plane = fit_plane(vertices)
-    except UmbraError:
-        return None
-    return plane if np.abs(plane.heights(vertices)).max() <= TOL.planar * max(size, 1e-30) else None
+    plane = flat_plane(vertices)
+    return plane if plane is not None and np.abs(plane.heights(vertices)).max() <= TOL.planar * max(size, 1e-30) \
+        else None
 
 
 def _edge_manifold(faces):
