@@ -8,6 +8,15 @@ from . import scene_build as sb
 from .methods import METHODS
 
 
+def _report(rows, table, out, log):
+    """Print ``table``, write ``rows`` as JSON to ``out`` when given; return ``rows``."""
+    log(table)
+    if out:
+        with open(out, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=2)
+    return rows
+
+
 def bench_scene(triangles, size):
     """A UV sphere of about ``triangles`` triangles over a ground plane, one sun, a camera."""
     rings = max(3, int(round(math.sqrt(triangles / 4.0))))
@@ -47,11 +56,7 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
             else:
                 row["reason"] = run.reason
             rows.append(row)
-    log(format_table(rows))
-    if out:
-        with open(out, "w", encoding="utf-8") as f:
-            json.dump(rows, f, indent=2)
-    return rows
+    return _report(rows, format_table(rows), out, log)
 
 
 def database_scene(receivers, size):
@@ -111,11 +116,7 @@ def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=pr
         else:
             row["reason"] = run.reason
         rows.append(row)
-    log(format_database_table(rows))
-    if out:
-        with open(out, "w", encoding="utf-8") as f:
-            json.dump(rows, f, indent=2)
-    return rows
+    return _report(rows, format_database_table(rows), out, log)
 
 
 def format_database_table(rows):
@@ -190,8 +191,4 @@ def bench_texture(corner_counts, out=None, log=print):
     for r in rows:
         lines.append(f"{r['corners']:>10}" + "".join(f"{r[o]:>14.4f}" for o in O_MAPS)
                      + f"{r['blender_op']:>12.4f}{r['blender_with_edit_mode']:>12.4f}")
-    log("\n".join(lines))
-    if out:
-        with open(out, "w", encoding="utf-8") as f:
-            json.dump(rows, f, indent=2)
-    return rows
+    return _report(rows, "\n".join(lines), out, log)
