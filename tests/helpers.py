@@ -23,3 +23,21 @@ def shadow_area(result):
         total += signed_area(poly[:, :2])
         start += size
     return total
+
+
+def ball_over_ground(scene, size, elevation=60.0, azimuth=10.0, ground=8.0):
+    """A 12 x 6 UV ball of radius 1 at z = 1.5 over a square ground of side ``ground``, a
+    sun at ``elevation`` and ``azimuth`` (degrees) and a camera of ``size`` looking at them."""
+    from pipeline import scene_build as sb
+    sb.plane(scene, "Ground", ground)
+    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
+    sun = sb.sun(scene, "Sun", elevation, azimuth)
+    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=size)
+    return sun
+
+
+def saved_blend(bpy, tmp_path, name="scene"):
+    """Save the open file as ``<tmp_path>/<name>.blend`` and return that path."""
+    path = str(tmp_path / f"{name}.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    return path

@@ -4,6 +4,7 @@ import pytest
 
 from addon.core.auto import Choice, SceneFacts, choose_method, is_convex, map_resolution
 from pipeline import scene_build as sb
+from tests.helpers import ball_over_ground
 
 
 def test_each_branch_of_the_choice():
@@ -97,10 +98,7 @@ def test_facts_read_from_blender_lead_to_the_right_method(bpy_module, case, expe
 
 def test_render_mask_auto_says_what_it_chose(bpy_module, scene):
     bpy = bpy_module
-    sb.plane(scene, "Ground", 10.0)
-    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
-    sb.sun(scene, "Sun", 60, 0)
-    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(48, 48))
+    ball_over_ground(scene, (48, 48), azimuth=0.0, ground=10.0)
     kept = scene.umbra.map_resolution
     assert bpy.ops.umbra.render_mask(method='AUTO') == {'FINISHED'}
     assert "Umbra Mask" in bpy.data.images

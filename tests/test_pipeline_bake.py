@@ -2,6 +2,7 @@
 import numpy as np
 
 from pipeline import scene_build as sb
+from tests.helpers import ball_over_ground, saved_blend
 
 
 def _scene_state(bpy):
@@ -24,8 +25,7 @@ def test_bake_matches_cycles_better_with_more_texels_and_leaves_the_scene_as_it_
     sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 1.5))
     sb.sun(scene, "Sun", 55, 20)
     sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(64, 64))
-    path = str(tmp_path / "scene.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
+    path = saved_blend(bpy, tmp_path)
     before = _scene_state(bpy)
     results = compare(path, str(tmp_path / "out"), ["cycles_bake"], resolution=(64, 64), bake_sizes=(16, 256),
                       log=lambda *_: None)
@@ -65,13 +65,8 @@ def test_bake_lookup_reads_the_texel_under_each_pixel(bpy_module):
 def test_bake_runs_after_the_polygon_database_in_one_compare(bpy_module, tmp_path):
     bpy = bpy_module
     from pipeline.compare import compare
-    scene = sb.empty_scene()
-    sb.plane(scene, "Ground", 8.0)
-    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
-    sb.sun(scene, "Sun", 60, 10)
-    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(32, 32))
-    path = str(tmp_path / "scene.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
+    ball_over_ground(sb.empty_scene(), (32, 32))
+    path = saved_blend(bpy, tmp_path)
     results = compare(path, str(tmp_path / "out"), ["polygon_db", "cycles_bake"], resolution=(32, 32),
                       bake_sizes=(64,), log=lambda *_: None)
     assert [(r["method"], r["status"]) for r in results["methods"]] == [("polygon_db", "ok"), ("cycles_bake", "ok")]

@@ -9,6 +9,7 @@ import pytest
 
 from pipeline import scene_build as sb
 from pipeline.images import read_png_rgb
+from tests.helpers import ball_over_ground, saved_blend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FIELDS = {"method", "params", "status", "reason", "seconds_build", "seconds_mask", "iou",
@@ -89,8 +90,7 @@ def test_method_that_does_not_apply_is_unsupported_and_the_run_goes_on(bpy_modul
     sb.uv_sphere(scene, "Ball 2", 16, 8, 1.0, (0, 3, 0))
     sb.sun(scene, "Sun", 45, 0)
     sb.camera(scene, (0, -8, 2), (0, 0, 0), size=(32, 32))
-    path = str(tmp_path / "no_ground.blend")
-    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    path = saved_blend(bpy_module, tmp_path, "no_ground")
     results = compare(path, str(tmp_path / "out"), ["ground_plane"], log=lambda *_: None)
     row = results["methods"][0]
     assert row["status"] == "unsupported" and "ground" in row["reason"].lower()
@@ -104,8 +104,7 @@ def test_failed_method_reports_why(bpy_module, scene, tmp_path):
     sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2))
     sb.sun(scene, "Sun", 1.0, 0)
     sb.camera(scene, (0, -8, 4), (0, 0, 0), size=(32, 32))
-    path = str(tmp_path / "low_sun.blend")
-    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    path = saved_blend(bpy_module, tmp_path, "low_sun")
     row = compare(path, str(tmp_path / "out"), ["ground_plane"], log=lambda *_: None)["methods"][0]
     assert row["status"] == "failed" and "limit" in row["reason"]
 
@@ -147,7 +146,6 @@ def test_polygon_database_is_built_once_and_matches_cycles_from_three_cameras(bp
 
 
 def test_orbit_cameras_of_a_scene_built_in_this_script_look_at_it(bpy_module):
-    import bpy
     import numpy as np
 
     from pipeline.views import camera_views, remove_orbits
@@ -169,13 +167,8 @@ def test_engines_with_several_runs_are_measured_again_from_each_camera(bpy_modul
     import bpy
 
     from pipeline.compare import compare
-    scene = sb.empty_scene()
-    sb.plane(scene, "Ground", 8.0)
-    sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 1.5))
-    sb.sun(scene, "Sun", 60, 10)
-    sb.camera(scene, (0, -9, 5), (0, 0, 0.5), size=(24, 24))
-    path = str(tmp_path / "scene.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
+    ball_over_ground(sb.empty_scene(), (24, 24))
+    path = saved_blend(bpy, tmp_path)
     results = compare(path, str(tmp_path / "out"), ["shadow_volume", "cycles"], cameras=2, log=lambda *_: None)
     view = results["views"][0]
     assert [r["method"] for r in view["methods"]] == ["shadow_volume"] + ["cycles"] * 4

@@ -8,6 +8,7 @@ from addon.core.geometry import Light
 from addon.core.soft import (average_visibility, disc_samples, light_samples, penumbra_width,
                              umbra_and_penumbra)
 from pipeline import scene_build as sb
+from tests.helpers import saved_blend
 
 
 def test_disc_samples_cover_the_disc_evenly():
@@ -105,8 +106,7 @@ def test_soft_comparison_against_cycles(bpy_module, tmp_path):
     from pipeline.soft import soft_compare
     scene = sb.empty_scene()
     _soft_scene(scene, (40, 40))
-    path = str(tmp_path / "soft.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
+    path = saved_blend(bpy, tmp_path, "soft")
     result = soft_compare(path, str(tmp_path / "out"), ["ground_plane", "shadow_volume"], [1, 8], None, 32,
                           log=lambda *_: None)
     rows = {(r["method"], r["samples"]): r for r in result["rows"]}
