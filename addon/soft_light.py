@@ -96,3 +96,12 @@ def sample_weights(shading, samples, shape):
         cos = np.einsum("ij,ij->i", normals, light.directions_to_light(points))
         out[k] = np.where(covered, np.maximum(cos, 0.0), 0.0).reshape(shape)
     return out
+
+
+def averaged_visibility(scene, depsgraph, samples, shadows, size):
+    """Visibility ``(h, w)`` from the hard ``shadows`` of the light ``samples``: averaged,
+    each sample weighted at each pixel by its cosine to the shading normal there (see
+    :func:`sample_weights`), for the camera view of ``size`` ``(w, h)``."""
+    from .core.soft import average_visibility
+    weights = sample_weights(visible_shading(scene, depsgraph, size), samples, (size[1], size[0]))
+    return average_visibility(shadows, weights)

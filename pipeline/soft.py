@@ -42,14 +42,11 @@ def soft_visibility(method, context, size, n):
     """Method ``method`` in soft mode with ``n`` light samples: ``(visibility or None,
     seconds, status, reason)``."""
     from addon import scene_read, soft_light
-    from addon.core.soft import average_visibility
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)
     depsgraph = context.evaluated_depsgraph_get()
     start = time.perf_counter()
     samples = soft_light.sample_lights(scene, depsgraph, light_obj, n)
-    weights = soft_light.sample_weights(soft_light.visible_shading(scene, depsgraph, size), samples,
-                                        (size[1], size[0]))
     shadows, seconds = [], time.perf_counter() - start
     for sample in samples:
         with soft_light.posed_as(light_obj, sample):
@@ -60,7 +57,7 @@ def soft_visibility(method, context, size, n):
         shadows.append(run.shadow)
         seconds += run.seconds_build + run.seconds_mask
     start = time.perf_counter()
-    visibility = average_visibility(shadows, weights)
+    visibility = soft_light.averaged_visibility(scene, context.evaluated_depsgraph_get(), samples, shadows, size)
     return visibility, seconds + time.perf_counter() - start, "ok", ""
 
 

@@ -75,12 +75,8 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
         name = method.replace('_', ' ').lower()
         tail = f". Auto: {why}" if why else ""
         if soft:
-            from ..core.soft import average_visibility
-            depsgraph = context.evaluated_depsgraph_get()
-            size = scene_read.render_size(scene)
-            weights = soft_light.sample_weights(soft_light.visible_shading(scene, depsgraph, size), samples,
-                                                (size[1], size[0]))
-            visibility = average_visibility(shadows, weights)
+            visibility = soft_light.averaged_visibility(scene, context.evaluated_depsgraph_get(), samples, shadows,
+                                                        scene_read.render_size(scene))
             write_mask_image(visibility)
             self.report({'INFO'}, f"{MASK_IMAGE}: visibility from {len(samples)} light samples ({name}); "
                                   f"{int((visibility < 1).sum())} of {visibility.size} pixels not fully lit, "
