@@ -2,9 +2,8 @@
 import html
 import os
 
+from .charts import figure
 from .report import row_label
-
-os.environ.setdefault("MPLBACKEND", "Agg")
 
 #: Rows that are Blender's own engines (anchors), not Umbra's methods.
 ANCHOR_METHODS = ("cycles", "workbench", "eevee", "cycles_bake")
@@ -87,58 +86,46 @@ def format_summary(rows):
 
 
 def _scene_chart(path, res):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     ok = [r for r in res["methods"] if r["status"] == "ok"]
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    colours = {}
-    for r in ok:
-        colour = colours.setdefault(r["method"], f"C{len(colours) % 10}")
-        anchor = r["method"] in ANCHOR_METHODS
-        ax.scatter([_seconds(r)], [max(1 - r["iou"], 1e-5)], color=colour, s=90 if anchor else 40,
-                   marker="*" if anchor else "o", edgecolors="black" if anchor else "none",
-                   label=r["method"] if r["method"] not in ax.get_legend_handles_labels()[1] else None)
-        if r["method"] in ("cycles", "cycles_bake", "shadow_map"):
-            ax.annotate(row_label(r).split(" ", 1)[-1], (_seconds(r), max(1 - r["iou"], 1e-5)), fontsize=6,
-                        xytext=(3, 3), textcoords="offset points")
-    front = pareto_front([(_seconds(r), max(1 - r["iou"], 1e-5), row_label(r))
-                          for r in ok if r["method"] not in ANCHOR_METHODS])
-    if front:
-        ax.step([p[0] for p in front], [p[1] for p in front], where="post", color="black", lw=1,
-                label="Umbra's Pareto front")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("seconds (log; engines: one render)")
-    ax.set_ylabel("error = 1 - IoU against the reference (log; 0 drawn at 1e-5)")
-    ax.set_title(f"{res['scene']}: speed against accuracy (stars: Blender's engines)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    with figure(path, (7, 4.5)) as (fig, ax):
+        colours = {}
+        for r in ok:
+            colour = colours.setdefault(r["method"], f"C{len(colours) % 10}")
+            anchor = r["method"] in ANCHOR_METHODS
+            ax.scatter([_seconds(r)], [max(1 - r["iou"], 1e-5)], color=colour, s=90 if anchor else 40,
+                       marker="*" if anchor else "o", edgecolors="black" if anchor else "none",
+                       label=r["method"] if r["method"] not in ax.get_legend_handles_labels()[1] else None)
+            if r["method"] in ("cycles", "cycles_bake", "shadow_map"):
+                ax.annotate(row_label(r).split(" ", 1)[-1], (_seconds(r), max(1 - r["iou"], 1e-5)), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
+        front = pareto_front([(_seconds(r), max(1 - r["iou"], 1e-5), row_label(r))
+                              for r in ok if r["method"] not in ANCHOR_METHODS])
+        if front:
+            ax.step([p[0] for p in front], [p[1] for p in front], where="post", color="black", lw=1,
+                    label="Umbra's Pareto front")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("seconds (log; engines: one render)")
+        ax.set_ylabel("error = 1 - IoU against the reference (log; 0 drawn at 1e-5)")
+        ax.set_title(f"{res['scene']}: speed against accuracy (stars: Blender's engines)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
 
 
 def _growth_chart(path, growth, axis, xlabel):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), dpi=110)
-    methods = sorted({r["method"] for r in growth[axis]})
-    for k, method in enumerate(methods):
-        pts = sorted((r["x"], r["seconds"]) for r in growth[axis] if r["method"] == method)
-        slope = growth.get("slopes", {}).get(axis, {}).get(method)
-        label = f"{method} (slope {slope:.2f})" if slope is not None else method
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", color=f"C{k}", label=label)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("seconds (build + mask; Cycles: one render)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    with figure(path, (6.5, 4.5)) as (fig, ax):
+        methods = sorted({r["method"] for r in growth[axis]})
+        for k, method in enumerate(methods):
+            pts = sorted((r["x"], r["seconds"]) for r in growth[axis] if r["method"] == method)
+            slope = growth.get("slopes", {}).get(axis, {}).get(method)
+            label = f"{method} (slope {slope:.2f})" if slope is not None else method
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", color=f"C{k}", label=label)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("seconds (build + mask; Cycles: one render)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
 
 
 def write_charts(out, atlas_doc):

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from . import images, scenes
+from .charts import figure
 from .methods import METHODS
 
 SOFT_METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline")
@@ -141,26 +142,20 @@ def format_table(result):
 
 
 def _charts(out_dir, result):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     methods = list(dict.fromkeys(r["method"] for r in result["rows"]))
     for x_key, path, xlabel in (("samples", "error_vs_samples.png", "light samples (Cycles: samples per pixel)"),
                                 ("seconds", "error_vs_seconds.png", "seconds")):
-        fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-        for k, method in enumerate(methods):
-            pts = [(r[x_key], r["mae"]) for r in result["rows"] if r["method"] == method and r["mae"] is not None]
-            ax.plot([p[0] for p in pts], [max(p[1], 1e-5) for p in pts], marker="*" if method == "cycles" else "o",
-                    color=f"C{k}", label=method)
-        ax.axhline(max(result["reference"]["noise_mae"], 1e-5), color="grey", ls="--", lw=0.8,
-                   label="the reference's own noise")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("mean |visibility - reference|")
-        ax.set_title(f"{result['scene']}: soft shadows")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, path))
-        plt.close(fig)
+        with figure(os.path.join(out_dir, path)) as (fig, ax):
+            for k, method in enumerate(methods):
+                pts = [(r[x_key], r["mae"]) for r in result["rows"] if r["method"] == method and r["mae"] is not None]
+                ax.plot([p[0] for p in pts], [max(p[1], 1e-5) for p in pts], marker="*" if method == "cycles" else "o",
+                        color=f"C{k}", label=method)
+            ax.axhline(max(result["reference"]["noise_mae"], 1e-5), color="grey", ls="--", lw=0.8,
+                       label="the reference's own noise")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("mean |visibility - reference|")
+            ax.set_title(f"{result['scene']}: soft shadows")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)

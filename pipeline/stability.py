@@ -7,6 +7,7 @@ import os
 import numpy as np
 
 from . import scene_build as sb
+from .charts import figure
 
 METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "workbench")
 #: The accuracy bar of the breakdown table.
@@ -159,31 +160,25 @@ def format_breakdowns(table):
 
 
 def _chart(path, name, rows):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     sweep = SWEEPS[name]
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    for k, method in enumerate(dict.fromkeys(r["method"] for r in rows)):
-        pts = [(r["value"], 1 - r["iou"] if r["iou"] is not None else np.nan) for r in rows if r["method"] == method]
-        ax.plot([p[0] for p in pts], [max(p[1], 1e-5) for p in pts], marker="o", color=f"C{k}", label=method)
-        failed = [r["value"] for r in rows if r["method"] == method and r["status"] != "ok"]
-        if failed:
-            ax.scatter(failed, [1.0] * len(failed), marker="x", color=f"C{k}", s=60)
-    ax.axhline(1 - IOU_BAR, color="grey", ls="--", lw=0.8, label=f"IoU {IOU_BAR}")
-    ax.set_yscale("log")
-    ax.set_xlabel(sweep["unit"])
-    ax.set_ylabel("1 - IoU (x: stopped with an error or unsupported)")
-    ax.set_title(name.replace("_", " "))
-    if name in ("map_resolution", "light_elevation", "point_light_near"):
-        ax.set_xscale("log")
-    elif name == "map_bias":
-        ax.set_xscale("symlog", linthresh=0.25)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    with figure(path) as (fig, ax):
+        for k, method in enumerate(dict.fromkeys(r["method"] for r in rows)):
+            pts = [(r["value"], 1 - r["iou"] if r["iou"] is not None else np.nan) for r in rows if r["method"] == method]
+            ax.plot([p[0] for p in pts], [max(p[1], 1e-5) for p in pts], marker="o", color=f"C{k}", label=method)
+            failed = [r["value"] for r in rows if r["method"] == method and r["status"] != "ok"]
+            if failed:
+                ax.scatter(failed, [1.0] * len(failed), marker="x", color=f"C{k}", s=60)
+        ax.axhline(1 - IOU_BAR, color="grey", ls="--", lw=0.8, label=f"IoU {IOU_BAR}")
+        ax.set_yscale("log")
+        ax.set_xlabel(sweep["unit"])
+        ax.set_ylabel("1 - IoU (x: stopped with an error or unsupported)")
+        ax.set_title(name.replace("_", " "))
+        if name in ("map_resolution", "light_elevation", "point_light_near"):
+            ax.set_xscale("log")
+        elif name == "map_bias":
+            ax.set_xscale("symlog", linthresh=0.25)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
 
 
 def stability(out_dir, names=None, size=(256, 256), log=print):

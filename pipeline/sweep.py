@@ -6,6 +6,8 @@ import time
 
 import numpy as np
 
+from .charts import figure
+
 RESOLUTIONS = (256, 512, 1024, 2048, 4096)
 BIASES = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
 KERNELS = (1, 3, 5)
@@ -75,10 +77,6 @@ def format_table(rows):
 
 
 def _charts(out_dir, result):
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     all_rows = result["rows"]
     slopes = sorted({r["slope_bias"] for r in all_rows})
     # Resolution and cost at the default slope bias; the bias chart with it off.
@@ -87,55 +85,46 @@ def _charts(out_dir, result):
     kernels = sorted({r["kernel"] for r in rows})
     best_bias = {k: _best(rows, "bias", k) for k in kernels}
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    for k in kernels:
-        pts = sorted((r["resolution"], 1 - r["iou"]) for r in rows if r["kernel"] == k and r["bias"] == best_bias[k])
-        ax.plot(*zip(*pts), marker="o", label=f"PCF {k}x{k}, bias {best_bias[k]:g}")
-    ax.set_xscale("log", base=2)
-    ax.set_xlabel("shadow map resolution (texels)")
-    ax.set_ylabel("error = 1 - IoU")
-    ax.set_title(f"{result['scene']}: error against resolution")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "error_vs_resolution.png"))
-    plt.close(fig)
+    with figure(os.path.join(out_dir, "error_vs_resolution.png")) as (fig, ax):
+        for k in kernels:
+            pts = sorted((r["resolution"], 1 - r["iou"]) for r in rows if r["kernel"] == k and r["bias"] == best_bias[k])
+            ax.plot(*zip(*pts), marker="o", label=f"PCF {k}x{k}, bias {best_bias[k]:g}")
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("shadow map resolution (texels)")
+        ax.set_ylabel("error = 1 - IoU")
+        ax.set_title(f"{result['scene']}: error against resolution")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
 
     res = max(r["resolution"] for r in rows if r["resolution"] <= 2048)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    for k in kernels:
-        sel = sorted((r for r in flat if r["kernel"] == k and r["resolution"] == res), key=lambda r: r["bias"])
-        b = [max(r["bias"], 0.1) for r in sel]
-        ax.plot(b, [r["false_shadow_px"] for r in sel], marker="o", label=f"false shadow (acne), PCF {k}")
-        ax.plot(b, [r["false_lit_px"] for r in sel], marker="s", linestyle="--", label=f"false lit (peter panning), PCF {k}")
-    ax.set_xscale("log")
-    ax.set_yscale("symlog")
-    ax.set_ylim(bottom=0)
-    ax.set_xlabel("constant bias (texels; 0 drawn at 0.1)")
-    ax.set_ylabel("wrong pixels")
-    ax.set_title(f"{result['scene']}: error against bias at {res} texels, slope bias {slopes[0]:g}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "error_vs_bias.png"))
-    plt.close(fig)
+    with figure(os.path.join(out_dir, "error_vs_bias.png")) as (fig, ax):
+        for k in kernels:
+            sel = sorted((r for r in flat if r["kernel"] == k and r["resolution"] == res), key=lambda r: r["bias"])
+            b = [max(r["bias"], 0.1) for r in sel]
+            ax.plot(b, [r["false_shadow_px"] for r in sel], marker="o", label=f"false shadow (acne), PCF {k}")
+            ax.plot(b, [r["false_lit_px"] for r in sel], marker="s", linestyle="--", label=f"false lit (peter panning), PCF {k}")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog")
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("constant bias (texels; 0 drawn at 0.1)")
+        ax.set_ylabel("wrong pixels")
+        ax.set_title(f"{result['scene']}: error against bias at {res} texels, slope bias {slopes[0]:g}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    for k in kernels:
-        sel = [r for r in all_rows if r["kernel"] == k]
-        ax.scatter([r["seconds_pass1"] + r["seconds_pass2"] for r in sel], [1 - r["iou"] for r in sel], s=12,
-                   label=f"PCF {k}x{k}")
-    ax.axvline(result["reference_seconds"], color="black", linestyle=":", label="Cycles reference")
-    ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=1e-3)
-    ax.set_xlabel("seconds (pass 1 + pass 2)")
-    ax.set_ylabel("error = 1 - IoU")
-    ax.set_title(f"{result['scene']}: seconds against error")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "seconds_vs_error.png"))
-    plt.close(fig)
+    with figure(os.path.join(out_dir, "seconds_vs_error.png")) as (fig, ax):
+        for k in kernels:
+            sel = [r for r in all_rows if r["kernel"] == k]
+            ax.scatter([r["seconds_pass1"] + r["seconds_pass2"] for r in sel], [1 - r["iou"] for r in sel], s=12,
+                       label=f"PCF {k}x{k}")
+        ax.axvline(result["reference_seconds"], color="black", linestyle=":", label="Cycles reference")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_xlabel("seconds (pass 1 + pass 2)")
+        ax.set_ylabel("error = 1 - IoU")
+        ax.set_title(f"{result['scene']}: seconds against error")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
 
 
 def _best(rows, key, kernel):

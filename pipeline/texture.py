@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 
+from .charts import figure
+
 #: UV errors are given in texels of a texture this size.
 TEXELS = 1024
 
@@ -265,24 +267,17 @@ def format_table(rows):
 
 
 def _charts(out_dir, result):
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     levels = result["levels"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
-    for o_map in sorted({r["o_map"] for r in levels}):
-        sel = [r for r in levels if r["o_map"] == o_map]
-        axes[0].plot([r["corners"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
-        axes[1].plot([r["bake_seconds"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
-    for ax, label in ((axes[0], "mesh corners (UV sphere, finer to the right)"), (axes[1], "bake seconds")):
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(label)
-        ax.set_ylabel(f"mean UV error (texels of {TEXELS}^2)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{result['scene']}: SPHERE mapping, baked against exact")
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "error_vs_subdivision.png"))
-    plt.close(fig)
+    with figure(os.path.join(out_dir, "error_vs_subdivision.png"), (10, 4), ncols=2) as (fig, axes):
+        for o_map in sorted({r["o_map"] for r in levels}):
+            sel = [r for r in levels if r["o_map"] == o_map]
+            axes[0].plot([r["corners"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
+            axes[1].plot([r["bake_seconds"] for r in sel], [max(r["mean_texels"], 1e-3) for r in sel], marker="o", label=o_map)
+        for ax, label in ((axes[0], "mesh corners (UV sphere, finer to the right)"), (axes[1], "bake seconds")):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(label)
+            ax.set_ylabel(f"mean UV error (texels of {TEXELS}^2)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"{result['scene']}: SPHERE mapping, baked against exact")
