@@ -2,6 +2,10 @@
 per-caster loop with progress whose errors name the caster."""
 
 
+#: What every operator that needs a light says when the scene has none.
+NO_LIGHT = "The scene has no light: add a sun, spot or point light"
+
+
 class InputsPollMixin:
     """Operators whose ``problem(context)`` returns a sentence for the user when their
     inputs are missing, "" otherwise; the poll shows it as the button's tooltip."""

@@ -1,7 +1,7 @@
 """``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
 import bpy
 
-from .common import InputsPollMixin, per_caster
+from .common import NO_LIGHT, InputsPollMixin, per_caster
 
 SHADOW_COLLECTION = "Umbra Shadows"
 SHADOW_KIND = "ground_shadow"
@@ -18,7 +18,7 @@ def ground_inputs(context):
     scene = context.scene
     light = scene_read.chosen_light(scene)
     if light is None:
-        return None, None, [], "The scene has no light: add a sun or a point light"
+        return None, None, [], NO_LIGHT
     depsgraph = context.evaluated_depsgraph_get()
     ground = scene_read.chosen_ground(scene, depsgraph)
     if ground is None:

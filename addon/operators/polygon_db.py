@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from .common import InputsPollMixin
+from .common import NO_LIGHT, InputsPollMixin
 
 DB_COLLECTION = "Umbra Polygon DB"
 DB_KIND = "POLYGON_DB"
@@ -208,7 +208,7 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
     def problem(cls, context):
         from .. import scene_read
         if scene_read.chosen_light(context.scene) is None:
-            return "The scene has no light: add a sun, spot or point light"
+            return NO_LIGHT
         if not _receivers(context):
             return "The scene has no meshes to receive shadows"
         return ""

@@ -1,7 +1,7 @@
 """``umbra.render_mask``: a method's shadow mask from the scene camera, as an image."""
 import bpy
 
-from .common import InputsPollMixin, camera_problem
+from .common import NO_LIGHT, InputsPollMixin, camera_problem
 
 METHODS = [
     ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
@@ -120,7 +120,7 @@ def choose(context):
     from ..core.auto import choose_method
     scene = context.scene
     if scene_read.chosen_light(scene) is None:
-        return None, "The scene has no light: add a sun, spot or point light", None
+        return None, NO_LIGHT, None
     views = max(1, sum(1 for o in scene.objects if o.type == 'CAMERA'))
     choice = choose_method(auto_facts.scene_facts(scene, context.evaluated_depsgraph_get(), views))
     return choice.method.upper(), choice.why, choice.params.get("resolution")

@@ -1,7 +1,7 @@
 """``umbra.scanline_render``: the scan-line renderer's shaded image, with its shadows."""
 import bpy
 
-from .common import InputsPollMixin, camera_problem
+from .common import NO_LIGHT, InputsPollMixin, camera_problem
 
 SCANLINE_IMAGE = "Umbra Scanline"
 
@@ -18,7 +18,7 @@ class UMBRA_OT_scanline_render(InputsPollMixin, bpy.types.Operator):
         from .. import scene_read
         problem = camera_problem(context.scene)
         if not problem and scene_read.chosen_light(context.scene) is None:
-            problem = "The scene has no light: add a sun, spot or point light"
+            problem = NO_LIGHT
         return problem
 
     def execute(self, context):

@@ -1,7 +1,7 @@
 """``umbra.shadow_map``: pass 1, the scene's depth from the light, as an image."""
 import bpy
 
-from .common import InputsPollMixin
+from .common import NO_LIGHT, InputsPollMixin
 
 
 def map_inputs(context):
@@ -10,7 +10,7 @@ def map_inputs(context):
     scene = context.scene
     light = scene_read.chosen_light(scene)
     if light is None:
-        return None, "The scene has no light: add a sun, spot or point light"
+        return None, NO_LIGHT
     if not scene_read.render_meshes(scene, context.view_layer):
         return light, "No mesh for the light to see: add meshes"
     return light, ""

@@ -1,7 +1,7 @@
 """``umbra.shadow_volume``: one closed shadow-volume mesh per caster."""
 import bpy
 
-from .common import InputsPollMixin, per_caster
+from .common import NO_LIGHT, InputsPollMixin, per_caster
 
 VOLUME_COLLECTION = "Umbra Volumes"
 VOLUME_KIND = "shadow_volume"
@@ -13,7 +13,7 @@ def volume_inputs(context):
     scene = context.scene
     light = scene_read.chosen_light(scene)
     if light is None:
-        return None, [], "The scene has no light: add a sun or a point light"
+        return None, [], NO_LIGHT
     selected = [o for o in getattr(context, "selected_objects", []) or []
                 if o.type in scene_read.GEOMETRY_TYPES and not scene_read.is_umbra_output(o)]
     # Every rendered mesh can hide the light from another, receivers included.
