@@ -10,6 +10,16 @@ PENUMBRA_COLLECTION = "Umbra Penumbra"
 PENUMBRA_KIND = "ground_penumbra"
 
 
+def penumbra_inputs(context):
+    """``(light, ground, casters, problem)``: the ground-plane method's inputs, and a
+    sentence for the user when they are missing or the light has no size."""
+    from ..soft_light import light_size
+    light, ground, casters, problem = ground_inputs(context)
+    if not problem and light_size(light) <= 0:
+        problem = "The light has no size: give the sun an angle or the lamp a radius"
+    return light, ground, casters, problem
+
+
 class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
     """Build each caster's umbra and penumbra on the ground from samples of the light's
     size (a sun's angle, a lamp's radius)"""
@@ -20,13 +30,7 @@ class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
 
     @staticmethod
     def problem(context):
-        from ..soft_light import light_size
-        light, _, _, problem = ground_inputs(context)
-        if problem:
-            return problem
-        if light_size(light) <= 0:
-            return "The light has no size: give the sun an angle or the lamp a radius"
-        return ""
+        return penumbra_inputs(context)[3]
 
     def execute(self, context):
         import numpy as np
@@ -36,12 +40,11 @@ class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
         from ..core.ground_shadow import PolygonMesh, ground_shadow
         from ..core.polygon2d import convex_hull
         from ..core.soft import umbra_and_penumbra
-        problem = self.problem(context)
+        light_obj, ground, casters, problem = penumbra_inputs(context)
         if problem:
             self.report({'ERROR'}, problem)
             return {'CANCELLED'}
         settings = context.scene.umbra
-        light_obj, ground, casters, _ = ground_inputs(context)
         depsgraph = context.evaluated_depsgraph_get()
         samples = soft_light.sample_lights(context.scene, depsgraph, light_obj, max(2, settings.soft_samples))
         plane, ground_points = scene_read.ground_plane(ground, depsgraph)
