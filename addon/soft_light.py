@@ -62,26 +62,18 @@ def visible_shading(scene, depsgraph, size=None):
     """What the camera sees at each pixel, for weighting soft-shadow samples: world
     ``points`` ``(h * w, 3)``, unit shading ``normals`` ``(h * w, 3)`` (smooth faces'
     corner normals blended, as Cycles shades them) and ``covered`` ``(h * w,) bool``."""
-    from .core.fragment_mesh import barycentric
-    from .core.raster import rasterize, to_clip
-    from .masks import _unproject
-    size = size or scene_read.render_size(scene)
+    from .camera_view import visible_surface
     meshes = scene_read.render_meshes(scene)
-    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
-    matrix = scene_read.camera_matrix(scene, depsgraph, size)
-    raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
-    covered = raster.covered.reshape(-1)
+    seen = visible_surface(scene, depsgraph, meshes, size)
+    covered = seen.covered
     points = np.zeros((len(covered), 3))
     normals = np.zeros((len(covered), 3))
     if not covered.any():
         return points, normals, covered
-    face = raster.face.reshape(-1)[covered]
-    pts = _unproject(matrix, raster.depth, size)[covered]
-    corner = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(owners == i)))
+    corner = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(seen.owners == i)))
                              for i, o in enumerate(meshes)])
-    w = barycentric(pts, vertices[faces[face]])
-    n = np.einsum("pj,pjk->pk", w, corner[face])
-    points[covered] = pts
+    n = np.einsum("pj,pjk->pk", seen.weights, corner[seen.face])
+    points[covered] = seen.points
     normals[covered] = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     return points, normals, covered
 

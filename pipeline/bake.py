@@ -123,17 +123,10 @@ def bake_mask(scene, depsgraph, textures, uvs, size):
     """``(h, w) bool``: each camera pixel's surface point looked up (nearest texel) in the
     baked texture of its object; pixels on surfaces without a bake count as lit."""
     from addon import scene_read
-    from addon.camera_view import camera_raster
-    from addon.core.fragment_mesh import barycentric
-    from addon.masks import _unproject
+    from addon.camera_view import visible_surface
     objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH']
-    raster, owner = camera_raster(scene, depsgraph, objects, size)
-    vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
-    matrix = scene_read.camera_matrix(scene, depsgraph, size)
-    covered = raster.covered.reshape(-1)
-    face = raster.face.reshape(-1)[covered]
-    points = _unproject(matrix, raster.depth, size)[covered]
-    weights = barycentric(points, vertices[faces[face]])
+    seen = visible_surface(scene, depsgraph, objects, size)
+    covered, face, owners, weights = seen.covered, seen.face, seen.owners, seen.weights
     layout = np.concatenate([uvs.get(o.name, np.full((np.sum(owners == i), 3, 2), np.nan))
                              for i, o in enumerate(objects)])
     uv = np.einsum("pj,pjk->pk", weights, layout[face])
