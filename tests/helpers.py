@@ -4,6 +4,21 @@ import numpy as np
 from pipeline.scene_build import uv_sphere_arrays  # noqa: F401  (pure numpy, no bpy)
 
 
+#: A 12 x 12 ground square at z = 0, two triangles.
+GROUND_V = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
+GROUND_F = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def on_ground(*parts):
+    """``(vertices, faces)`` of the ground square and each ``(vertices, faces)`` part."""
+    vs, fs, n = [GROUND_V], [GROUND_F], len(GROUND_V)
+    for v, f in parts:
+        vs.append(v)
+        fs.append(f + n)
+        n += len(v)
+    return np.vstack(vs), np.vstack(fs)
+
+
 def cube_arrays(size=1.0, centre=(0, 0, 0)):
     """A closed, outward-facing cube: ``(vertices (8, 3), faces (12, 3))``."""
     h = size / 2.0

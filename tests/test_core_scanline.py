@@ -8,21 +8,10 @@ from addon.core.geometry import Light
 from addon.core.raster import rasterize, to_clip
 from addon.core.scanline import scanline_render
 from addon.core.shadow_volume import count_volumes, scene_reach, shadow_volume
-from tests.helpers import cube_arrays, uv_sphere_arrays
+from tests.helpers import GROUND_F, GROUND_V, cube_arrays, on_ground, uv_sphere_arrays
 from tests.volume_helpers import look_at, sphere_hit, unproject
 
 SIZE = 80
-GROUND_V = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
-GROUND_F = np.array([[0, 1, 2], [0, 2, 3]])
-
-
-def _scene(*parts):
-    vs, fs, n = [GROUND_V], [GROUND_F], len(GROUND_V)
-    for v, f in parts:
-        vs.append(v)
-        fs.append(f + n)
-        n += len(v)
-    return np.vstack(vs), np.vstack(fs)
 
 
 def _render(v, f, light, eye=(5, -6, 5), target=(0, 0, 0.5), size=SIZE):
@@ -32,7 +21,7 @@ def _render(v, f, light, eye=(5, -6, 5), target=(0, 0, 0.5), size=SIZE):
 
 @pytest.mark.parametrize("light", [Light.sun((0.5, 0.2, 1.0)), Light.point((1.0, 0.5, 5.0))], ids=["sun", "point"])
 def test_visibility_is_the_z_buffers_and_shadows_the_analytic_ones(light):
-    v, f = _scene(uv_sphere_arrays(48, 24, 1.0, (0, 0, 1.5)))
+    v, f = on_ground(uv_sphere_arrays(48, 24, 1.0, (0, 0, 1.5)))
     matrix, img = _render(v, f, light)
     raster = rasterize(to_clip(matrix, v), f, SIZE, SIZE)
     np.testing.assert_array_equal(img.face, raster.face)
@@ -52,7 +41,7 @@ def test_visibility_is_the_z_buffers_and_shadows_the_analytic_ones(light):
 
 def test_same_mask_as_shadow_volumes():
     light = Light.point((0.5, -0.5, 6.0))
-    v, f = _scene(cube_arrays(1.0, (0.5, 0.2, 1.2)), uv_sphere_arrays(24, 12, 0.6, (-1.0, 0.5, 1.0)))
+    v, f = on_ground(cube_arrays(1.0, (0.5, 0.2, 1.2)), uv_sphere_arrays(24, 12, 0.6, (-1.0, 0.5, 1.0)))
     matrix, img = _render(v, f, light)
     raster = rasterize(to_clip(matrix, v), f, SIZE, SIZE)
     volumes = [shadow_volume(pv, pf, light, reach=scene_reach(light, v))
@@ -66,7 +55,7 @@ def test_edge_on_polygon_horizontal_edges_and_edges_on_pixel_centres():
     # A quad seen exactly edge-on (zero-height spans), and an axis-aligned square whose
     # edges run along pixel centres in an orthographic view.
     edge_on = (np.array([[-1, 0, 1], [1, 0, 1], [1, 0, 2], [-1, 0, 2]], float), np.array([[0, 1, 2], [0, 2, 3]]))
-    v, f = _scene(edge_on)
+    v, f = on_ground(edge_on)
     light = Light.sun((0.0, 0.0, 1.0))
     ortho = np.eye(4)
     ortho[0, 0] = ortho[1, 1] = 1 / 4.0
@@ -83,7 +72,7 @@ def test_polygon_exactly_behind_the_light_and_interpenetrating_polygons():
     behind = (np.array([[0.0, -0.2, 7.0], [0.2, 0.2, 7.0], [-0.2, 0.2, 7.0]]), np.array([[0, 1, 2]]))
     a = (np.array([[-1, -1, 1.0], [1, -1, 1.0], [0, 1, 2.0]]), np.array([[0, 1, 2]]))
     b = (np.array([[-1, -1, 2.0], [1, -1, 2.0], [0, 1, 1.0]]), np.array([[0, 1, 2]]))
-    v, f = _scene(behind, a, b)
+    v, f = on_ground(behind, a, b)
     light = Light.point((0.0, 0.0, 5.0))
     matrix, img = _render(v, f, light)
     raster = rasterize(to_clip(matrix, v), f, SIZE, SIZE)

@@ -5,23 +5,12 @@ import pytest
 from addon.core.geometry import Light
 from addon.core.raster import rasterize, to_clip
 from addon.core.shadow_map import cube_views, lookup, render_map, spot_view, sun_view
-from tests.helpers import cube_arrays, uv_sphere_arrays
+from tests.helpers import GROUND_V, cube_arrays, on_ground, uv_sphere_arrays
 from tests.volume_helpers import look_at, sphere_hit, unproject
 
 SIZE = 96
-GROUND_V = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
-GROUND_F = np.array([[0, 1, 2], [0, 2, 3]])
 SUN = Light.sun((0.5, 0.2, 1.0))
 LAMP = Light.point((1.0, 0.5, 5.0))
-
-
-def _scene(*parts):
-    vs, fs, n = [GROUND_V], [GROUND_F], len(GROUND_V)
-    for v, f in parts:
-        vs.append(v)
-        fs.append(f + n)
-        n += len(v)
-    return np.vstack(vs), np.vstack(fs)
 
 
 def _shadow(views, v, f, light, eye=(5, -6, 5), target=(0, 0, 0.5), **params):
@@ -48,7 +37,7 @@ BALL = uv_sphere_arrays(64, 32, 1.0, (0, 0, 1.5))
 
 @pytest.mark.parametrize("light", [SUN, LAMP], ids=["sun", "point"])
 def test_default_parameters_match_the_analytic_shadow(light):
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     views = [sun_view(light, v, 1024)] if light.kind == "SUN" else cube_views(light, v, 1024)
     shadow, cam, points = _shadow(views, v, f, light)
     ground = cam.covered & (cam.face < 2)
@@ -58,7 +47,7 @@ def test_default_parameters_match_the_analytic_shadow(light):
 
 
 def test_no_bias_gives_acne_and_the_default_bias_removes_it():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     views = [sun_view(SUN, v, 1024)]
     shadow, cam, points = _shadow(views, v, f, SUN, bias=0.0, slope=0.0)
     lit_ground = cam.covered & (cam.face < 2) & ~_ball_truth(points, SUN)
@@ -71,7 +60,7 @@ def test_too_much_bias_detaches_the_shadow_from_its_caster():
     # A box on the ground, the sun low: the shadow starts at the box's foot.
     box = cube_arrays(1.0, (0, 0, 0.5))
     light = Light.sun((1.0, 0.0, 0.6))
-    v, f = _scene(box)
+    v, f = on_ground(box)
     views = [sun_view(light, v, 512)]
     eye, target = (-4, -4, 4), (-0.8, 0, 0)
     good, cam, points = _shadow(views, v, f, light, eye, target)
@@ -85,7 +74,7 @@ def test_too_much_bias_detaches_the_shadow_from_its_caster():
 
 
 def test_low_resolution_aliases_and_resolution_fixes_it():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     errors = []
     for res in (64, 256, 1024):
         shadow, cam, points = _shadow([sun_view(SUN, v, res)], v, f, SUN)
@@ -95,7 +84,7 @@ def test_low_resolution_aliases_and_resolution_fixes_it():
 
 
 def test_grazing_receiver_needs_the_slope_bias():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     light = Light.sun((1.0, 0.0, 0.12))  # about 7 degrees above the ground
     views = [sun_view(light, v, 1024)]
     flat, cam, points = _shadow(views, v, f, light, bias=1.0, slope=0.0)
@@ -105,7 +94,7 @@ def test_grazing_receiver_needs_the_slope_bias():
 
 
 def test_caster_outside_the_fitted_frustum_casts_nothing():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     overhead = Light.sun((0.0, 0.0, 1.0))
     # Fitted to the ground alone, the map's depth range starts just above the ground: the
     # ball is clipped out of pass 1 and its shadow is lost.
@@ -119,7 +108,7 @@ def test_caster_outside_the_fitted_frustum_casts_nothing():
 
 
 def test_near_plane_cutting_a_caster_loses_its_shadow():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     lamp = Light.point((0.0, 0.0, 3.2))  # 0.7 above the ball's top
     # The ball lies 0.7 to 2.7 from the lamp, the ground 3.2 below it: a near plane at 2.8
     # cuts the whole ball out of the map but keeps the ground.
@@ -134,7 +123,7 @@ def test_point_light_between_two_casters_uses_two_cube_faces():
     left = uv_sphere_arrays(32, 16, 0.6, (-2.0, 0, 1.5))
     right = uv_sphere_arrays(32, 16, 0.6, (2.0, 0, 1.5))
     lamp = Light.point((0.0, 0.0, 1.8))
-    v, f = _scene(left, right)
+    v, f = on_ground(left, right)
     shadow, cam, points = _shadow(cube_views(lamp, v, 512), v, f, lamp, eye=(0, -9, 7), target=(0, 0, 0))
     ground = cam.covered & (cam.face < 2)
     truth = (_ball_truth(points, lamp, (-2.0, 0, 1.5), 0.6) | _ball_truth(points, lamp, (2.0, 0, 1.5), 0.6))
@@ -144,7 +133,7 @@ def test_point_light_between_two_casters_uses_two_cube_faces():
 
 
 def test_spot_view_covers_its_cone():
-    v, f = _scene(BALL)
+    v, f = on_ground(BALL)
     spot = Light.point((0.5, -0.5, 6.0))
     view = spot_view(spot, (-0.05, 0.05, -1.0), np.radians(40), v, 1024)
     shadow, cam, points = _shadow([view], v, f, spot)
