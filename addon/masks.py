@@ -23,6 +23,7 @@ def ground_plane_mask(scene, depsgraph, size=None):
 
 def read_volume(obj, depsgraph):
     """The ``ShadowVolume`` an ``umbra.shadow_volume`` output object holds."""
+    from .core.geometry import Plane
     from .core.shadow_volume import ShadowVolume
     data = obj.data
     n = len(data.vertices)
@@ -33,9 +34,13 @@ def read_volume(obj, depsgraph):
     _, faces, _ = scene_read.mesh_triangles(data)
     homogeneous = np.column_stack([xyz.reshape(-1, 3), w]).astype(np.float64)
     matrix = scene_read.matrix_to_numpy(obj.matrix_world)
+    far = data.get("umbra_far_plane")
+    far = Plane(np.array(far[:3], dtype=np.float64), float(far[3])) if far is not None and len(far) == 4 else None
     if not np.allclose(matrix, np.eye(4)):
-        homogeneous = homogeneous @ matrix.T
-    return ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")), 0)
+        # A moved volume's far plane is not worked out again; it just goes unused.
+        homogeneous, far = homogeneous @ matrix.T, None
+    return ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")), 0,
+                        far)
 
 
 #: Above this many (pixel, triangle) pairs, the own-occlusion of terminator pixels falls
@@ -164,13 +169,13 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     band = amount > 0
     owner_of_pixel = owners[face_of_pixel]
     names = [mesh.name for mesh in meshes]
-    skip, own_hit, how = [], np.zeros(len(pix), dtype=bool), "ray"
-    for o in outputs:
+    # Each pixel shows one object, whose own volume (if any) is the one left out there.
+    skip = np.full(size[0] * size[1], -1, dtype=np.int64)
+    own_hit, how = np.zeros(len(pix), dtype=bool), "ray"
+    for v, o in enumerate(outputs):
         index = names.index(o["umbra_source"]) if o.get("umbra_source") in names else -1
-        mask = np.zeros(size[0] * size[1], dtype=bool)
         sel = np.flatnonzero(band & (owner_of_pixel == index))
-        mask[pix[sel]] = True
-        skip.append(mask)
+        skip[pix[sel]] = v
         if len(sel) == 0:
             continue
         if index not in coarse:

@@ -172,3 +172,53 @@ def test_a_suns_reach_per_caster_is_just_past_the_scene():
     # Its highest point (the one nearest the light) must reach the ground, and a hair more.
     assert 2.5 < reach < 2.5 + 0.2
     assert scene_reach(light, scene) > reach  # the whole scene's width without the caster
+
+
+@pytest.mark.parametrize("light", LIGHTS + [Light.sun((0.9, 0.1, 0.35))], ids=["sun", "point", "low_sun"])
+def test_a_volume_cut_off_at_the_ground_counts_as_the_full_one(light):
+    from addon.core.shadow_volume import far_cap_hidden, far_plane
+    # A torus-like ring of boxes and a ball over a ground, with a wall the shadows reach.
+    wall_v = np.array([[-8, 6, 0], [8, 6, 0], [8, 6, 6], [-8, 6, 6]], float)
+    sv, sf = uv_sphere_arrays(24, 12, 1.0, (0.5, 0.3, 1.6))
+    cv, cf = cube_arrays(1.2, (-1.5, 1.0, 2.4))
+    v = np.vstack([GROUND_V, wall_v, sv, cv])
+    f = np.vstack([GROUND_F, GROUND_F + 4, sf + 8, cf + 8 + len(sv)])
+    scene_points = np.vstack([GROUND_V, wall_v, sv, cv])
+    plain, cut = [], []
+    for cv_, cf_ in ((sv, sf), (cv, cf)):
+        reach = scene_reach(light, scene_points, cv_)
+        plane = far_plane(light, scene_points, cv_, reach=reach)
+        assert plane is not None
+        # The whole scene is on the plane's light side, and the cut volume is shorter.
+        assert np.all(plane.heights(scene_points) > 0)
+        plain.append(shadow_volume(cv_, cf_, light, reach=reach))
+        cut.append(shadow_volume(cv_, cf_, light, reach=reach, far=plane))
+        assert cut[-1].far_plane is plane and is_closed(cut[-1].faces, len(cut[-1].vertices))
+        assert np.allclose(plane.heights(cut[-1].vertices[len(cut[-1].vertices) // 2:, :3]), 0.0, atol=1e-9)
+    for eye in ((5, -9, 6), (-7, -3, 2.5)):
+        matrix = look_at(eye, (0, 1, 0.8))
+        assert all(far_cap_hidden(vol, matrix) for vol in cut)
+        raster = rasterize(to_clip(matrix, v), f, SIZE, SIZE)
+        full, _ = count_volumes(plain, matrix, raster.depth, SIZE, SIZE)
+        short, _ = count_volumes(cut, matrix, raster.depth, SIZE, SIZE)
+        assert (full > 0).sum() > 50
+        assert np.array_equal(full > 0, short > 0)
+
+
+def test_the_far_cap_is_counted_where_the_camera_is_beyond_the_cut():
+    from addon.core.geometry import Plane
+    from addon.core.shadow_volume import far_cap_hidden, far_plane
+    light = LIGHTS[0]
+    cv, cf = cube_arrays(1.0, (0, 0, 2))
+    plane = far_plane(light, np.vstack([GROUND_V, cv]), cv)
+    vol = shadow_volume(cv, cf, light, reach=10.0, far=plane)
+    assert not far_cap_hidden(vol, look_at((1, -2, -3), (0, 0, 2)))  # a camera under the ground
+    assert far_cap_hidden(vol, look_at((1, -6, 3), (0, 0, 1)))
+    # A point light among the casters' vertices, every way: no plane is met by every ray.
+    around = Light.point((0.0, 0.0, 2.0))
+    assert far_plane(around, np.vstack([GROUND_V, cv]), cv) is None
+    # Given a plane, every far point lies on it.
+    flat = Plane(np.array([0.0, 0.0, 1.0]), -0.5)
+    vol = shadow_volume(cv, cf, Light.point((0.3, 0.2, 6.0)), reach=10.0, far=flat)
+    far = vol.vertices[len(vol.vertices) // 2:]
+    assert np.allclose(flat.heights(far[:, :3] / far[:, 3:]), 0.0)

@@ -231,24 +231,29 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
 
 def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from=None):
     """The covered pixel centres of triangles ``t``, row by row (see the fill rule above)."""
-    tt = np.repeat(t, rows[t])
-    first = np.repeat(np.cumsum(rows[t]) - rows[t], rows[t])
+    # Each triangle's corners from the top down: every row it covers crosses its long
+    # edge (top to bottom) once and one of its two short edges once.
+    order = np.argsort(sy[:, t], axis=0, kind="stable")
+    yt, ym, yb = (sy[order[k], t] for k in range(3))
+    xt, xm, xb_ = (sx[order[k], t] for k in range(3))
+    count = rows[t]
+    local = np.repeat(np.arange(len(t)), count)
+    first = np.repeat(np.cumsum(count) - count, count)
+    tt = t[local]
     y = (row0[tt] + np.arange(len(tt)) - first).astype(np.float64)
-    xa = np.full(len(tt), np.inf)
-    xb = np.full(len(tt), -np.inf)
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        yi, yj = sy[i, tt], sy[j, tt]
-        xi, xj = sx[i, tt], sx[j, tt]
-        # Walk every edge from its upper end, so the two triangles that share it compute
-        # the same crossing, bit for bit.
-        down = yi <= yj
-        ya, yb = np.where(down, yi, yj), np.where(down, yj, yi)
-        xs, xe = np.where(down, xi, xj), np.where(down, xj, xi)
-        crosses = (ya <= y) & (y < yb)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = xs + (y - ya) * (xe - xs) / (yb - ya)
-        xa = np.where(crosses, np.minimum(xa, x), xa)
-        xb = np.where(crosses, np.maximum(xb, x), xb)
+    # Every edge is walked from its upper end, so the two triangles that share it work
+    # out the same crossing, bit for bit.  A level short edge gives inf or nan here, and
+    # is never the one a row takes.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_long = (xb_ - xt) / (yb - yt)
+        k_top = (xm - xt) / (ym - yt)
+        k_bot = (xb_ - xm) / (yb - ym)
+        x_long = xt[local] + (y - yt[local]) * k_long[local]
+        upper = y < ym[local]
+        x_short = np.where(upper, xt[local] + (y - yt[local]) * k_top[local],
+                           xm[local] + (y - ym[local]) * k_bot[local])
+    xa = np.minimum(x_long, x_short)
+    xb = np.maximum(x_long, x_short)
     c0 = np.maximum(np.ceil(xa), 0)
     c1 = np.minimum(np.ceil(xb) - 1, width - 1)
     n = np.where(np.isfinite(c0) & np.isfinite(c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)

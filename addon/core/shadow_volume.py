@@ -2,11 +2,12 @@
 closed, outward-facing mesh, and the +1/-1 count that tells which camera pixels lie in it.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
 from .errors import DegenerateInputError
-from .geometry import Light, check_mesh, scene_scale
+from .geometry import Light, Plane, check_mesh, scene_scale
 from .raster import fragment_batches
 from .silhouette import boundary_edges, facing_sign, is_closed
 from .tolerance import TOL, Tolerance
@@ -22,6 +23,8 @@ class ShadowVolume:
     (as many), then the sides.  ``path`` is ``'silhouette'`` for a closed caster (its
     light-facing faces and their silhouette) or ``'open'`` (an open or non-manifold caster:
     both sides of every face block light, and border edges are silhouettes of their own).
+    ``far_plane``, when set, is the plane the far cap lies on; the scene is on its normal's
+    side (see :func:`far_plane`).
     """
 
     vertices: np.ndarray
@@ -29,6 +32,7 @@ class ShadowVolume:
     n_cap: int
     path: str
     silhouette_edges: int
+    far_plane: Optional[Plane] = None
 
     @property
     def empty(self):
@@ -59,8 +63,80 @@ def scene_reach(light: Light, points, caster=None):
     return 1.1 * float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) + 0.1 * size + 1e-9
 
 
+#: A cut-off plane is only taken when the light meets it at no less than this cosine,
+#: so that no extrusion runs out nearly parallel to it.
+_FAR_PLANE_COS = 0.1
+
+
+def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Tolerance = TOL):
+    """The plane a caster's volume can stop at: every one of ``points`` on its light side
+    (a margin of 1% of the scene's size), and the caster's shortest total extrusion to it.
+
+    A volume cut off by such a plane holds every scene point its infinite volume holds,
+    so the count is the same, but its sides stop at the ground under the caster instead
+    of running on to the far end of the scene: far fewer fragments to count.  Candidate
+    normals are the world axes, the light's direction (a sun) and ``normals`` (for
+    example a tilted ground's).
+
+    Parameters
+    ----------
+    light : Light
+    points : (n, 3) float64
+        The scene (bounding-box corners do).
+    caster : (k, 3) float64
+        The caster's vertices.
+    normals : (j, 3) float64, optional
+        More candidate normals, either sign.
+    reach : float, optional
+        The plain extrusion (:func:`scene_reach`) to beat: with it, None is returned
+        when no plane gives a shorter total.
+
+    Returns
+    -------
+    Plane or None
+        Its normal points to the light's side.  None when no candidate has the caster's
+        every extrusion meet the plane ahead of it (a point light among the casters).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
+    if not len(points) or not len(caster):
+        return None
+    margin = 0.01 * scene_scale(np.vstack([points, caster]))
+    axes = np.vstack([np.eye(3), -np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)])
+    if light.kind == "SUN":
+        axes = np.vstack([axes, -light.vector])
+    lengths = np.linalg.norm(axes, axis=1)
+    axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
+    axes = np.vstack([axes, -axes])
+    best, best_cost = None, np.inf
+    if reach is not None:
+        if light.kind == "SUN":
+            best_cost = reach * len(caster)
+        else:
+            dist = np.linalg.norm(caster - light.vector, axis=1)
+            best_cost = float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
+    for away in axes:
+        # ``away`` points from the light's side to the plane's far side.
+        level = float(np.max(points @ away)) + margin
+        if light.kind == "SUN":
+            along = float(-light.vector @ away)
+            if along < _FAR_PLANE_COS:
+                continue
+            cost = float(np.sum(level - caster @ away)) / along
+        else:
+            ray = caster - light.vector
+            dist = np.linalg.norm(ray, axis=1)
+            along = ray @ away
+            if float(light.vector @ away) >= level or np.any(along < _FAR_PLANE_COS * dist) or np.any(dist <= tol.zero):
+                continue
+            cost = float(np.sum((level - caster @ away) / along * dist))
+        if cost < best_cost:
+            best, best_cost = Plane(-away, -level), cost
+    return best
+
+
 def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_edges=None,
-                  tol: Tolerance = TOL):
+                  far: Optional[Plane] = None, tol: Tolerance = TOL):
     """Build the shadow volume of one caster.
 
     Parameters
@@ -77,6 +153,9 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
         Extrude to infinity in homogeneous coordinates instead (w = 0).
     face_edges : (m, 3) int64, optional
         Edge ids of the faces' sides (see :func:`addon.core.silhouette.boundary_edges`).
+    far : Plane, optional
+        Stop the (finite) volume at this plane instead of at ``reach``: every caster
+        vertex is extruded until it meets it (see :func:`far_plane`).
 
     Returns
     -------
@@ -111,7 +190,8 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
     used[caps.reshape(-1)] = True
     index = np.cumsum(used) - 1
     near = vertices[used]
-    far = _extrude(near, light, reach, infinite)
+    cut = far if far is not None and not infinite else None
+    far = _extrude(near, light, reach, infinite) if cut is None else _extrude_to(near, light, cut)
     k = len(near)
     homogeneous = np.concatenate([np.column_stack([near, np.ones(k)]), far])
     caps = index[caps]
@@ -125,7 +205,7 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
         np.column_stack([b, a, a + k]),
         np.column_stack([b, a + k, b + k]),
     ])
-    return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim))
+    return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim), cut)
 
 
 def shadows_nothing(vertices, light: Light, others, tol: Tolerance = TOL):
@@ -171,6 +251,33 @@ def _extrude(points, light, reach, infinite):
     return np.column_stack([light.vector + direction * scale, np.ones(len(points))])
 
 
+def _extrude_to(points, light, plane: Plane):
+    """``points`` moved away from the light until they meet ``plane``, homogeneous ``(k, 4)``."""
+    heights = plane.heights(points)
+    ray = -np.broadcast_to(light.vector, points.shape) if light.kind == "SUN" else points - light.vector
+    # far_plane keeps the light at a real angle to the plane, so this never divides by ~0.
+    t = np.maximum(heights, 0.0) / np.maximum(-(ray @ plane.normal), 1e-300)
+    return np.column_stack([points + ray * t[:, None], np.ones(len(points))])
+
+
+def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
+    """True when the camera sees no point of the volume's far cap in front of a scene
+    point: the cap lies on its far plane, and the near plane of the view (where every
+    camera ray segment starts) is on the scene's side of it, so no segment from there to
+    a scene point reaches the plane.  z-pass can then leave the far cap out."""
+    if volume.far_plane is None:
+        return False
+    corners = np.array([[x, y, -1.0, 1.0] for x in (-1, 1) for y in (-1, 1)])
+    try:
+        world = corners @ np.linalg.inv(np.asarray(camera_matrix, dtype=np.float64)).T
+    except np.linalg.LinAlgError:
+        return False
+    if np.any(np.abs(world[:, 3]) <= tol.zero):
+        return False
+    heights = volume.far_plane.heights(world[:, :3] / world[:, 3:])
+    return bool(np.all(heights > 0))
+
+
 def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
     """True when z-pass could miscount: some of the volume lies at or behind the camera's
     near plane (the camera may be inside it, or the near plane cuts it).
@@ -180,6 +287,11 @@ def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
     """
     clip = volume.vertices @ np.asarray(camera_matrix, dtype=np.float64).T
     return bool(np.any(clip[:, 2] + clip[:, 3] <= tol.zero))
+
+
+#: How count_volumes counts a face: z-pass in front of the point, z-fail behind it, or
+#: a z-fail near cap wherever it is.
+_ZPASS, _ZFAIL, _NEAR_CAP = 0, 1, 2
 
 
 def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", skip=None,
@@ -199,8 +311,10 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         counts those behind the point the other way round, which needs closed volumes
         but not the eye to be outside them.  'auto' takes z-pass for each volume that
         lies wholly in front of the near plane and z-fail for the others.
-    skip : list of (h, w) bool or None, optional
-        Per volume, pixels where it is not counted (see :func:`self_shadow_skip`).
+    skip : (h, w) int64, optional
+        At each pixel, the index of the one volume that is not counted there, -1 for
+        none: a smooth object's own volume, near its terminator, where its own shadow is
+        found by a ray from the lifted point instead (see addon.masks).
 
     Returns
     -------
@@ -209,64 +323,56 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
     used : list of str
         The count each volume was given.
     """
-    count = np.zeros(width * height)
     flat_depth = np.asarray(depth, dtype=np.float64).reshape(-1)
     matrix = np.asarray(camera_matrix, dtype=np.float64)
-    used = []
+    skip = None if skip is None else np.asarray(skip, dtype=np.int64).reshape(-1)
+    used, clips, parts = [], [], []
+    n_points = 0
     for i, volume in enumerate(volumes):
         if volume.empty:
             used.append("none")
             continue
         how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol) else "zpass")
         used.append(how)
-        clip = volume.vertices @ matrix.T
-        pixels, weights = [], []
         # The near cap is the caster's own light-facing surface, which the camera sees
         # (or sees something nearer than): it is never in front of the visible point.  So
         # z-pass can leave it out and z-fail counts all of it, with no depth test to get
-        # wrong where the cap and the surface coincide.
+        # wrong where the cap and the surface coincide.  Where no camera ray can reach the
+        # far cap before its scene point, z-pass leaves that out as well.
         if how == "zfail":
-            for pix, _, _, front in fragment_batches(clip, volume.faces[:volume.n_cap], width, height,
-                                                     far_clip=False, tol=tol):
-                pixels.append(pix)
-                weights.append(np.where(front, -1.0, 1.0))
+            first = volume.n_cap
+            parts.append((volume.faces[:first] + n_points, i, _NEAR_CAP, np.ones(first)))
+        else:
+            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol) else volume.n_cap
         # An open caster's volume has each terminator side twice (once from its light-
         # facing faces, once from the others turned round): the same triangle, drawn once
         # and counted as often as it occurs.
-        rest, times = np.unique(volume.faces[volume.n_cap:], axis=0, return_counts=True)
-        for pix, z, face, front in fragment_batches(clip, rest, width, height, far_clip=False, tol=tol):
+        rest, times = np.unique(volume.faces[first:], axis=0, return_counts=True)
+        parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
+        clips.append(volume.vertices @ matrix.T)
+        n_points += len(volume.vertices)
+    count = np.zeros(width * height)
+    if parts:
+        # Every volume's faces in one pass of the rasterizer; each face carries its
+        # volume, how it is counted and how many times.
+        faces = np.concatenate([p[0] for p in parts])
+        owner = np.concatenate([np.full(len(p[0]), p[1]) for p in parts])
+        kind = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
+        times = np.concatenate([p[3] for p in parts])
+        pixels, weights = [], []
+        for pix, z, face, front in fragment_batches(np.concatenate(clips), faces, width, height,
+                                                    far_clip=False, tol=tol):
+            k = kind[face]
             behind = z >= flat_depth[pix] - tol.depth
-            sel = behind if how == "zfail" else ~behind
-            entering = front[sel]
-            pixels.append(pix[sel])
-            sign = np.where(entering, -1.0, 1.0) if how == "zfail" else np.where(entering, 1.0, -1.0)
-            weights.append(sign * times[face[sel]])
-        own = np.zeros(width * height)
+            # z-pass: +1 entering in front of the point; z-fail: +1 leaving behind it (or
+            # any near-cap face), so -1 for a front face there.
+            counted = np.where(k == _ZPASS, ~behind, (k == _NEAR_CAP) | behind)
+            if skip is not None:
+                counted &= skip[pix] != owner[face]
+            sign = np.where(front == (k == _ZPASS), 1.0, -1.0)
+            pixels.append(pix[counted])
+            weights.append((sign * times[face])[counted])
         if pixels:
-            own = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
-        if skip is not None and skip[i] is not None:
-            own[np.asarray(skip[i]).reshape(-1)] = 0.0
-        count += own
+            count = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
     return np.rint(count).astype(np.int64).reshape(height, width), used
 
-
-def self_shadow_skip(owner, face_facing, visible_face, index):
-    """Pixels where object ``index``'s own volume should not count: those that show one
-    of its faces turned away from the light.
-
-    Such a point lies in its own object's volume by construction, and is outside the
-    lit domain anyway unless smooth shading lights it; there Cycles moves its shadow
-    rays off the surface (the shadow-terminator offset) and calls it lit, and so do we.
-
-    Parameters
-    ----------
-    owner : (h, w) int64
-        Object index at each pixel, -1 for none.
-    face_facing : (m,) int8
-        :func:`addon.core.silhouette.facing_sign` of the rasterized faces.
-    visible_face : (h, w) int64
-        Face index at each pixel, -1 for none.
-    index : int
-    """
-    facing = np.where(visible_face >= 0, face_facing[np.maximum(visible_face, 0)], 1)
-    return (owner == index) & (facing <= 0)

@@ -39,7 +39,8 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
 
         from .. import mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.shadow_volume import scene_reach, shadow_volume, shadows_nothing
+        from ..core.geometry import flat_plane
+        from ..core.shadow_volume import far_plane, scene_reach, shadow_volume, shadows_nothing
 
         settings = context.scene.umbra
         light_obj, casters, problem = volume_inputs(context)
@@ -51,6 +52,9 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             light = scene_read.light_of(light_obj, depsgraph)
             boxes = scene_read.scene_boxes(context.scene, depsgraph)
             scene_points = np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3))
+            # A flat object's plane (a tilted ground) is a good place for volumes to stop.
+            flats = [flat_plane(box) for box in boxes.values()]
+            normals = np.array([p.normal for p in flats if p is not None]).reshape(-1, 3)
 
             def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
@@ -60,8 +64,9 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
                     # on its lit side would get a volume that holds nothing.
                     return None
                 reach = scene_reach(light, scene_points, vertices)
-                return shadow_volume(vertices, faces, light, reach=reach,
-                                     infinite=settings.volume_infinite, face_edges=face_edges), reach
+                far = None if settings.volume_infinite else far_plane(light, scene_points, vertices, normals, reach)
+                return shadow_volume(vertices, faces, light, reach=reach, infinite=settings.volume_infinite,
+                                     face_edges=face_edges, far=far), reach
 
             results = per_caster(context, casters, compute)
         except UmbraError as err:
@@ -102,4 +107,6 @@ def write_volume(collection, source, volume, reach):
     mesh_write.point_attribute(data, "umbra_w", 'FLOAT', volume.vertices[:, 3])
     data["umbra_n_cap"] = int(volume.n_cap)
     data["umbra_path"] = volume.path
+    if volume.far_plane is not None:
+        data["umbra_far_plane"] = [*map(float, volume.far_plane.normal), float(volume.far_plane.offset)]
     return mesh_write.link_output(collection, f"{source} Volume", data, VOLUME_KIND, source)
