@@ -27,11 +27,12 @@ def read_volume(obj, depsgraph):
     from .core.shadow_volume import ShadowVolume
     data = obj.data
     n = len(data.vertices)
-    xyz = np.empty(n * 3, dtype=np.float32)
-    w = np.empty(n, dtype=np.float32)
-    data.attributes["umbra_xyz"].data.foreach_get("vector", xyz)
-    data.attributes["umbra_w"].data.foreach_get("value", w)
-    _, faces, _ = scene_read.mesh_triangles(data)
+    positions, faces, _ = scene_read.mesh_triangles(data)
+    xyz, w = positions, np.ones(n, dtype=np.float32)
+    if "umbra_w" in data.attributes and "umbra_xyz" in data.attributes:
+        xyz = np.empty(n * 3, dtype=np.float32)
+        data.attributes["umbra_xyz"].data.foreach_get("vector", xyz)
+        data.attributes["umbra_w"].data.foreach_get("value", w)
     homogeneous = np.column_stack([xyz.reshape(-1, 3), w]).astype(np.float64)
     matrix = scene_read.matrix_to_numpy(obj.matrix_world)
     far = data.get("umbra_far_plane")
@@ -52,7 +53,9 @@ def _grazing(meshes, vertices, faces, light, face_map):
     """``(m,) bool``: the faces seen in ``face_map`` that may hold terminator points (a
     superset of _terminator's candidates: within the widest cutoff of grazing, or turned
     away by less than 57 degrees); only the seen faces are worked out."""
-    seen = np.unique(face_map[face_map >= 0])
+    shown = np.zeros(len(faces), dtype=bool)
+    shown[face_map[face_map >= 0]] = True
+    seen = np.flatnonzero(shown)
     tri = vertices[faces[seen]]
     ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)

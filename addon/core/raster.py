@@ -236,29 +236,26 @@ def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from=None):
     order = np.argsort(sy[:, t], axis=0, kind="stable")
     yt, ym, yb = (sy[order[k], t] for k in range(3))
     xt, xm, xb_ = (sx[order[k], t] for k in range(3))
-    count = rows[t]
-    local = np.repeat(np.arange(len(t)), count)
-    first = np.repeat(np.cumsum(count) - count, count)
-    tt = t[local]
-    y = (row0[tt] + np.arange(len(tt)) - first).astype(np.float64)
-    # Every edge is walked from its upper end, so the two triangles that share it work
-    # out the same crossing, bit for bit.  A level short edge gives inf or nan here, and
-    # is never the one a row takes.
+    # Each edge as x = a + y k, worked out from its upper end so that the two triangles
+    # that share it get the same crossing, bit for bit.  A level short edge gives inf or
+    # nan here, and is never the one a row takes.
     with np.errstate(divide="ignore", invalid="ignore"):
         k_long = (xb_ - xt) / (yb - yt)
-        k_top = (xm - xt) / (ym - yt)
-        k_bot = (xb_ - xm) / (yb - ym)
-        x_long = xt[local] + (y - yt[local]) * k_long[local]
-        upper = y < ym[local]
-        x_short = np.where(upper, xt[local] + (y - yt[local]) * k_top[local],
-                           xm[local] + (y - ym[local]) * k_bot[local])
-    xa = np.minimum(x_long, x_short)
-    xb = np.maximum(x_long, x_short)
-    c0 = np.maximum(np.ceil(xa), 0)
-    c1 = np.minimum(np.ceil(xb) - 1, width - 1)
-    n = np.where(np.isfinite(c0) & np.isfinite(c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)
-    live = n > 0
-    tt, y, c0, n = tt[live], y[live], c0[live], n[live]
+        k_short = np.column_stack([(xm - xt) / (ym - yt), (xb_ - xm) / (yb - ym)])
+        a_long = xt - yt * k_long
+        a_short = np.column_stack([xt, xm]) - np.column_stack([yt, ym]) * k_short
+    count = rows[t]
+    local = np.repeat(np.arange(len(t)), count)
+    y = (np.arange(len(local)) - np.repeat(np.cumsum(count) - count - row0[t], count)).astype(np.float64)
+    x_long = a_long[local] + y * k_long[local]
+    edge = 2 * local + (y >= ym[local])
+    x_short = a_short.reshape(-1)[edge] + y * k_short.reshape(-1)[edge]
+    c0 = np.maximum(np.ceil(np.minimum(x_long, x_short)), 0)
+    c1 = np.minimum(np.ceil(np.maximum(x_long, x_short)) - 1, width - 1)
+    n = np.where(np.isfinite(c0 + c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)
+    live = np.flatnonzero(n > 0)
+    local, y, c0, n = local[live], y[live], c0[live], n[live]
+    tt = t[local]
     # Along a span, the pixel index and the depth both step by a constant per column.
     z0 = sz[0, tt] + gx[tt] * (c0 - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
     p0 = y.astype(np.int64) * width + c0.astype(np.int64)

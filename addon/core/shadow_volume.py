@@ -102,37 +102,44 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
     if not len(points) or not len(caster):
         return None
     margin = 0.01 * scene_scale(np.vstack([points, caster]))
-    axes = np.vstack([np.eye(3), -np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)])
-    if light.kind == "SUN":
-        axes = np.vstack([axes, -light.vector])
+    axes = np.vstack([np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)]
+                     + ([light.vector[None]] if light.kind == "SUN" else []))
     lengths = np.linalg.norm(axes, axis=1)
     axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
-    axes = np.vstack([axes, -axes])
-    best, best_cost = None, np.inf
-    if reach is not None:
-        if light.kind == "SUN":
-            best_cost = reach * len(caster)
-        else:
-            dist = np.linalg.norm(caster - light.vector, axis=1)
-            best_cost = float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
-    for away in axes:
-        # ``away`` points from the light's side to the plane's far side.
-        level = float(np.max(points @ away)) + margin
-        if light.kind == "SUN":
-            along = float(-light.vector @ away)
-            if along < _FAR_PLANE_COS:
-                continue
-            cost = float(np.sum(level - caster @ away)) / along
-        else:
-            ray = caster - light.vector
-            dist = np.linalg.norm(ray, axis=1)
-            along = ray @ away
-            if float(light.vector @ away) >= level or np.any(along < _FAR_PLANE_COS * dist) or np.any(dist <= tol.zero):
-                continue
-            cost = float(np.sum((level - caster @ away) / along * dist))
-        if cost < best_cost:
-            best, best_cost = Plane(-away, -level), cost
-    return best
+    # Each row of ``away`` points from the light's side to a candidate plane's far side.
+    away = np.vstack([axes, -axes])
+    level = (points @ away.T).max(axis=0) + margin
+    depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
+    if light.kind == "SUN":
+        along = -light.vector @ away.T
+        ok = along >= _FAR_PLANE_COS
+        cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
+        baseline = None if reach is None else reach * len(caster)
+    else:
+        ray = caster - light.vector
+        dist = np.linalg.norm(ray, axis=1)
+        along = ray @ away.T
+        ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
+            & bool(np.all(dist > tol.zero))
+        cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
+        baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
+    cost = np.where(ok, cost, np.inf)
+    best = int(np.argmin(cost))
+    if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
+        return None
+    return Plane(-away[best], -float(level[best]))
+
+
+def box_normals(boxes, tol: Tolerance = TOL):
+    """The normals of the flat ones among bounding boxes ``(b, 8, 3)`` (a ground, a wall),
+    ``(f, 3)``: candidates for :func:`far_plane`."""
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 8, 3)
+    if not len(boxes):
+        return np.zeros((0, 3))
+    centred = boxes - boxes.mean(axis=1, keepdims=True)
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    flat = sv[:, 2] <= tol.planar * np.maximum(sv[:, 0], tol.zero)
+    return vt[flat, 2]
 
 
 def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_edges=None,
@@ -347,7 +354,9 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         # An open caster's volume has each terminator side twice (once from its light-
         # facing faces, once from the others turned round): the same triangle, drawn once
         # and counted as often as it occurs.
-        rest, times = np.unique(volume.faces[first:], axis=0, return_counts=True)
+        rest, times = volume.faces[first:], np.ones(len(volume.faces) - first, dtype=np.int64)
+        if volume.path == "open":
+            rest, times = np.unique(rest, axis=0, return_counts=True)
         parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
         clips.append(volume.vertices @ matrix.T)
         n_points += len(volume.vertices)

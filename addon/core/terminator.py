@@ -136,7 +136,9 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
         return hit
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    pairs = _candidate_pairs(origins, to_light, light_distance, vertices, faces) \
+    # About one point per cell: a finer grid than that costs more to fill than it saves.
+    cells = int(np.clip(np.sqrt(len(origins)), 8, 48))
+    pairs = _candidate_pairs(origins, to_light, light_distance, vertices, faces, cells) \
         if len(origins) * len(faces) > 4096 else None
     if pairs is None:
         point = np.repeat(np.arange(len(origins)), len(faces))

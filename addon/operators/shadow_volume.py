@@ -39,8 +39,7 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
 
         from .. import mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.geometry import flat_plane
-        from ..core.shadow_volume import far_plane, scene_reach, shadow_volume, shadows_nothing
+        from ..core.shadow_volume import box_normals, far_plane, scene_reach, shadow_volume, shadows_nothing
 
         settings = context.scene.umbra
         light_obj, casters, problem = volume_inputs(context)
@@ -53,8 +52,7 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             boxes = scene_read.scene_boxes(context.scene, depsgraph)
             scene_points = np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3))
             # A flat object's plane (a tilted ground) is a good place for volumes to stop.
-            flats = [flat_plane(box) for box in boxes.values()]
-            normals = np.array([p.normal for p in flats if p is not None]).reshape(-1, 3)
+            normals = box_normals(np.array(list(boxes.values())))
 
             def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
@@ -95,16 +93,18 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
 
 
 def write_volume(collection, source, volume, reach):
-    """A mesh object for ``volume``: displayable positions, plus the exact homogeneous
-    coordinates (points at infinity included) as the attributes ``umbra_xyz``/``umbra_w``."""
+    """A mesh object for ``volume``: displayable positions, plus (for a volume with points
+    at infinity) the homogeneous coordinates as the attributes ``umbra_xyz``/``umbra_w``."""
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
     import numpy as np
     mesh = PolygonMesh(volume.finite_vertices(reach), volume.faces.reshape(-1),
                        np.full(len(volume.faces), 3, dtype=np.int64))
     data = mesh_write.polygon_mesh(f"{source} Volume", mesh, validate=False)
-    mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', volume.vertices[:, :3])
-    mesh_write.point_attribute(data, "umbra_w", 'FLOAT', volume.vertices[:, 3])
+    if np.any(volume.vertices[:, 3] != 1.0):
+        # Only points at infinity need more than the positions themselves.
+        mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', volume.vertices[:, :3])
+        mesh_write.point_attribute(data, "umbra_w", 'FLOAT', volume.vertices[:, 3])
     data["umbra_n_cap"] = int(volume.n_cap)
     data["umbra_path"] = volume.path
     if volume.far_plane is not None:
