@@ -110,8 +110,9 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     facts.casters = len(casters)
     facts.closed = all(closed[j] or planes[j] is not None for j in casters)
     facts.manifold = all(_edge_manifold(parts[j][1]) for j in casters)
-    facts.convex = bool(casters) and all(planes[j] is not None or (closed[j] and is_convex(*parts[j][:2]))
-                                         for j in casters)
+    # Closedness first: it is cheap, and one open caster settles it without a convexity test.
+    facts.convex = bool(casters) and all(planes[j] is not None or closed[j] for j in casters) \
+        and all(planes[j] is not None or is_convex(*parts[j][:2]) for j in casters)
     if len(casters) <= 1:
         facts.separate = True
     else:

@@ -156,11 +156,46 @@ def _loop_triangles(mesh):
     return co.reshape(-1, 3), tri.reshape(-1, 3).astype(np.int64), None
 
 
+class reading_once:
+    """``with scene_read.reading_once():`` every :func:`world_mesh` of an object inside
+    the block reads Blender once and hands the same (read-only) arrays to every later
+    caller in it.  For work that reads a scene several times while nothing changes its
+    meshes: AUTO's facts, then the chosen method's build, then its mask; every light
+    sample of a soft mask.  Umbra's outputs are always read afresh."""
+
+    _store = None  # {object pointer: arrays} while a block is open, else None
+
+    def __enter__(self):
+        self._outer = reading_once._store
+        if reading_once._store is None:
+            reading_once._store = {}
+        return self
+
+    def __exit__(self, *exc):
+        reading_once._store = self._outer
+        return False
+
+
 def world_mesh(obj, depsgraph):
     """The evaluated mesh of ``obj`` (modifiers applied) in world space.
 
     Returns ``(vertices (n, 3) float64, faces (m, 3) int64, face_edges (m, 3) int64 or None)``.
     """
+    store = reading_once._store
+    # Umbra's own outputs are replaced as methods run; only sources stay put.
+    if store is None or is_umbra_output(obj):
+        return _read_world_mesh(obj, depsgraph)
+    key = obj.as_pointer()
+    if key not in store:
+        arrays = _read_world_mesh(obj, depsgraph)
+        for a in arrays:
+            if a is not None:
+                a.flags.writeable = False
+        store[key] = arrays
+    return store[key]
+
+
+def _read_world_mesh(obj, depsgraph):
     evaluated = obj.evaluated_get(depsgraph)
     if evaluated.type == 'MESH':
         positions, faces, face_edges = mesh_triangles(evaluated.data)

@@ -200,6 +200,7 @@ def polygon_db(context, size, views=None):
 def auto(context, size, views=None):
     """AUTO: the cheapest method exact for the scene (addon.core.auto), run as itself;
     the row is ``auto`` with ``params.chosen`` and ``params.why``."""
+    from addon import scene_read
     from addon.auto_facts import scene_facts
     from addon.core.auto import choose_method
 
@@ -208,12 +209,16 @@ def auto(context, size, views=None):
     run = MethodRun("auto")
     if chosen_light(run, scene) is None:
         return run
-    start = time.perf_counter()
-    choice = choose_method(scene_facts(scene, context.evaluated_depsgraph_get(), len(views or [None]), size))
-    seconds = time.perf_counter() - start
-    settings = [(scene.umbra, "map_resolution", choice.params["resolution"])] if "resolution" in choice.params else []
-    with temporarily(settings):
-        chosen = METHODS[choice.method](context, size, views=views)
+    # As umbra.render_mask does: the facts, the build and the masks share one read of
+    # the source meshes.
+    with scene_read.reading_once():
+        start = time.perf_counter()
+        choice = choose_method(scene_facts(scene, context.evaluated_depsgraph_get(), len(views or [None]), size))
+        seconds = time.perf_counter() - start
+        settings = [(scene.umbra, "map_resolution", choice.params["resolution"])] if "resolution" in choice.params \
+            else []
+        with temporarily(settings):
+            chosen = METHODS[choice.method](context, size, views=views)
     chosen.method = "auto"
     chosen.params = {"chosen": choice.method, "why": choice.why, "choose_seconds": round(seconds, 6),
                      **chosen.params}

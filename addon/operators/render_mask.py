@@ -30,6 +30,13 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
         return camera_problem(context.scene)
 
     def execute(self, context):
+        from .. import scene_read
+        # The source meshes do not change while a mask is made (the methods never alter
+        # them): AUTO's facts, each build and each mask share one read of them.
+        with scene_read.reading_once():
+            return self._execute(context)
+
+    def _execute(self, context):
         method, why, resolution = self.method, "", None
         if method == 'AUTO':
             method, why, resolution = choose(context)
