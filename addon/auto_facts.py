@@ -15,8 +15,11 @@ def _planar(vertices, size):
         else None
 
 
-def _edge_manifold(faces):
-    """True when no edge of ``faces`` ``(m, 3)`` joins more than two of them."""
+def _edge_manifold(faces, face_edges=None):
+    """True when no edge of ``faces`` ``(m, 3)`` joins more than two of them (``face_edges``,
+    Blender's edge ids of the faces' sides, save the sort)."""
+    if face_edges is not None:
+        return bool(np.bincount(np.asarray(face_edges).reshape(-1)).max(initial=0) <= 2)
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
     _, counts = np.unique(edges[:, 0] * (int(faces.max()) + 1) + edges[:, 1], return_counts=True)
     return bool(counts.max(initial=0) <= 2)
@@ -84,13 +87,13 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
                                                           else scene.umbra.auto_target_iou))
     parts, planes, closed = [], [], []
     for obj in meshes:
-        vertices, faces = scene_read.world_triangles(obj, depsgraph)
+        vertices, faces, face_edges = scene_read.world_mesh(obj, depsgraph)
         facts.triangles += len(faces)
         used = vertices[np.unique(faces)] if len(faces) else np.zeros((0, 3))
         size_obj = float(np.ptp(used, axis=0).max()) if len(used) else 0.0
-        parts.append((vertices, faces, used))
+        parts.append((vertices, faces, used, face_edges))
         planes.append(_planar(used, size_obj))
-        closed.append(bool(len(faces)) and is_closed(faces, len(vertices)))
+        closed.append(bool(len(faces)) and is_closed(faces, len(vertices), face_edges))
     facts.planes = sum(p is not None for p in planes)
     facts.receiver_pixels = receiver_pixels(scene, depsgraph, meshes, size) if meshes else 0.0
     # The casters: every mesh but the ground the ground-plane method would use, when all
@@ -109,13 +112,15 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     facts.ground_only = ground is not None
     facts.casters = len(casters)
     facts.closed = all(closed[j] or planes[j] is not None for j in casters)
-    facts.manifold = all(_edge_manifold(parts[j][1]) for j in casters)
-    # Closedness first: it is cheap, and one open caster settles it without a convexity test.
-    facts.convex = bool(casters) and all(planes[j] is not None or closed[j] for j in casters) \
-        and all(planes[j] is not None or is_convex(*parts[j][:2]) for j in casters)
+    facts.manifold = all(_edge_manifold(parts[j][1], parts[j][3]) for j in casters)
     if len(casters) <= 1:
         facts.separate = True
     else:
         boxes = _light_boxes([parts[j][2] for j in casters], light)
         facts.separate = boxes is not None and not _overlapping(boxes)
+    # Convexity decides only between the ground plane and the rest, so it is tested only
+    # where the other two conditions hold, closedness (cheap) first.
+    facts.convex = facts.ground_only and facts.separate and bool(casters) \
+        and all(planes[j] is not None or closed[j] for j in casters) \
+        and all(planes[j] is not None or is_convex(*parts[j][:2]) for j in casters)
     return facts

@@ -1,5 +1,6 @@
 """Reading Blender meshes into arrays: the fast path triangulates as Blender does."""
 import numpy as np
+import pytest
 
 from pipeline import scene_build as sb
 
@@ -40,3 +41,28 @@ def test_mixed_triangles_quads_and_ngons(bpy_module, scene):
     co = np.empty(len(cylinder.data.vertices) * 3)
     cylinder.data.vertices.foreach_get("co", co)
     np.testing.assert_allclose(world, co.reshape(-1, 3) + [1.0, 2.0, 3.0], atol=1e-6)
+
+
+def test_reading_once_shares_source_reads_but_never_outputs(bpy_module, scene):
+    from addon.scene_read import reading_once, world_mesh
+    bpy = bpy_module
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    assert world_mesh(cube, depsgraph)[0] is not world_mesh(cube, depsgraph)[0]
+    with reading_once():
+        first = world_mesh(cube, depsgraph)
+        with reading_once():  # a nested block shares the outer one's reads
+            assert world_mesh(cube, depsgraph)[0] is first[0]
+        assert world_mesh(cube, depsgraph)[1] is first[1]
+        # Shared arrays are read-only, so no caller can change another's copy.
+        with pytest.raises(ValueError):
+            first[0][0, 0] = 1.0
+        output = sb.mesh_object(scene, "Shadow", [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+        output["umbra_kind"] = "ground_shadow"
+        assert world_mesh(output, depsgraph)[0] is not world_mesh(output, depsgraph)[0]
+    # Outside a block every read is fresh, and sees a moved object where it now is.
+    cube.location = (0.0, 0.0, 5.0)
+    bpy.context.view_layer.update()
+    moved = world_mesh(cube, bpy.context.evaluated_depsgraph_get())[0]
+    assert moved[:, 2].min() > 3.0 and moved.flags.writeable

@@ -46,7 +46,8 @@ class SceneFacts:
     ``planes``: how many meshes are flat; ``casters``: how many meshes may cast a
     shadow (all but a ground with everything on its lit side); ``ground_only``: one of them is a ground with
     every other mesh wholly on its lit side; ``convex``: every mesh but that ground is
-    closed and convex; ``separate``: no caster's shadow can reach another caster (their
+    closed and convex (only examined where ``ground_only`` and ``separate`` hold, the one
+    case it decides; False elsewhere); ``separate``: no caster's shadow can reach another caster (their
     bounds as the light sees them do not overlap); ``closed``: every caster is closed
     (or flat); ``manifold``: no caster edge joins more than two faces;
     ``views``: how many views will be rendered; ``triangles``: in the scene;
