@@ -32,7 +32,7 @@ SCANLINE_LIMIT = 200_000
 #: per view for the volumes, the scan-line method and a view of the database; once for
 #: the database's cut, whose shadows merge into outlines only for closed casters (open
 #: ones cut about ten times slower).
-COSTS = {"shadow_volume": (0.02, 1.4e-6), "scanline": (0.03, 2e-5), "polygon_db_view": (0.003, 5e-7),
+COSTS = {"shadow_volume": (0.015, 1.2e-6), "scanline": (0.03, 2e-5), "polygon_db_view": (0.003, 5e-7),
          "polygon_db_build": (0.02, 1.5e-4)}
 OPEN_CUT_FACTOR = 10.0
 #: Shadow-map resolutions AUTO picks from.
