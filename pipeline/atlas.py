@@ -25,8 +25,9 @@ GRID = {"shadow_map": [{"map_resolution": r} for r in (512, 1024, 2048, 4096)]}
 #: The bakes' texture sizes in the atlas (4096 costs tens of seconds per mesh; ask with --bake-sizes).
 BAKE_SIZES = (256, 1024)
 GROWTH = "growth"
-#: Each method runs this many times per scene and its fastest run counts (the bakes
-#: and EEVEE too: the same rule for everyone).
+#: Each method runs at least this many times per scene, more while it is quick (see
+#: pipeline.compare.REPEAT_BUDGET), and its fastest run counts (the bakes and EEVEE too:
+#: the same rule for everyone).
 REPEATS = 2
 
 

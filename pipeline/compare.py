@@ -1,6 +1,7 @@
 """``compare``: every requested method against the Cycles reference on one scene."""
 import json
 import os
+import time
 
 from . import images, scenes
 from .blender_env import ensure_addon
@@ -58,11 +59,20 @@ def _view_rows(runs, views, references, out_dir, context, size, log):
     return out
 
 
+#: With repeats, a method that takes less than this many seconds in all keeps being run
+#: (up to MAX_REPEATS times): a run of a few milliseconds is not at its steady speed
+#: until the process has made a few (numpy's and the allocator's first large arrays,
+#: Blender's first evaluation), for Cycles as for Umbra, so the fastest of a handful counts.
+REPEAT_BUDGET = 0.5
+MAX_REPEATS = 8
+
+
 def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats=1):
     """``[MethodRun]`` of ``method``: one per setting of its ``grid`` (a list of
     ``{umbra setting: value}``, each run's variant naming its values), else as it comes.
-    With ``repeats`` > 1 each is run that many times and the fastest kept (timings of a
-    few milliseconds move with whatever ran just before)."""
+    With ``repeats`` > 1 each is run at least that many times, and on while its runs add
+    up to less than REPEAT_BUDGET seconds (at most MAX_REPEATS), and the fastest kept:
+    timings of a few milliseconds move with whatever ran just before."""
     import inspect
 
     from .reference import temporarily
@@ -72,10 +82,13 @@ def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats
         options["bake_sizes"] = tuple(bake_sizes)
     runs = []
     for settings in (grid or {}).get(method) or [None]:
-        best = None
-        for _ in range(max(1, repeats)):
+        best, done, spent = None, 0, 0.0
+        while done < max(1, repeats) or (repeats > 1 and spent < REPEAT_BUDGET and done < MAX_REPEATS):
+            start = time.perf_counter()
             with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
                 made = METHODS[method](context, size, **options)
+            spent += time.perf_counter() - start
+            done += 1
             made = made if isinstance(made, list) else [made]
             best = made if best is None else [a if a.seconds_build + a.seconds_mask <= b.seconds_build + b.seconds_mask
                                               else b for a, b in zip(made, best)]
@@ -83,7 +96,7 @@ def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats
             if settings:
                 run.variant = "_".join(str(v) for v in settings.values())
             if repeats > 1:
-                run.params["repeats"] = int(repeats)
+                run.params["repeats"] = int(done)
             runs.append(run)
     return runs
 

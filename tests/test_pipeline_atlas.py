@@ -55,3 +55,32 @@ def test_two_shards_merge_into_one_atlas(tmp_path):
     for name in ("atlas.html", "pareto_two_polygons.png", "growth_triangles.png", "growth_resolution.png",
                  "two_polygons/reference.png", "two_polygons/shadow_map_256.png"):
         assert (merged / name).exists(), name
+
+
+def test_quick_methods_run_until_they_are_warm_and_keep_the_fastest(monkeypatch):
+    from pipeline import compare
+    from pipeline.methods import MethodRun
+    seconds = iter([0.03, 0.02, 0.01, 0.015, 0.012, 0.011, 0.02, 0.03, 0.04, 0.05])
+    calls = []
+
+    def quick(context, size):
+        calls.append(1)
+        return MethodRun("quick", seconds_mask=next(seconds))
+
+    def slow(context, size):
+        calls.append(2)
+        import time
+        time.sleep(0.3)
+        return MethodRun("slow", seconds_mask=0.3)
+    monkeypatch.setitem(compare.METHODS, "quick", quick)
+    monkeypatch.setitem(compare.METHODS, "slow", slow)
+    [run] = compare.run_method("quick", None, (8, 8), [None], repeats=2)
+    # Runs that add up to far less than the budget go on to the cap; the fastest counts.
+    assert len(calls) == compare.MAX_REPEATS and run.params["repeats"] == compare.MAX_REPEATS
+    assert run.seconds_mask == 0.01
+    calls.clear()
+    [run] = compare.run_method("slow", None, (8, 8), [None], repeats=2)
+    assert len(calls) == 2  # two runs are past the budget already
+    calls.clear()
+    [run] = compare.run_method("slow", None, (8, 8), [None], repeats=1)
+    assert len(calls) == 1 and "repeats" not in run.params
