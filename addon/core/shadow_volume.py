@@ -84,7 +84,7 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
     points : (n, 3) float64
         The scene (bounding-box corners do).
     caster : (k, 3) float64
-        The caster's vertices.
+        The caster's vertices (kept on the plane's light side too).
     normals : (j, 3) float64, optional
         More candidate normals, either sign.
     reach : float, optional
@@ -108,7 +108,7 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
     axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
     # Each row of ``away`` points from the light's side to a candidate plane's far side.
     away = np.vstack([axes, -axes])
-    level = (points @ away.T).max(axis=0) + margin
+    level = np.maximum((points @ away.T).max(axis=0), (caster @ away.T).max(axis=0)) + margin
     depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
     if light.kind == "SUN":
         along = -light.vector @ away.T
