@@ -81,12 +81,18 @@ def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats
     if "bake_sizes" in takes and bake_sizes:
         options["bake_sizes"] = tuple(bake_sizes)
     runs = []
-    for settings in (grid or {}).get(method) or [None]:
+    # A method that makes one run per sample count (the Cycles anchor) is repeated per
+    # count, so that its one-sample run gets the repeats any quick method gets.
+    counts = [None]
+    if "samples" in takes and repeats > 1:
+        from .engines import CYCLES_SAMPLES
+        counts = [(n,) for n in CYCLES_SAMPLES]
+    for settings, count in [(g, c) for g in (grid or {}).get(method) or [None] for c in counts]:
         best, done, spent = None, 0, 0.0
         while done < max(1, repeats) or (repeats > 1 and spent < REPEAT_BUDGET and done < MAX_REPEATS):
             start = time.perf_counter()
             with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
-                made = METHODS[method](context, size, **options)
+                made = METHODS[method](context, size, **options, **({"samples": count} if count else {}))
             spent += time.perf_counter() - start
             done += 1
             made = made if isinstance(made, list) else [made]

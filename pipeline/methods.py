@@ -231,9 +231,9 @@ def _cycles_bake(context, size, views=None, bake_sizes=None):
     return [cycles_bake(context, size, texels, views) for texels in (bake_sizes or BAKE_SIZES)]
 
 
-def _cycles(context, size):
-    from .engines import cycles
-    return cycles(context, size)
+def _cycles(context, size, samples=None):
+    from .engines import CYCLES_SAMPLES, cycles
+    return cycles(context, size, samples or CYCLES_SAMPLES)
 
 
 def _workbench(context, size):

@@ -84,3 +84,24 @@ def test_quick_methods_run_until_they_are_warm_and_keep_the_fastest(monkeypatch)
     calls.clear()
     [run] = compare.run_method("slow", None, (8, 8), [None], repeats=1)
     assert len(calls) == 1 and "repeats" not in run.params
+
+
+def test_an_engine_with_sample_counts_is_repeated_per_count(monkeypatch):
+    from pipeline import compare
+    from pipeline.engines import CYCLES_SAMPLES
+    from pipeline.methods import MethodRun
+    asked = []
+
+    def engine(context, size, samples=CYCLES_SAMPLES):
+        asked.append(tuple(samples))
+        return [MethodRun("engine", {"samples": n}, seconds_mask=0.001 * n, variant=f"{n}spp") for n in samples]
+    monkeypatch.setitem(compare.METHODS, "engine", engine)
+    runs = compare.run_method("engine", None, (8, 8), [None], repeats=2)
+    assert [r.params["samples"] for r in runs] == list(CYCLES_SAMPLES)
+    # Each count on its own, as often as any quick method: the one-sample run is not
+    # held back by the 64-sample one.
+    assert {a for a in asked} == {(n,) for n in CYCLES_SAMPLES}
+    assert all(r.params["repeats"] == compare.MAX_REPEATS for r in runs)
+    asked.clear()
+    assert len(compare.run_method("engine", None, (8, 8), [None], repeats=1)) == len(CYCLES_SAMPLES)
+    assert asked == [tuple(CYCLES_SAMPLES)]
