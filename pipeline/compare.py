@@ -68,43 +68,77 @@ MAX_REPEATS = 8
 
 
 def run_method(method, context, size, views, bake_sizes=None, grid=None, repeats=1):
-    """``[MethodRun]`` of ``method``: one per setting of its ``grid`` (a list of
+    """``[MethodRun]`` of ``method`` (see :func:`run_methods`)."""
+    return run_methods([method], context, size, views, bake_sizes, grid, repeats)[method]
+
+
+def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repeats=1, log=None):
+    """``{method: [MethodRun]}``: one run per setting of a method's ``grid`` (a list of
     ``{umbra setting: value}``, each run's variant naming its values), else as it comes.
+
     With ``repeats`` > 1 each is run at least that many times, and on while its runs add
     up to less than REPEAT_BUDGET seconds (at most MAX_REPEATS), and the fastest kept:
-    timings of a few milliseconds move with whatever ran just before."""
+    timings of a few milliseconds move with whatever ran just before.  The repeats go in
+    rounds, every method once a round, so that each method's runs are spread over the
+    whole sequence and no method is timed only in the wake of another (a 4096-texel map
+    or the database leave the process's memory in another state for what follows).
+    ``log`` gets a line as each method starts and one with its first run's outcome.
+    """
     import inspect
 
     from .reference import temporarily
-    takes = inspect.signature(METHODS[method]).parameters
-    options = {"views": views} if "views" in takes and len(views) > 1 else {}
-    if "bake_sizes" in takes and bake_sizes:
-        options["bake_sizes"] = tuple(bake_sizes)
-    runs = []
-    # A method that makes one run per sample count (the Cycles anchor) is repeated per
-    # count, so that its one-sample run gets the repeats any quick method gets.
-    counts = [None]
-    if "samples" in takes and repeats > 1:
-        from .engines import CYCLES_SAMPLES
-        counts = [(n,) for n in CYCLES_SAMPLES]
-    for settings, count in [(g, c) for g in (grid or {}).get(method) or [None] for c in counts]:
-        best, done, spent = None, 0, 0.0
-        while done < max(1, repeats) or (repeats > 1 and spent < REPEAT_BUDGET and done < MAX_REPEATS):
+    jobs = []
+    for method in methods:
+        takes = inspect.signature(METHODS[method]).parameters
+        options = {"views": views} if "views" in takes and len(views) > 1 else {}
+        if "bake_sizes" in takes and bake_sizes:
+            options["bake_sizes"] = tuple(bake_sizes)
+        # A method that makes one run per sample count (the Cycles anchor) is repeated
+        # per count, so that its one-sample run gets the repeats any quick method gets.
+        counts = [None]
+        if "samples" in takes and repeats > 1:
+            from .engines import CYCLES_SAMPLES
+            counts = [(n,) for n in CYCLES_SAMPLES]
+        for settings in (grid or {}).get(method) or [None]:
+            for count in counts:
+                extra = dict(options, **({"samples": count} if count else {}))
+                jobs.append({"method": method, "settings": settings, "options": extra, "best": None,
+                             "done": 0, "spent": 0.0})
+
+    def wants(job):
+        return job["done"] < max(1, repeats) or (repeats > 1 and job["spent"] < REPEAT_BUDGET
+                                                 and job["done"] < MAX_REPEATS)
+    started = set()
+    while any(wants(job) for job in jobs):
+        for job in jobs:
+            if not wants(job):
+                continue
+            if log and job["method"] not in started:
+                started.add(job["method"])
+                log(f"{job['method']} ...")
             start = time.perf_counter()
-            with temporarily([(context.scene.umbra, k, v) for k, v in (settings or {}).items()]):
-                made = METHODS[method](context, size, **options, **({"samples": count} if count else {}))
-            spent += time.perf_counter() - start
-            done += 1
+            with temporarily([(context.scene.umbra, k, v) for k, v in (job["settings"] or {}).items()]):
+                made = METHODS[job["method"]](context, size, **job["options"])
+            job["spent"] += time.perf_counter() - start
+            job["done"] += 1
             made = made if isinstance(made, list) else [made]
-            best = made if best is None else [a if a.seconds_build + a.seconds_mask <= b.seconds_build + b.seconds_mask
-                                              else b for a, b in zip(made, best)]
-        for run in best:
-            if settings:
-                run.variant = "_".join(str(v) for v in settings.values())
+            for run in made:
+                if job["settings"]:
+                    run.variant = "_".join(str(v) for v in job["settings"].values())
+            if log and job["done"] == 1:
+                for run in made:
+                    log(run)
+            best = job["best"]
+            job["best"] = made if best is None else [
+                a if a.seconds_build + a.seconds_mask <= b.seconds_build + b.seconds_mask else b
+                for a, b in zip(made, best)]
+    out = {method: [] for method in methods}
+    for job in jobs:
+        for run in job["best"]:
             if repeats > 1:
-                run.params["repeats"] = int(done)
-            runs.append(run)
-    return runs
+                run.params["repeats"] = int(job["done"])
+            out[job["method"]].append(run)
+    return out
 
 
 def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None,
@@ -158,18 +192,26 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
         log(f"[{name}] Cycles reference from camera {camera.name} ...")
         with looking_from(scene, camera):
             references.append(render_visibility(scene, light, size, samples, hidden=outputs))
+    from addon.core.metrics import compare_masks
+
+    def progress(item):
+        if isinstance(item, str):
+            log(f"[{name}] {item}")
+        elif item.status == "ok":
+            iou = compare_masks(item.shadow, reference.shadow, reference.domain)["iou"]
+            log(f"[{name}] {item.label}: IoU {iou:.4f}, "
+                f"build {item.seconds_build:.3f} s, mask {item.seconds_mask:.3f} s")
+        else:
+            log(f"[{name}] {item.label}: {item.status}: {item.reason}")
     rows, runs = [], []
+    by_method = run_methods(methods, bpy.context, size, views, bake_sizes, grid, repeats, progress)
     for method in methods:
-        log(f"[{name}] {method} ...")
-        for run in run_method(method, bpy.context, size, views, bake_sizes, grid, repeats):
+        for run in by_method[method]:
             runs.append(run)
-            row = _metrics_row(run, reference, out_dir)
-            rows.append(row)
-            if row["status"] == "ok":
-                log(f"[{name}] {run.label}: IoU {row['iou']:.4f}, build {row['seconds_build']:.3f} s, "
-                    f"mask {row['seconds_mask']:.3f} s")
-            else:
-                log(f"[{name}] {run.label}: {row['status']}: {row['reason']}")
+            rows.append(_metrics_row(run, reference, out_dir))
+            if repeats > 1 and run.status == "ok":
+                log(f"[{name}] {run.label}, fastest of {run.params.get('repeats', 1)} runs: "
+                    f"build {run.seconds_build:.3f} s, mask {run.seconds_mask:.3f} s")
     view_results = []
     if len(views) > 1:
         try:
