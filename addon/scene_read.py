@@ -20,11 +20,45 @@ GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'}
 
 def render_meshes(scene, view_layer=None):
     """Objects with surface geometry that a render of ``scene`` shows (meshes, and curves,
-    surfaces, metaballs and text through their evaluated mesh), Umbra's outputs left out."""
+    surfaces, metaballs and text through their evaluated mesh, and instancers such as a
+    collection instance, whose instances :func:`world_mesh` reads as their geometry),
+    Umbra's outputs left out.  An object in a collection that is disabled in renders or
+    excluded from the view layer is left out too, as a render leaves it out."""
     view_layer = view_layer or scene.view_layers[0]
+    rendered = _rendered_objects(view_layer)
     # Right after objects are removed the layer can still list them, as None.
     return [o for o in view_layer.objects
-            if o is not None and o.type in GEOMETRY_TYPES and not o.hide_render and not is_umbra_output(o)]
+            if o is not None and (o.type in GEOMETRY_TYPES or instancer(o)) and not o.hide_render
+            and not is_umbra_output(o) and o.name in rendered and not _placed_by_parent(o)]
+
+
+def _placed_by_parent(obj):
+    """True for the child of a vertex or face instancer: a render shows it only where
+    its parent places it, which the parent's world mesh holds."""
+    return obj.parent is not None and obj.parent.instance_type in {'VERTS', 'FACES'}
+
+
+def _rendered_objects(view_layer):
+    """Names of the objects in the layer's collections that a render includes: none of
+    the collections on the way down excluded or disabled in renders."""
+    names, stack = set(), [view_layer.layer_collection]
+    while stack:
+        layer = stack.pop()
+        if layer.exclude or layer.collection.hide_render:
+            continue
+        names.update(o.name for o in layer.collection.objects)
+        stack.extend(layer.children)
+    return names
+
+
+def instancer(obj):
+    """True when ``obj`` may place instances a render shows: a collection instance, vertex
+    or face instancing, a particle system or Geometry Nodes (which can output instances)."""
+    if obj.instance_type == 'COLLECTION':
+        return obj.instance_collection is not None
+    if obj.instance_type in {'VERTS', 'FACES'}:
+        return True
+    return any(m.type in {'NODES', 'PARTICLE_SYSTEM'} for m in getattr(obj, "modifiers", ()))
 
 
 def _attribute(mesh, name, dtype, width=1):
@@ -72,7 +106,9 @@ def triangle_polygons(mesh, corners=None):
 
 def world_corner_normals(obj, depsgraph, triangles):
     """World-space corner normals ``(k, 3, 3)`` of the given triangles (indices into the
-    order of :func:`mesh_triangles`) of ``obj``'s evaluated mesh, unit length."""
+    order of :func:`world_mesh`) of ``obj``'s evaluated mesh, unit length."""
+    if instancer(obj):
+        return _instancer_corner_normals(obj, depsgraph, triangles)
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.data if evaluated.type == 'MESH' else evaluated.to_mesh()
     try:
@@ -83,11 +119,40 @@ def world_corner_normals(obj, depsgraph, triangles):
     finally:
         if evaluated.type != 'MESH':
             evaluated.to_mesh_clear()
-    matrix = matrix_to_numpy(evaluated.matrix_world)
+    return _corner_normals_to_world(normals, matrix_to_numpy(evaluated.matrix_world))
+
+
+def _corner_normals_to_world(normals, matrix):
     world = normals @ np.linalg.inv(matrix[:3, :3])
     if np.linalg.det(matrix[:3, :3]) < 0:
         world = world[:, ::-1]  # world_mesh turns mirrored faces round
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
+
+
+def _mesh_corner_normals(mesh):
+    """Object-space corner normals of every triangle of ``mesh`` ``(m, 3, 3)``."""
+    normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
+    mesh.corner_normals.foreach_get("vector", normals)
+    return normals.reshape(-1, 3).astype(np.float64)[triangle_corners(mesh)]
+
+
+def _instancer_corner_normals(obj, depsgraph, triangles):
+    """:func:`world_corner_normals` of an instancer: its own surface's triangles, then
+    each instance's, in the order :func:`world_mesh` merges them."""
+    parts = []
+    evaluated = obj.evaluated_get(depsgraph)
+    if own_surface_shown(obj):
+        mesh = evaluated.data if evaluated.type == 'MESH' else evaluated.to_mesh()
+        try:
+            parts.append(_corner_normals_to_world(_mesh_corner_normals(mesh), matrix_to_numpy(evaluated.matrix_world)))
+        finally:
+            if evaluated.type != 'MESH':
+                evaluated.to_mesh_clear()
+    for mesh, matrix in _instances(obj, depsgraph):
+        parts.append(_corner_normals_to_world(_mesh_corner_normals(mesh), matrix))
+    if not parts:
+        return np.zeros((len(triangles), 3, 3))
+    return np.concatenate(parts)[triangles]
 
 
 def _quad_flip(positions, q):
@@ -196,23 +261,84 @@ def world_mesh(obj, depsgraph):
 
 
 def _read_world_mesh(obj, depsgraph):
+    parts = []
     evaluated = obj.evaluated_get(depsgraph)
-    if evaluated.type == 'MESH':
-        positions, faces, face_edges = mesh_triangles(evaluated.data)
-    else:
-        mesh = evaluated.to_mesh()
-        try:
-            positions, faces, face_edges = mesh_triangles(mesh)
-        finally:
-            evaluated.to_mesh_clear()
+    if own_surface_shown(obj):
+        if evaluated.type == 'MESH':
+            parts.append((*mesh_triangles(evaluated.data), matrix_to_numpy(evaluated.matrix_world)))
+        else:
+            mesh = evaluated.to_mesh()
+            try:
+                parts.append((*mesh_triangles(mesh), matrix_to_numpy(evaluated.matrix_world)))
+            finally:
+                evaluated.to_mesh_clear()
+    if instancer(obj):
+        for mesh, matrix in _instances(obj, depsgraph):
+            parts.append((*mesh_triangles(mesh), matrix))
+    return _merged_world(parts)
+
+
+def _to_world(positions, faces, face_edges, matrix):
     from .core.projection import apply_homogeneous
-    matrix = matrix_to_numpy(evaluated.matrix_world)
     vertices = apply_homogeneous(matrix[:3], positions)
     if np.linalg.det(matrix[:3, :3]) < 0:
         # A mirroring transform turns the faces inside out; turn them back.
         faces = faces[:, ::-1]
         face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]
     return vertices, faces, face_edges
+
+
+def _merged_world(parts):
+    """One world mesh from ``[(positions, faces, face_edges, matrix)]``; edge ids are
+    kept apart per part, and dropped if a part has none."""
+    if len(parts) == 1:
+        return _to_world(*parts[0])
+    vertices, faces, edges, offset, edge_offset = [], [], [], 0, 0
+    for part in parts:
+        v, f, e = _to_world(*part)
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+        if edges is not None and e is not None:
+            edges.append(e + edge_offset)
+            edge_offset += int(e.max()) + 1 if len(e) else 0
+        else:
+            edges = None
+    if not vertices:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), None
+    return np.concatenate(vertices), np.concatenate(faces), (np.concatenate(edges) if edges else None)
+
+
+def own_surface_shown(obj):
+    """Whether a render shows ``obj``'s own surface (an instancer of vertices, faces or
+    particles shows it only with *Show Instancer for Render*)."""
+    if obj.type not in GEOMETRY_TYPES:
+        return False
+    if obj.instance_type in {'VERTS', 'FACES'} or any(m.type == 'PARTICLE_SYSTEM' for m in obj.modifiers):
+        return bool(obj.show_instancer_for_render)
+    return True
+
+
+def places_instances(obj, depsgraph):
+    """True when ``obj`` places at least one mesh instance a render shows."""
+    return instancer(obj) and next(_instances(obj, depsgraph), None) is not None
+
+
+def _instances(obj, depsgraph):
+    """``(mesh, matrix (4, 4))`` of every mesh instance ``obj`` places, as the depsgraph
+    lists them (the viewport's), less what a render leaves out: a collection disabled in
+    renders places no instances, nor does an object disabled in renders.  Each mesh is
+    valid only until the next one is yielded."""
+    if obj.instance_type == 'COLLECTION' and obj.instance_collection is not None \
+            and obj.instance_collection.hide_render:
+        return
+    for inst in depsgraph.object_instances:
+        if not inst.is_instance or inst.parent is None or inst.parent.original != obj.original:
+            continue
+        if inst.object.original.hide_render:
+            continue
+        if inst.object.type == 'MESH' and inst.object.data is not None:
+            yield inst.object.data, matrix_to_numpy(inst.matrix_world)
 
 
 def world_triangles(obj, depsgraph):
@@ -243,6 +369,13 @@ def scene_boxes(scene, depsgraph):
     """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name."""
     boxes = {}
     for obj in render_meshes(scene):
+        if instancer(obj):
+            # An instancer's own box leaves its instances out: box its world mesh.
+            vertices = world_mesh(obj, depsgraph)[0]
+            lo, hi = (vertices.min(axis=0), vertices.max(axis=0)) if len(vertices) else (np.zeros(3), np.zeros(3))
+            boxes[obj.name] = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                        for z in (lo[2], hi[2])], dtype=np.float64)
+            continue
         evaluated = obj.evaluated_get(depsgraph)
         box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
         matrix = matrix_to_numpy(evaluated.matrix_world)

@@ -1,5 +1,6 @@
 """Scenes unlike the built-in ones: curves and text as casters, an area light, an
 orthographic camera with shift and pixel aspect.  Every method against Cycles."""
+import numpy as np
 import pytest
 
 from pipeline import scene_build as sb
@@ -66,3 +67,115 @@ def test_panoramic_camera_is_a_clear_error(bpy_module, scene, tmp_path):
     cam.data.type = 'PANO'
     with pytest.raises(UmbraError, match="panoramic"):
         compare(_save(bpy, scene, tmp_path, "pano"), str(tmp_path / "out"), ["shadow_volume"], log=lambda *_: None)
+
+
+def _rocks(bpy, scene, hide_source_collection):
+    """Two instances of a collection holding one ball, over a ground.  The source
+    collection is excluded from the view layer (the usual way), or disabled in renders
+    (which hides its instances from a render too)."""
+    src = bpy.data.collections.new("Rocks")
+    scene.collection.children.link(src)
+    ball = sb.uv_sphere(scene, "Rock", 24, 12, 0.7, (0, 0, 0))
+    for c in list(ball.users_collection):
+        c.objects.unlink(ball)
+    src.objects.link(ball)
+    if hide_source_collection:
+        src.hide_render = True
+    else:
+        bpy.context.view_layer.layer_collection.children["Rocks"].exclude = True
+    for i, loc in enumerate([(-1.5, 0, 1.2), (1.5, 0.5, 1.6)]):
+        empty = bpy.data.objects.new(f"Rocks {i}", None)
+        empty.instance_type, empty.instance_collection = 'COLLECTION', src
+        empty.location = loc
+        scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+
+
+@pytest.mark.parametrize("hidden", [False, True], ids=["excluded_source", "source_disabled_in_renders"])
+def test_collection_instances_cast_shadows_as_a_render_shows_them(bpy_module, scene, tmp_path, hidden):
+    bpy = bpy_module
+    from addon import scene_read
+    from pipeline.compare import compare
+    sb.plane(scene, "Ground", 12.0)
+    _rocks(bpy, scene, hidden)
+    sb.sun(scene, "Sun", 50, -20)
+    sb.camera(scene, (0, -8, 5), (0, 0, 0.7), size=(64, 64))
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    names = [o.name for o in scene_read.render_meshes(scene)]
+    # The source ball is never drawn where it stands; the instancers place it, unless its
+    # collection is disabled in renders, when they place nothing.
+    assert "Rock" not in names and "Rocks 0" in names
+    if hidden:
+        assert len(scene_read.world_mesh(bpy.data.objects["Rocks 0"], depsgraph)[1]) == 0
+    else:
+        vertices, faces, _ = scene_read.world_mesh(bpy.data.objects["Rocks 0"], depsgraph)
+        assert len(faces) == len(scene_read.world_mesh(bpy.data.objects["Rock"], depsgraph)[1])
+        assert abs(vertices[:, 2].mean() - 1.2) < 0.05  # placed by the empty
+        normals = scene_read.world_corner_normals(bpy.data.objects["Rocks 0"], depsgraph, [0, len(faces) - 1])
+        assert normals.shape == (2, 3, 3) and np.allclose(np.linalg.norm(normals, axis=2), 1.0)
+    results = compare(_save(bpy, scene, tmp_path, "rocks"), str(tmp_path / "out"),
+                      ["ground_plane", "shadow_volume", "polygon_db", "auto"], log=lambda *_: None)
+    rows = {r["method"]: r for r in results["methods"]}
+    for method in ("shadow_volume", "polygon_db", "auto"):
+        assert rows[method]["status"] == "ok" and rows[method]["iou"] >= 0.99, (method, rows[method])
+
+
+def test_vertex_instancing_places_a_child_at_each_vertex(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    from addon import scene_read
+    from pipeline.compare import compare
+    from tests.helpers import cube_arrays
+    sb.plane(scene, "Ground", 12.0)
+    parent = sb.mesh_object(scene, "Dots", np.array([[0, 0, 1.0], [2, 0, 1.5], [0, 2, 1.2]]), [[0, 1, 2]])
+    v, f = cube_arrays(0.6)
+    child = sb.mesh_object(scene, "Block", v + [-2.5, -1.5, 1.0], f)
+    child.parent = parent
+    parent.instance_type = 'VERTS'
+    parent.show_instancer_for_render = False
+    sb.sun(scene, "Sun", 50, -20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(64, 64))
+    bpy.context.view_layer.update()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    assert scene_read.instancer(parent) and not scene_read.instancer(child)
+    # The child is drawn only where the parent places it: three blocks, and not the
+    # parent's own triangle, which a render shows only when asked to.
+    assert "Block" not in [o.name for o in scene_read.render_meshes(scene)]
+    assert len(scene_read.world_mesh(parent, depsgraph)[1]) == 3 * len(f)
+    parent.show_instancer_for_render = True
+    bpy.context.view_layer.update()
+    assert len(scene_read.world_mesh(parent, bpy.context.evaluated_depsgraph_get())[1]) == 3 * len(f) + 1
+    parent.show_instancer_for_render = False
+    results = compare(_save(bpy, scene, tmp_path, "dots"), str(tmp_path / "out"), ["shadow_volume", "scanline"],
+                      log=lambda *_: None)
+    assert all(r["status"] == "ok" and r["iou"] >= 0.99 for r in results["methods"]), results["methods"]
+
+
+def test_geometry_nodes_instances_on_points(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    from addon import scene_read
+    from pipeline.compare import compare
+    sb.plane(scene, "Ground", 12.0)
+    host = sb.mesh_object(scene, "Host", np.array([[-1.5, 0, 1.2], [1.5, 0.5, 1.6], [0, 1.5, 1.0]]), [[0, 1, 2]])
+    tree = bpy.data.node_groups.new("Scatter", 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='INPUT', socket_type='NodeSocketGeometry')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    nodes, links = tree.nodes, tree.links
+    given, result = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
+    points, ball = nodes.new('GeometryNodeMeshToPoints'), nodes.new('GeometryNodeMeshIcoSphere')
+    ball.inputs['Radius'].default_value = 0.5
+    place = nodes.new('GeometryNodeInstanceOnPoints')
+    links.new(given.outputs[0], points.inputs['Mesh'])
+    links.new(points.outputs['Points'], place.inputs['Points'])
+    links.new(ball.outputs['Mesh'], place.inputs['Instance'])
+    links.new(place.outputs['Instances'], result.inputs[0])
+    host.modifiers.new("Scatter", 'NODES').node_group = tree
+    sb.sun(scene, "Sun", 50, -20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(64, 64))
+    bpy.context.view_layer.update()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    # Only instances come out of the modifier: three balls, nothing of the triangle.
+    faces = scene_read.world_mesh(host, depsgraph)[1]
+    assert len(faces) % 3 == 0 and len(faces) >= 3 * 20 and scene_read.places_instances(host, depsgraph)
+    results = compare(_save(bpy, scene, tmp_path, "scatter"), str(tmp_path / "out"), ["shadow_volume", "polygon_db"],
+                      log=lambda *_: None)
+    assert all(r["status"] == "ok" and r["iou"] >= 0.99 for r in results["methods"]), results["methods"]

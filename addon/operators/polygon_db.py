@@ -117,10 +117,12 @@ def _carried_attributes(mesh, polygon):
 
 
 def source_faces(obj, depsgraph):
-    """The :class:`SourceFaces` of a mesh object, None for other types."""
+    """The :class:`SourceFaces` of a mesh object, None for other types and instancers."""
     from .. import scene_read
     evaluated = obj.evaluated_get(depsgraph)
-    if evaluated.type != 'MESH':
+    # An instancer's triangles are its instances' too, which its own mesh does not hold.
+    if evaluated.type != 'MESH' or scene_read.places_instances(obj, depsgraph) \
+            or not scene_read.own_surface_shown(obj):
         return None
     mesh = evaluated.data
     corners = scene_read.triangle_corners(mesh)
