@@ -74,7 +74,12 @@ def bake_shadows(context, texels):
     from addon.operators.polygon_db import source_faces
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)
-    objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH']
+    # A mesh's own surface gets a bake; instances have no texture space of their own, so
+    # what an instancer places counts as lit in the mask (their shadows on the baked
+    # meshes are baked all the same).
+    depsgraph = context.evaluated_depsgraph_get()
+    objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH'
+               and scene_read.own_surface_shown(o) and not scene_read.places_instances(o, depsgraph)]
     originals = {o.name: o.data for o in objects}
     made = []
     try:
@@ -124,7 +129,7 @@ def bake_mask(scene, depsgraph, textures, uvs, size):
     baked texture of its object; pixels on surfaces without a bake count as lit."""
     from addon import scene_read
     from addon.camera_view import visible_surface
-    objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH']
+    objects = scene_read.render_meshes(scene)
     seen = visible_surface(scene, depsgraph, objects, size)
     covered, face, owners, weights = seen.covered, seen.face, seen.owners, seen.weights
     layout = np.concatenate([uvs.get(o.name, np.full((np.sum(owners == i), 3, 2), np.nan))
