@@ -420,10 +420,12 @@ def camera_matrix(scene, depsgraph, size=None):
 
 
 def first_light(scene):
-    for obj in scene.objects:
-        if obj.type == 'LIGHT':
-            return obj
-    return None
+    """The scene's first light that a render uses (not disabled in renders, nor in a
+    collection disabled or excluded), else its first light of any kind, else None."""
+    lights = [obj for obj in scene.objects if obj.type == 'LIGHT']
+    rendered = _rendered_objects(scene.view_layers[0]) if lights else set()
+    shown = [obj for obj in lights if not obj.hide_render and obj.name in rendered]
+    return (shown or lights or [None])[0]
 
 
 def chosen_light(scene):

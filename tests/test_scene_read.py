@@ -66,3 +66,16 @@ def test_reading_once_shares_source_reads_but_never_outputs(bpy_module, scene):
     bpy.context.view_layer.update()
     moved = world_mesh(cube, bpy.context.evaluated_depsgraph_get())[0]
     assert moved[:, 2].min() > 3.0 and moved.flags.writeable
+
+
+def test_the_default_light_is_one_a_render_uses(bpy_module, scene):
+    from addon.scene_read import chosen_light
+    off = sb.sun(scene, "Off", 40, 0)
+    off.hide_render = True
+    on = sb.point_light(scene, "On", (0, 0, 5))
+    assert chosen_light(scene) == on
+    on.hide_render = True
+    # None is rendered: the scene's first light still answers.
+    assert chosen_light(scene) == [o for o in scene.objects if o.type == 'LIGHT'][0]
+    scene.umbra.light = off
+    assert chosen_light(scene) == off  # the setting wins
