@@ -40,7 +40,8 @@ def polygon_mesh(name, mesh, validate=True):
     data.polygons.add(mesh.n_faces)
     data.vertices.foreach_set("co", np.ascontiguousarray(mesh.vertices, dtype=np.float32).ravel())
     data.loops.foreach_set("vertex_index", np.ascontiguousarray(mesh.corners, dtype=np.int32))
-    starts = np.concatenate([[0], np.cumsum(mesh.sizes)[:-1]]).astype(np.int32)
+    sizes = np.asarray(mesh.sizes, dtype=np.int64)
+    starts = (np.cumsum(sizes) - sizes).astype(np.int32)
     data.polygons.foreach_set("loop_start", starts)
     data.update(calc_edges=True)
     if validate:

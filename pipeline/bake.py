@@ -78,8 +78,11 @@ def bake_shadows(context, texels):
     # what an instancer places counts as lit in the mask (their shadows on the baked
     # meshes are baked all the same).
     depsgraph = context.evaluated_depsgraph_get()
-    objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH'
+    objects = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH' and len(o.data.polygons)
                and scene_read.own_surface_shown(o) and not scene_read.places_instances(o, depsgraph)]
+    if not objects:
+        from addon.core.errors import UmbraError
+        raise UmbraError("No mesh with faces to bake shadows into.")
     originals = {o.name: o.data for o in objects}
     made = []
     try:
@@ -160,7 +163,12 @@ def cycles_bake(context, size, texels=1024, views=None):
                     variant=str(int(texels)))
     if chosen_light(run, scene) is None:
         return run
-    textures, uvs, seconds = bake_shadows(context, texels)
+    from addon.core.errors import UmbraError
+    try:
+        textures, uvs, seconds = bake_shadows(context, texels)
+    except UmbraError as err:
+        run.status, run.reason = "failed", str(err)
+        return run
     run.seconds_build = seconds["bake"]
     run.params["unwrap_seconds"] = round(seconds["unwrap"], 4)
     depsgraph = context.evaluated_depsgraph_get()

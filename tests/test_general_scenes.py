@@ -179,3 +179,26 @@ def test_geometry_nodes_instances_on_points(bpy_module, scene, tmp_path):
     results = compare(_save(bpy, scene, tmp_path, "scatter"), str(tmp_path / "out"), ["shadow_volume", "polygon_db"],
                       log=lambda *_: None)
     assert all(r["status"] == "ok" and r["iou"] >= 0.99 for r in results["methods"]), results["methods"]
+
+
+def test_meshes_without_faces_and_zero_area_faces_break_no_method(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    from pipeline.compare import compare
+    sb.plane(scene, "Ground", 10.0)
+    sb.uv_sphere(scene, "Ball", 16, 8, 0.8, (0, 0, 1.2))
+    for name, verts, edges, faces in [("Nothing", [], [], []),
+                                      ("Wire", [(0, 0, 2), (1, 0, 2), (1, 1, 2)], [(0, 1), (1, 2)], []),
+                                      ("Points", [(0, 0, 3), (1, 0, 3)], [], []),
+                                      ("Sliver", [(2, 0, 1), (2, 0, 1), (3, 0, 1)], [], [(0, 1, 2)])]:
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(verts, edges, faces)
+        scene.collection.objects.link(bpy.data.objects.new(name, mesh))
+    sb.sun(scene, "Sun", 50, -20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(48, 48))
+    methods = ["ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "auto"]
+    results = compare(_save(bpy, scene, tmp_path, "odd"), str(tmp_path / "out"), methods, log=lambda *_: None)
+    rows = {r["method"]: r for r in results["methods"]}
+    assert all(rows[m]["status"] == "ok" and rows[m]["iou"] >= 0.99 for m in methods), rows
+    # The database left no source hidden behind it.
+    sources = ("Ground", "Ball", "Nothing", "Wire", "Points", "Sliver")
+    assert not any(bpy.data.objects[n].hide_render for n in sources)

@@ -247,10 +247,12 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             wm.progress_end()
         coll = mesh_write.output_collection(scene, DB_COLLECTION)
         first_face = np.searchsorted(owners, np.arange(len(meshes)))
-        hidden, n_lit, n_shadowed = [], 0, 0
+        written, n_lit, n_shadowed = [], 0, 0
         for i in wanted:
             obj = meshes[i]
             part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
+            if len(part.lit) == 0:
+                continue  # no surface to cut (a mesh of loose edges or points): nothing replaces it
             fmesh = fragment_mesh(part, vertices, faces)
             fmesh.face = fmesh.face - first_face[i]
             out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
@@ -259,9 +261,13 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             out["umbra_closed"] = bool(is_closed(faces[owners == i], len(vertices)))
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
+            written.append(obj)
+        # Sources are hidden only once all their fragments are written, so a failure
+        # part way leaves none of them hidden.
+        for obj in written:
             obj.hide_render = True
             obj.hide_set(True)
-            hidden.append(obj.name)
+        hidden = [obj.name for obj in written]
         coll["umbra_hidden"] = hidden
         n = len(faces)
         # The pruning's outcome, for the benchmark: pairs clipped against all n^2.
