@@ -43,6 +43,27 @@ def test_creates_one_outline_shadow_per_caster_above_the_ground(bpy_module, scen
         assert obj["umbra_kind"] == "ground_shadow"
 
 
+def test_a_scene_modelled_small_keeps_its_shadows_on_the_ground(bpy_module, scene):
+    bpy = bpy_module
+    # A ball of radius 1 mm over a 10 mm ground: the 2 mm default offset would lift its
+    # shadow above the ball itself.
+    sb.plane(scene, "Ground", 0.01)
+    sb.uv_sphere(scene, "Ball", 24, 12, 0.001, (0, 0, 0.0015))
+    sb.sun(scene, "Sun", 50.0, 20.0)
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    z = _vertices(_shadows(bpy)[0])[:, 2]
+    assert 0.0 < z.max() <= 1e-3 * 0.0145  # a thousandth of the scene's extent at most
+    np.testing.assert_allclose(z, z[0])
+    # A scene of ordinary size keeps the offset it asked for.
+    scene.umbra.shadow_offset = 0.002
+    for obj in list(scene.objects):
+        obj.scale = (1000.0, 1000.0, 1000.0)
+        obj.location = obj.location * 1000.0
+    bpy.context.view_layer.update()
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    np.testing.assert_allclose(_vertices(_shadows(bpy)[0])[:, 2], 0.002, atol=1e-6)
+
+
 def test_rerun_replaces_and_never_changes_the_casters(bpy_module, scene):
     bpy = bpy_module
     _, sphere, sun = _basic(scene)

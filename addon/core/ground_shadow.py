@@ -76,6 +76,12 @@ class GroundShadow:
     closed: bool = True
 
 
+def shadow_lift(offset, points, tol: Tolerance = TOL):
+    """The height a ground shadow floats at: ``offset``, but no more than the tolerance's
+    ``lift`` share of the extent of ``points`` ``(n, 3)`` (the scene)."""
+    return float(min(max(offset, 0.0), tol.lift * scene_scale(points)))
+
+
 def sun_elevation_deg(plane: Plane, light: Light):
     """Angle of a sun above the plane's horizon, in degrees (negative below it)."""
     return float(np.degrees(np.arcsin(np.clip(plane.normal @ light.vector, -1.0, 1.0))))

@@ -31,6 +31,10 @@ class Tolerance:
     #: Corners of cut fragments closer than this (relative to the scene's extent) are
     #: one vertex, so the fragments' mesh shares vertices along its cuts.
     weld: float = 1e-9
+    #: A ground shadow floats at most this far above its ground (relative to the scene's
+    #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
+    #: shadows float over its casters.
+    lift: float = 1e-3
 
 
 TOL = Tolerance()

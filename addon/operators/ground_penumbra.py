@@ -4,7 +4,7 @@ samples' shadows) and the penumbra (some but not all: their union less the umbra
 import bpy
 
 from .common import InputsPollMixin, per_caster
-from .ground_shadow import ground_inputs
+from .ground_shadow import ground_inputs, scene_lift
 
 PENUMBRA_COLLECTION = "Umbra Penumbra"
 PENUMBRA_KIND = "ground_penumbra"
@@ -72,12 +72,13 @@ class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
                      "Penumbra": mesh_write.dark_material("Umbra Penumbra", tuple(0.5 * (1.0 + c) for c in dark[:3])
                                                           + tuple(dark[3:]))}
         counts = []
+        base_lift = scene_lift(context.scene, depsgraph, settings.shadow_offset)
         for caster, (umbra, penumbra) in results:
             for part, pieces in (("Umbra", umbra), ("Penumbra", penumbra)):
                 if not pieces:
                     continue
                 # The penumbra a little above the ground, the umbra a little above that.
-                lift = settings.shadow_offset * (2.0 if part == "Umbra" else 1.0)
+                lift = base_lift * (2.0 if part == "Umbra" else 1.0)
                 points = np.concatenate([plane.from_2d(p, lift) for p in pieces])
                 sizes = np.array([len(p) for p in pieces], dtype=np.int64)
                 data = mesh_write.polygon_mesh(f"{caster.name} {part}",

@@ -29,6 +29,17 @@ def ground_inputs(context):
     return light, ground, casters, ""
 
 
+def scene_lift(scene, depsgraph, offset):
+    """The ground shadows' height above the ground: ``offset``, held to a small share of
+    the scene's extent (addon.core.ground_shadow.shadow_lift)."""
+    import numpy as np
+
+    from .. import scene_read
+    from ..core.ground_shadow import shadow_lift
+    boxes = list(scene_read.scene_boxes(scene, depsgraph).values())
+    return shadow_lift(offset, np.concatenate(boxes) if boxes else np.zeros((0, 3)))
+
+
 class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
     """Project the casters onto the ground through the homogeneous shadow matrix"""
 
@@ -58,11 +69,11 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
             light = scene_read.light_of(light_obj, depsgraph)
             plane, ground_points = scene_read.ground_plane(ground, depsgraph)
             hull = convex_hull(plane.to_2d(ground_points)) if settings.clip_to_ground else None
+            lift = scene_lift(context.scene, depsgraph, settings.shadow_offset)
 
             def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
-                return ground_shadow(vertices, faces, plane, light, face_edges=face_edges,
-                                     lift=settings.shadow_offset,
+                return ground_shadow(vertices, faces, plane, light, face_edges=face_edges, lift=lift,
                                      horizon_limit_deg=np.degrees(settings.horizon_limit), ground_hull=hull)
 
             results = per_caster(context, casters, compute)
@@ -85,6 +96,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
             n_shadow += shadow.mesh.n_faces
             modes.add(shadow.mode if shadow.mode == "outline" else f"faces ({shadow.reason})")
         how = "; ".join(sorted(modes)) or "no shadow falls on the ground"
+        capped = f"; offset held to {lift:.3g} for a scene this small" if lift < settings.shadow_offset else ""
         self.report({'INFO'}, f"Ground shadows of {len(casters)} caster(s) on '{ground.name}': "
-                              f"{n_shadow} shadow polygon(s) for {n_caster} caster polygon(s); {how}")
+                              f"{n_shadow} shadow polygon(s) for {n_caster} caster polygon(s); {how}{capped}")
         return {'FINISHED'}
