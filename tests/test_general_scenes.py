@@ -14,6 +14,16 @@ def _save(bpy, scene, tmp_path, name):
     return path
 
 
+def _all_match_cycles(bpy, scene, tmp_path, name, methods, at_least=0.99):
+    """Save the scene, compare ``methods`` against Cycles, and check each is ok and within
+    ``at_least`` IoU; returns the rows by method."""
+    from pipeline.compare import compare
+    results = compare(_save(bpy, scene, tmp_path, name), str(tmp_path / "out"), list(methods), log=lambda *_: None)
+    rows = {r["method"]: r for r in results["methods"]}
+    assert all(rows[m]["status"] == "ok" and rows[m]["iou"] >= at_least for m in methods), rows
+    return rows
+
+
 def test_curves_text_and_an_area_light(bpy_module, scene, tmp_path):
     bpy = bpy_module
     from pipeline.compare import compare
@@ -95,7 +105,6 @@ def _rocks(bpy, scene, hide_source_collection):
 def test_collection_instances_cast_shadows_as_a_render_shows_them(bpy_module, scene, tmp_path, hidden):
     bpy = bpy_module
     from addon import scene_read
-    from pipeline.compare import compare
     sb.plane(scene, "Ground", 12.0)
     _rocks(bpy, scene, hidden)
     sb.sun(scene, "Sun", 50, -20)
@@ -113,17 +122,12 @@ def test_collection_instances_cast_shadows_as_a_render_shows_them(bpy_module, sc
         assert abs(vertices[:, 2].mean() - 1.2) < 0.05  # placed by the empty
         normals = scene_read.world_corner_normals(bpy.data.objects["Rocks 0"], depsgraph, [0, len(faces) - 1])
         assert normals.shape == (2, 3, 3) and np.allclose(np.linalg.norm(normals, axis=2), 1.0)
-    results = compare(_save(bpy, scene, tmp_path, "rocks"), str(tmp_path / "out"),
-                      ["ground_plane", "shadow_volume", "polygon_db", "auto"], log=lambda *_: None)
-    rows = {r["method"]: r for r in results["methods"]}
-    for method in ("shadow_volume", "polygon_db", "auto"):
-        assert rows[method]["status"] == "ok" and rows[method]["iou"] >= 0.99, (method, rows[method])
+    _all_match_cycles(bpy, scene, tmp_path, "rocks", ["shadow_volume", "polygon_db", "auto"])
 
 
 def test_vertex_instancing_places_a_child_at_each_vertex(bpy_module, scene, tmp_path):
     bpy = bpy_module
     from addon import scene_read
-    from pipeline.compare import compare
     from tests.helpers import cube_arrays
     sb.plane(scene, "Ground", 12.0)
     parent = sb.mesh_object(scene, "Dots", np.array([[0, 0, 1.0], [2, 0, 1.5], [0, 2, 1.2]]), [[0, 1, 2]])
@@ -145,15 +149,12 @@ def test_vertex_instancing_places_a_child_at_each_vertex(bpy_module, scene, tmp_
     bpy.context.view_layer.update()
     assert len(scene_read.world_mesh(parent, bpy.context.evaluated_depsgraph_get())[1]) == 3 * len(f) + 1
     parent.show_instancer_for_render = False
-    results = compare(_save(bpy, scene, tmp_path, "dots"), str(tmp_path / "out"), ["shadow_volume", "scanline"],
-                      log=lambda *_: None)
-    assert all(r["status"] == "ok" and r["iou"] >= 0.99 for r in results["methods"]), results["methods"]
+    _all_match_cycles(bpy, scene, tmp_path, "dots", ["shadow_volume", "scanline"])
 
 
 def test_geometry_nodes_instances_on_points(bpy_module, scene, tmp_path):
     bpy = bpy_module
     from addon import scene_read
-    from pipeline.compare import compare
     sb.plane(scene, "Ground", 12.0)
     host = sb.mesh_object(scene, "Host", np.array([[-1.5, 0, 1.2], [1.5, 0.5, 1.6], [0, 1.5, 1.0]]), [[0, 1, 2]])
     tree = bpy.data.node_groups.new("Scatter", 'GeometryNodeTree')
@@ -176,14 +177,11 @@ def test_geometry_nodes_instances_on_points(bpy_module, scene, tmp_path):
     # Only instances come out of the modifier: three balls, nothing of the triangle.
     faces = scene_read.world_mesh(host, depsgraph)[1]
     assert len(faces) % 3 == 0 and len(faces) >= 3 * 20 and scene_read.places_instances(host, depsgraph)
-    results = compare(_save(bpy, scene, tmp_path, "scatter"), str(tmp_path / "out"), ["shadow_volume", "polygon_db"],
-                      log=lambda *_: None)
-    assert all(r["status"] == "ok" and r["iou"] >= 0.99 for r in results["methods"]), results["methods"]
+    _all_match_cycles(bpy, scene, tmp_path, "scatter", ["shadow_volume", "polygon_db"])
 
 
 def test_meshes_without_faces_and_zero_area_faces_break_no_method(bpy_module, scene, tmp_path):
     bpy = bpy_module
-    from pipeline.compare import compare
     sb.plane(scene, "Ground", 10.0)
     sb.uv_sphere(scene, "Ball", 16, 8, 0.8, (0, 0, 1.2))
     for name, verts, edges, faces in [("Nothing", [], [], []),
@@ -195,10 +193,8 @@ def test_meshes_without_faces_and_zero_area_faces_break_no_method(bpy_module, sc
         scene.collection.objects.link(bpy.data.objects.new(name, mesh))
     sb.sun(scene, "Sun", 50, -20)
     sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(48, 48))
-    methods = ["ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "auto"]
-    results = compare(_save(bpy, scene, tmp_path, "odd"), str(tmp_path / "out"), methods, log=lambda *_: None)
-    rows = {r["method"]: r for r in results["methods"]}
-    assert all(rows[m]["status"] == "ok" and rows[m]["iou"] >= 0.99 for m in methods), rows
+    _all_match_cycles(bpy, scene, tmp_path, "odd",
+                      ["ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "auto"])
     # The database left no source hidden behind it.
     sources = ("Ground", "Ball", "Nothing", "Wire", "Points", "Sliver")
     assert not any(bpy.data.objects[n].hide_render for n in sources)
