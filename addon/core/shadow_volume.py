@@ -215,7 +215,7 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
     return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim), cut)
 
 
-def shadows_nothing(vertices, light: Light, others, tol: Tolerance = TOL):
+def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = TOL):
     """True when a flat caster's volume can hold no point of the scene but its own.
 
     A flat caster (a ground, a wall) shadows only what lies on the far side of its plane
@@ -227,8 +227,14 @@ def shadows_nothing(vertices, light: Light, others, tol: Tolerance = TOL):
     vertices : (n, 3) float64
     light : Light
     others : (k, 3) float64
+    box : (8, 3) float64, optional
+        The caster's bounding-box corners: a box that is not flat (any solid) settles it
+        at once.  A flat mesh modelled tilted in its own space then keeps its volume,
+        which holds nothing: a little wasted work, never a wrong count.
     """
     from .geometry import flat_plane
+    if box is not None and not len(box_normals(box, tol)):
+        return False
     plane = flat_plane(vertices, tol)
     if plane is None:
         return False

@@ -57,7 +57,8 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             def compute(caster):
                 vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
                 others = [b for name, b in boxes.items() if name != caster.name]
-                if shadows_nothing(vertices, light, np.concatenate(others) if others else np.zeros((0, 3))):
+                if shadows_nothing(vertices, light, np.concatenate(others) if others else np.zeros((0, 3)),
+                                   box=boxes.get(caster.name)):
                     # Model no more than the scene needs: a flat receiver with everything
                     # on its lit side would get a volume that holds nothing.
                     return None
