@@ -194,8 +194,20 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=No
     out = bpy.data.objects.new(data.name, data)
     out["umbra_kind"] = DB_KIND
     out["umbra_source"] = obj.name
+    # A render of the fragments should treat them as it treated their source.
+    for name in _RENDER_FLAGS:
+        if hasattr(obj, name):
+            setattr(out, name, getattr(obj, name))
     collection.objects.link(out)
     return out
+
+
+#: Object settings a render reads that the fragments take from their source: ray
+#: visibility, holdout and shadow catching, and Cycles' terminator offsets.
+_RENDER_FLAGS = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission",
+                 "visible_volume_scatter", "visible_shadow", "is_holdout", "is_shadow_catcher",
+                 "shadow_terminator_geometry_offset", "shadow_terminator_normal_offset",
+                 "shadow_terminator_offset")
 
 
 class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
