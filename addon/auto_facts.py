@@ -108,7 +108,7 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
         scale = max(float(np.ptp(parts[i][2], axis=0).max()), 1e-30)
         if lit_side != 0 and all(np.all(lit_side * plane.heights(o) >= -1e-7 * scale) for o in others):
             ground = i
-    casters = [j for j in range(len(parts)) if j != ground and len(parts[j][1])]
+    casters = [j for j in range(len(parts)) if j != ground and len(parts[j][1]) and scene_read.casts_shadow(meshes[j])]
     facts.ground_only = ground is not None
     facts.casters = len(casters)
     facts.closed = all(closed[j] or planes[j] is not None for j in casters)

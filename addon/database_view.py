@@ -34,7 +34,9 @@ class PolygonDbView:
     def __init__(self, scene, depsgraph):
         from .core.fragment_mesh import planar_regions
         from .operators.polygon_db import DB_KIND
-        objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects]
+        # Fragments carry their source's ray visibility: those the camera does not see
+        # stay out of the view.
+        objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects and scene_read.seen_by_camera(o)]
         vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
         lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
         polygons, first = [], 0

@@ -16,7 +16,7 @@ def ground_plane_mask(scene, depsgraph, size=None):
     """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene."""
     from .operators.ground_shadow import SHADOW_KIND
     shadows = [o for o in _outputs(SHADOW_KIND) if o.name in scene.objects]
-    objects = scene_read.render_meshes(scene) + shadows
+    objects = scene_read.camera_meshes(scene) + shadows
     _, owner = camera_raster(scene, depsgraph, objects, size)
     return owner >= len(objects) - len(shadows), {}
 
@@ -156,7 +156,7 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     size = size or scene_read.render_size(scene)
     outputs = [o for o in _outputs(VOLUME_KIND) if o.name in scene.objects]
     volumes = [read_volume(o, depsgraph) for o in outputs]
-    meshes = scene_read.render_meshes(scene)
+    meshes = scene_read.camera_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
@@ -209,7 +209,7 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
     light_obj = scene_read.chosen_light(scene)
     light = scene_read.light_of(light_obj, depsgraph)
     resolution = resolution or scene.umbra.map_resolution
-    meshes = scene_read.render_meshes(scene)
+    meshes = scene_read.shadow_meshes(scene)
     boxes = scene_read.scene_boxes(scene, depsgraph)
     points = np.concatenate(list(boxes.values()))
     cone = scene_read.spot_cone(light_obj, depsgraph)
@@ -229,7 +229,7 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     from .core.shadow_map import lookup
     size = size or scene_read.render_size(scene)
     settings = scene.umbra
-    meshes = scene_read.render_meshes(scene)
+    meshes = scene_read.camera_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
@@ -267,8 +267,14 @@ def scanline_preprocess(scene, depsgraph):
     ``(light, vertices, faces, owners, pairs)``."""
     from .core.angular import angular_bounds, shadow_pairs
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
-    vertices, faces, owners = scene_read.merged_triangles(scene_read.render_meshes(scene), depsgraph)
-    return light, vertices, faces, owners, shadow_pairs(angular_bounds(vertices, faces, light))
+    meshes = scene_read.render_meshes(scene)
+    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
+    pairs = shadow_pairs(angular_bounds(vertices, faces, light))
+    casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
+    if len(meshes) and not casts.all():
+        # An object Cycles' shadow rays pass through shadows nothing.
+        pairs = pairs.only_shadowers(casts[owners])
+    return light, vertices, faces, owners, pairs
 
 
 def scanline_mask(scene, depsgraph, prepared, size=None):
@@ -284,8 +290,11 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     size = size or scene_read.render_size(scene)
     light, vertices, faces, owners, pairs = prepared
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
-    image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs, owners)
     meshes = scene_read.render_meshes(scene)
+    seen = np.array([scene_read.seen_by_camera(o) for o in meshes], dtype=bool)
+    drawn = seen[owners] if len(meshes) and not seen.all() else None
+    image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs, owners, drawn=drawn)
+    casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
     flat_face = image.face.reshape(-1)
     # Only faces near grazing to the light can be in a terminator band (see _terminator):
     # work out points for their pixels alone.
@@ -304,6 +313,9 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         band = amount > 0
         for index in np.unique(owners[face_of_pixel[band]]):
             sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
+            if not casts[index]:
+                own[pix[sel]] = False  # it shadows nothing, itself included
+                continue
             if index in coarse:
                 own[pix[sel]] = False
                 continue

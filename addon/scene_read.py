@@ -38,6 +38,26 @@ def _placed_by_parent(obj):
     return obj.parent is not None and obj.parent.instance_type in {'VERTS', 'FACES'}
 
 
+def camera_meshes(scene, view_layer=None):
+    """The :func:`render_meshes` the camera sees."""
+    return [o for o in render_meshes(scene, view_layer) if seen_by_camera(o)]
+
+
+def shadow_meshes(scene, view_layer=None):
+    """The :func:`render_meshes` that cast shadows."""
+    return [o for o in render_meshes(scene, view_layer) if casts_shadow(o)]
+
+
+def casts_shadow(obj):
+    """Whether Cycles' shadow rays see ``obj`` (its *Shadow* ray visibility)."""
+    return bool(getattr(obj, "visible_shadow", True))
+
+
+def seen_by_camera(obj):
+    """Whether the camera sees ``obj`` (its *Camera* ray visibility)."""
+    return bool(getattr(obj, "visible_camera", True))
+
+
 def _rendered_objects(view_layer):
     """Names of the objects in the layer's collections that a render includes: none of
     the collections on the way down excluded or disabled in renders."""
@@ -516,4 +536,4 @@ def chosen_casters(context, ground):
                 if o.type in GEOMETRY_TYPES and o != ground and not is_umbra_output(o)]
     if selected:
         return selected
-    return [o for o in render_meshes(scene, context.view_layer) if o != ground]
+    return [o for o in render_meshes(scene, context.view_layer) if o != ground and casts_shadow(o)]

@@ -63,7 +63,7 @@ def visible_shading(scene, depsgraph, size=None):
     ``points`` ``(h * w, 3)``, unit shading ``normals`` ``(h * w, 3)`` (smooth faces'
     corner normals blended, as Cycles shades them) and ``covered`` ``(h * w,) bool``."""
     from .camera_view import visible_surface
-    meshes = scene_read.render_meshes(scene)
+    meshes = scene_read.camera_meshes(scene)
     seen = visible_surface(scene, depsgraph, meshes, size)
     covered = seen.covered
     points = np.zeros((len(covered), 3))

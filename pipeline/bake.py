@@ -132,7 +132,7 @@ def bake_mask(scene, depsgraph, textures, uvs, size):
     baked texture of its object; pixels on surfaces without a bake count as lit."""
     from addon import scene_read
     from addon.camera_view import visible_surface
-    objects = scene_read.render_meshes(scene)
+    objects = scene_read.camera_meshes(scene)
     seen = visible_surface(scene, depsgraph, objects, size)
     covered, face, owners, weights = seen.covered, seen.face, seen.owners, seen.weights
     layout = np.concatenate([uvs.get(o.name, np.full((np.sum(owners == i), 3, 2), np.nan))

@@ -198,3 +198,17 @@ def test_meshes_without_faces_and_zero_area_faces_break_no_method(bpy_module, sc
     # The database left no source hidden behind it.
     sources = ("Ground", "Ball", "Nothing", "Wire", "Points", "Sliver")
     assert not any(bpy.data.objects[n].hide_render for n in sources)
+
+
+def test_ray_visibility_an_unseen_caster_and_a_ball_that_casts_nothing(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    ghost = sb.uv_sphere(scene, "Ghost", 16, 8, 0.8, (-1.2, 0, 1.3))
+    ghost.visible_camera = False  # unseen, still shadows the ground
+    clear = sb.uv_sphere(scene, "Clear", 16, 8, 0.8, (1.4, 0.3, 1.1))
+    clear.visible_shadow = False  # seen, shadows nothing (not even itself)
+    sb.sun(scene, "Sun", 55, -20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(64, 64))
+    rows = _all_match_cycles(bpy, scene, tmp_path, "rays",
+                             ["ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "auto"], 0.98)
+    assert rows["shadow_volume"]["iou"] >= 0.99

@@ -44,6 +44,16 @@ class ShadowPairs:
     def of(self, i):
         return self.shadowers[self.start[i]:self.start[i + 1]]
 
+    def only_shadowers(self, keep):
+        """The pairs whose shadower is one of ``keep`` ``(m,) bool`` (the faces that cast
+        shadows at all)."""
+        keep = np.asarray(keep, dtype=bool)
+        kept = keep[self.shadowers]
+        n = len(self.start) - 1
+        receiver = np.repeat(np.arange(n), np.diff(self.start))
+        counts = np.bincount(receiver[kept], minlength=n)
+        return ShadowPairs(np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), self.shadowers[kept])
+
     def pairs_of(self, receivers):
         """Every candidate pair of the polygons ``receivers`` ``(r,) int64``, flattened:
         ``(shadower (p,) int64, receiver (p,) int64)``."""

@@ -63,7 +63,7 @@ def _row_spans(active, tri, ya, xa, slope, y):
 
 
 def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pairs: ShadowPairs,
-                    owners=None, ambient=0.2, tol: Tolerance = TOL):
+                    owners=None, ambient=0.2, drawn=None, tol: Tolerance = TOL):
     """Render the scene row by row with its shadows.
 
     Parameters
@@ -78,6 +78,8 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     owners : (m,) int64, optional
         The object of each face: a face's own object's shadows come apart in
         ``shadow_own``, for the caller's shadow-terminator handling.
+    drawn : (m,) bool, optional
+        The faces the camera sees (default all); the others still shadow, through ``pairs``.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -94,6 +96,8 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     sx, sy, sz = vx[tris.T], vy[tris.T], vz[tris.T]
     area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
     ok = np.abs(area) > tol.zero
+    if drawn is not None:
+        ok &= np.asarray(drawn, dtype=bool)[face_id]
     safe = np.where(ok, area, 1.0)
     gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / safe
     gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / safe

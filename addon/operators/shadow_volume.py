@@ -17,7 +17,7 @@ def volume_inputs(context):
     selected = [o for o in getattr(context, "selected_objects", []) or []
                 if o.type in scene_read.GEOMETRY_TYPES and not scene_read.is_umbra_output(o)]
     # Every rendered mesh can hide the light from another, receivers included.
-    casters = selected or scene_read.render_meshes(scene, context.view_layer)
+    casters = selected or scene_read.shadow_meshes(scene, context.view_layer)
     if not casters:
         return light, [], "No mesh to cast shadows: add or select meshes"
     return light, casters, ""
