@@ -26,10 +26,24 @@ def render_meshes(scene, view_layer=None):
     excluded from the view layer is left out too, as a render leaves it out."""
     view_layer = view_layer or scene.view_layers[0]
     rendered = _rendered_objects(view_layer)
+    stood_in = _hidden_by_database()
     # Right after objects are removed the layer can still list them, as None.
     return [o for o in view_layer.objects
-            if o is not None and (o.type in GEOMETRY_TYPES or instancer(o)) and not o.hide_render
+            if o is not None and (o.type in GEOMETRY_TYPES or instancer(o))
+            and (not o.hide_render or o.name in stood_in)
             and not is_umbra_output(o) and o.name in rendered and not _placed_by_parent(o)]
+
+
+#: The polygon database's collection (see addon.operators.polygon_db).
+DATABASE_COLLECTION = "Umbra Polygon DB"
+
+
+def _hidden_by_database():
+    """Names of the sources a polygon database hides from renders: its fragments stand in
+    for them there, and every method still reads them as the scene."""
+    import bpy
+    coll = bpy.data.collections.get(DATABASE_COLLECTION)
+    return set(coll.get("umbra_hidden", [])) if coll is not None else set()
 
 
 def _placed_by_parent(obj):
@@ -355,7 +369,9 @@ def _instances(obj, depsgraph):
     for inst in depsgraph.object_instances:
         if not inst.is_instance or inst.parent is None or inst.parent.original != obj.original:
             continue
-        if inst.object.original.hide_render:
+        source = inst.object.original
+        # Geometry Nodes' instances name the instancer itself, whose own flag is render_meshes'.
+        if source != obj.original and source.hide_render:
             continue
         if inst.object.type == 'MESH' and inst.object.data is not None:
             yield inst.object.data, matrix_to_numpy(inst.matrix_world)

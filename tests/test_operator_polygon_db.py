@@ -201,3 +201,35 @@ def test_the_database_view_draws_the_same_mask_as_every_fragment(bpy_module, sce
     shadow, _ = polygon_db_mask(scene, depsgraph, (96, 96), view)
     assert plain.sum() > 50
     assert np.sum(shadow != plain) <= 2  # ties along fragment edges may fall either way
+
+
+def test_other_methods_still_see_the_sources_a_database_hides(bpy_module, scene):
+    bpy = bpy_module
+    from addon import scene_read
+    from tests.helpers import cube_arrays
+    sb.plane(scene, "Ground", 8.0)
+    sb.uv_sphere(scene, "Ball", 16, 8, 0.8, (-1.0, 0, 1.5))
+    # Vertex instancing: an instancer whose instances live in the viewport's depsgraph.
+    dots = sb.mesh_object(scene, "Dots", np.array([[1.5, 0, 1.2], [2.5, 0.5, 1.0], [1.5, 1.5, 1.4]]), [[0, 1, 2]])
+    v, f = cube_arrays(0.5)
+    sb.mesh_object(scene, "Block", v, f).parent = dots
+    dots.instance_type, dots.show_instancer_for_render = 'VERTS', False
+    sb.sun(scene, "Sun", 60, 10)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(48, 48))
+
+    def masks():
+        out = {}
+        for method in ('SHADOW_VOLUME', 'SHADOW_MAP', 'GROUND_PLANE'):
+            assert bpy.ops.umbra.render_mask(method=method) == {'FINISHED'}
+            px = np.empty(len(bpy.data.images["Umbra Mask"].pixels), dtype=np.float32)
+            bpy.data.images["Umbra Mask"].pixels.foreach_get(px)
+            out[method] = px.reshape(-1, 4)[:, 0] < 0.5
+        return out
+    before = masks()
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    assert bpy.data.objects["Ball"].hide_render and bpy.data.objects["Dots"].hide_render
+    names = [o.name for o in scene_read.render_meshes(scene)]
+    assert "Ball" in names and "Dots" in names  # the fragments stand in for them in renders only
+    after = masks()
+    for method in before:
+        assert before[method].sum() > 20 and np.array_equal(before[method], after[method]), method

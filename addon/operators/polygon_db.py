@@ -6,9 +6,10 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from ..scene_read import DATABASE_COLLECTION
 from .common import NO_LIGHT, InputsPollMixin
 
-DB_COLLECTION = "Umbra Polygon DB"
+DB_COLLECTION = DATABASE_COLLECTION
 DB_KIND = "POLYGON_DB"
 SHADED_SUFFIX = " (Umbra shaded)"
 
@@ -278,7 +279,10 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         # part way leaves none of them hidden.
         for obj in written:
             obj.hide_render = True
-            obj.hide_set(True)
+            # An instancer hidden in the viewport loses its instances from the viewport's
+            # depsgraph, where every method reads them: it stays shown there.
+            if not scene_read.places_instances(obj, depsgraph):
+                obj.hide_set(True)
         hidden = [obj.name for obj in written]
         coll["umbra_hidden"] = hidden
         n = len(faces)
