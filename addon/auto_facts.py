@@ -6,13 +6,14 @@ from . import scene_read
 
 
 def _planar(vertices, size):
-    """The plane of a flat mesh's vertices (``addon.core.geometry.flat_plane``), held to
-    the planar tolerance of its longest side rather than its diagonal."""
+    """``(loose, strict)``: the plane of a flat mesh's vertices
+    (``addon.core.geometry.flat_plane``), and the same held to the planar tolerance of
+    its longest side rather than its diagonal (None where not flat)."""
     from .core.geometry import flat_plane
     from .core.tolerance import TOL
     plane = flat_plane(vertices)
-    return plane if plane is not None and np.abs(plane.heights(vertices)).max() <= TOL.planar * max(size, 1e-30) \
-        else None
+    strict = plane is not None and np.abs(plane.heights(vertices)).max() <= TOL.planar * max(size, 1e-30)
+    return plane, (plane if strict else None)
 
 
 def _edge_manifold(faces, face_edges=None):
@@ -85,21 +86,29 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     facts = SceneFacts(views=int(views), target_iou=float(target_iou if target_iou is not None
                                                           else scene.umbra.auto_target_iou))
-    parts, planes, closed = [], [], []
+    parts, planes, closed, flat = [], [], [], set()
     for obj in meshes:
         vertices, faces, face_edges = scene_read.world_mesh(obj, depsgraph)
         facts.triangles += len(faces)
         used = vertices[np.unique(faces)] if len(faces) else np.zeros((0, 3))
         size_obj = float(np.ptp(used, axis=0).max()) if len(used) else 0.0
         parts.append((vertices, faces, used, face_edges))
-        planes.append(_planar(used, size_obj))
+        loose, strict = _planar(used, size_obj)
+        planes.append(strict)
+        if loose is not None:
+            flat.add(obj.name)
         closed.append(bool(len(faces)) and is_closed(faces, len(vertices), face_edges))
     facts.planes = sum(p is not None for p in planes)
-    facts.receiver_pixels = receiver_pixels(scene, depsgraph, meshes, size) if meshes else 0.0
+    # Only a shadow map is sized from the receivers' size on screen, and one is chosen
+    # only past the scan-line method's limit.
+    from .core.auto import SCANLINE_LIMIT
+    if meshes and facts.triangles > SCANLINE_LIMIT:
+        facts.receiver_pixels = receiver_pixels(scene, depsgraph, meshes, size)
     # The casters: every mesh but the ground the ground-plane method would use, when all
     # the others lie on its lit side.
     ground = None
-    chosen = scene_read.chosen_ground(scene, depsgraph)
+    # The ground the ground-plane method would take, tested only among the flat meshes.
+    chosen = scene_read.chosen_ground(scene, depsgraph, flat)
     i = next((k for k, obj in enumerate(meshes) if obj == chosen), None)
     if i is not None and planes[i] is not None:
         plane = planes[i]

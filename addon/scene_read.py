@@ -520,11 +520,13 @@ def ground_plane(obj, depsgraph):
     return fit_plane(used, up=_mean_normal(vertices, faces)), used
 
 
-def default_ground(scene, depsgraph):
-    """The lowest flat mesh facing up, or None."""
+def default_ground(scene, depsgraph, flat=None):
+    """The lowest flat mesh facing up, or None.  ``flat``, the names of the meshes a
+    caller already knows to be flat (``addon.core.geometry.flat_plane``), spares the
+    others the test."""
     best, best_height = None, np.inf
     for obj in render_meshes(scene):
-        if obj.type != 'MESH' or len(obj.data.polygons) == 0:
+        if obj.type != 'MESH' or len(obj.data.polygons) == 0 or (flat is not None and obj.name not in flat):
             continue
         plane = flat_upward_plane(obj, depsgraph)
         if plane is None:
@@ -538,11 +540,11 @@ def default_ground(scene, depsgraph):
     return best
 
 
-def chosen_ground(scene, depsgraph):
+def chosen_ground(scene, depsgraph, flat=None):
     ground = scene.umbra.ground
     if ground is not None and ground.name in scene.objects:
         return ground
-    return default_ground(scene, depsgraph)
+    return default_ground(scene, depsgraph, flat)
 
 
 def chosen_casters(context, ground):

@@ -51,7 +51,8 @@ class SceneFacts:
     bounds as the light sees them do not overlap); ``closed``: every caster is closed
     (or flat); ``manifold``: no caster edge joins more than two faces;
     ``views``: how many views will be rendered; ``triangles``: in the scene;
-    ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver;
+    ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver (read
+    from a scene only past SCANLINE_LIMIT triangles, where a map can be chosen);
     ``target_iou``: the accuracy the scene asks for (a shadow map is sized for it; the
     exact methods meet any target).
     """
