@@ -1,4 +1,5 @@
 """``compare``: every requested method against the Cycles reference on one scene."""
+import contextlib
 import json
 import os
 import time
@@ -86,7 +87,6 @@ def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repea
     """
     import inspect
 
-    from .reference import temporarily
     jobs = []
     for method in methods:
         takes = inspect.signature(METHODS[method]).parameters
@@ -108,7 +108,23 @@ def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repea
     def wants(job):
         return job["done"] < max(1, repeats) or (repeats > 1 and job["spent"] < REPEAT_BUDGET
                                                  and job["done"] < MAX_REPEATS)
+    from addon.render_evaluation import as_rendered
     started = set()
+    # Every method reads the scene as a render evaluates it, set once for all of them.
+    with as_rendered(context) if context is not None else contextlib.nullcontext():
+        _run_rounds(jobs, wants, started, context, size, log)
+    out = {method: [] for method in methods}
+    for job in jobs:
+        for run in job["best"]:
+            if repeats > 1:
+                run.params["repeats"] = int(job["done"])
+            out[job["method"]].append(run)
+    return out
+
+
+def _run_rounds(jobs, wants, started, context, size, log):
+    """Run the jobs of :func:`run_methods` in rounds until none wants another run."""
+    from .reference import temporarily
     while any(wants(job) for job in jobs):
         for job in jobs:
             if not wants(job):
@@ -132,13 +148,6 @@ def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repea
             job["best"] = made if best is None else [
                 a if a.seconds_build + a.seconds_mask <= b.seconds_build + b.seconds_mask else b
                 for a, b in zip(made, best)]
-    out = {method: [] for method in methods}
-    for job in jobs:
-        for run in job["best"]:
-            if repeats > 1:
-                run.params["repeats"] = int(job["done"])
-            out[job["method"]].append(run)
-    return out
 
 
 def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None,

@@ -41,7 +41,13 @@ def cycles_soft(scene, light_obj, size, samples, seed=0):
 
 def soft_visibility(method, context, size, n):
     """Method ``method`` in soft mode with ``n`` light samples: ``(visibility or None,
-    seconds, status, reason)``."""
+    seconds, status, reason)``, the scene read as a render evaluates it."""
+    from addon.render_evaluation import as_rendered
+    with as_rendered(context):
+        return _soft_visibility(method, context, size, n)
+
+
+def _soft_visibility(method, context, size, n):
     from addon import scene_read, soft_light
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)

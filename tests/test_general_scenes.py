@@ -212,3 +212,30 @@ def test_ray_visibility_an_unseen_caster_and_a_ball_that_casts_nothing(bpy_modul
     rows = _all_match_cycles(bpy, scene, tmp_path, "rays",
                              ["ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db", "auto"], 0.98)
     assert rows["shadow_volume"]["iou"] >= 0.99
+
+
+def test_modifiers_are_read_at_their_render_settings_and_given_back(bpy_module, scene, tmp_path):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    bpy.ops.mesh.primitive_cube_add(size=1.4, location=(0, 0, 1.2))
+    cube = bpy.context.active_object
+    smooth = cube.modifiers.new("Smooth", 'SUBSURF')  # viewport level 1, render level 2
+    bpy.ops.object.shade_smooth()
+    bpy.ops.mesh.primitive_cube_add(size=0.8, location=(2.2, 0.5, 1.0))
+    bevelled = bpy.context.active_object
+    bevel = bevelled.modifiers.new("Round", 'BEVEL')
+    bevel.width, bevel.segments, bevel.show_viewport = 0.3, 4, False  # rendered only
+    for obj in scene.objects:
+        obj.select_set(False)
+    sb.sun(scene, "Sun", 50, -20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.7), size=(64, 64))
+    assert smooth.levels != smooth.render_levels
+    _all_match_cycles(bpy, scene, tmp_path, "modifiers", ["shadow_volume", "scanline", "polygon_db", "auto"])
+    # The file compare loaded has its viewport settings as they were saved.
+    loaded = bpy.data.objects["Cube"].modifiers["Smooth"]
+    assert loaded.levels == 1 and bpy.data.objects["Cube.001"].modifiers["Round"].show_viewport is False
+    # The operators read at render settings too, and give the viewport's back.
+    assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
+    assert loaded.levels == 1
+    volume = bpy.data.objects["Cube Volume"]
+    assert len(volume.data.polygons) > 200  # the level-2 surface's silhouette, not level 1's

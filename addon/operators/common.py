@@ -21,6 +21,19 @@ class InputsPollMixin:
         return True
 
 
+def as_rendered(execute):
+    """An operator's ``execute`` run with the scene evaluated as a render evaluates it
+    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders."""
+    import functools
+
+    @functools.wraps(execute)
+    def run(self, context):
+        from ..render_evaluation import as_rendered as evaluated
+        with evaluated(context):
+            return execute(self, context)
+    return run
+
+
 def camera_problem(scene):
     """A sentence for the user when ``scene`` has no camera Umbra can render from, else ""."""
     if scene.camera is None:

@@ -3,7 +3,7 @@ meshes per caster: the umbra (every light sample shadowed: the intersection of t
 samples' shadows) and the penumbra (some but not all: their union less the umbra)."""
 import bpy
 
-from .common import InputsPollMixin, per_caster
+from .common import InputsPollMixin, as_rendered, per_caster
 from .ground_shadow import ground_inputs, scene_lift
 
 PENUMBRA_COLLECTION = "Umbra Penumbra"
@@ -32,6 +32,7 @@ class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
     def problem(context):
         return penumbra_inputs(context)[3]
 
+    @as_rendered
     def execute(self, context):
         import numpy as np
 

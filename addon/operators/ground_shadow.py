@@ -1,7 +1,7 @@
 """``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin, per_caster
+from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster
 
 SHADOW_COLLECTION = "Umbra Shadows"
 SHADOW_KIND = "ground_shadow"
@@ -51,6 +51,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
     def problem(context):
         return ground_inputs(context)[3]
 
+    @as_rendered
     def execute(self, context):
         import numpy as np
 

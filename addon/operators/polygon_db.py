@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 
 from ..scene_read import DATABASE_COLLECTION
-from .common import NO_LIGHT, InputsPollMixin
+from .common import NO_LIGHT, InputsPollMixin, as_rendered
 
 DB_COLLECTION = DATABASE_COLLECTION
 DB_KIND = "POLYGON_DB"
@@ -228,6 +228,7 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             return "The scene has no meshes to receive shadows"
         return ""
 
+    @as_rendered
     def execute(self, context):
         import time
         from .. import masks, mesh_write, scene_read

@@ -1,7 +1,7 @@
 """``umbra.render_mask``: a method's shadow mask from the scene camera, as an image."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin, camera_problem
+from .common import NO_LIGHT, InputsPollMixin, as_rendered, camera_problem
 
 METHODS = [
     ('GROUND_PLANE', "Ground Plane", "Shadow meshes projected onto the ground"),
@@ -29,6 +29,7 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
     def problem(context):
         return camera_problem(context.scene)
 
+    @as_rendered
     def execute(self, context):
         from .. import scene_read
         # The source meshes do not change while a mask is made (the methods never alter

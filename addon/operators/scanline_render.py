@@ -1,7 +1,7 @@
 """``umbra.scanline_render``: the scan-line renderer's shaded image, with its shadows."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin, camera_problem
+from .common import NO_LIGHT, InputsPollMixin, as_rendered, camera_problem
 
 SCANLINE_IMAGE = "Umbra Scanline"
 
@@ -21,6 +21,7 @@ class UMBRA_OT_scanline_render(InputsPollMixin, bpy.types.Operator):
             problem = NO_LIGHT
         return problem
 
+    @as_rendered
     def execute(self, context):
         from .. import masks, mesh_write
         from ..core.errors import UmbraError

@@ -1,7 +1,7 @@
 """``umbra.shadow_map``: pass 1, the scene's depth from the light, as an image."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin
+from .common import NO_LIGHT, InputsPollMixin, as_rendered
 
 
 def map_inputs(context):
@@ -27,6 +27,7 @@ class UMBRA_OT_shadow_map(InputsPollMixin, bpy.types.Operator):
     def problem(context):
         return map_inputs(context)[1]
 
+    @as_rendered
     def execute(self, context):
         from .. import map_image, masks
         from ..core.errors import UmbraError

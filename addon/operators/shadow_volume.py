@@ -1,7 +1,7 @@
 """``umbra.shadow_volume``: one closed shadow-volume mesh per caster."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin, per_caster
+from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster
 
 VOLUME_COLLECTION = "Umbra Volumes"
 VOLUME_KIND = "shadow_volume"
@@ -34,6 +34,7 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
     def problem(context):
         return volume_inputs(context)[2]
 
+    @as_rendered
     def execute(self, context):
         import numpy as np
 
