@@ -9,12 +9,8 @@ which sets those viewport settings to the render's for the duration and puts the
 so that its geometry is the geometry Cycles renders.
 """
 
-#: ``(owner kind, viewport setting, render setting)``: modifiers' levels, curves' and
-#: metaballs' resolutions.
-_LEVELS = (("modifier", "levels", "render_levels"),
-           ("curve", "resolution_u", "render_resolution_u"),
-           ("curve", "resolution_v", "render_resolution_v"),
-           ("meta", "resolution", "render_resolution"))
+#: A curve's (or surface's, or text's) ``(viewport, render)`` resolutions.
+_CURVE_RESOLUTIONS = (("resolution_u", "render_resolution_u"), ("resolution_v", "render_resolution_v"))
 
 
 def _render_settings(scene):
@@ -36,7 +32,7 @@ def _render_settings(scene):
                 out.append((mod, "levels", mod.render_levels))
         data = obj.data
         if obj.type in {'CURVE', 'SURFACE', 'FONT'}:
-            for _, viewport, render in _LEVELS[1:3]:
+            for viewport, render in _CURVE_RESOLUTIONS:
                 value = getattr(data, render, 0)
                 # A render resolution of 0 means "as in the viewport".
                 if value and getattr(data, viewport) != value:
