@@ -52,28 +52,24 @@ class as_rendered:
 
     def __init__(self, context):
         self.context = context
-        self.kept = []
+        self.scope = None
 
     def __enter__(self):
+        from .overrides import temporarily
         as_rendered._depth += 1
         if as_rendered._depth > 1:
             return self
         changes = _render_settings(self.context.scene)
-        for owner, name, value in changes:
-            self.kept.append((owner, name, getattr(owner, name)))
-            setattr(owner, name, value)
         if changes:
+            self.scope = temporarily(changes)
+            self.scope.__enter__()
             self.context.view_layer.update()
         return self
 
     def __exit__(self, *exc):
         as_rendered._depth -= 1
-        for owner, name, value in reversed(self.kept):
-            try:
-                setattr(owner, name, value)
-            except ReferenceError:
-                pass  # removed meanwhile (a method's own outputs are never in the list)
-        if self.kept:
+        if self.scope is not None:
+            self.scope.__exit__(*exc)
+            self.scope = None
             self.context.view_layer.update()
-        self.kept = []
         return False

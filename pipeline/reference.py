@@ -1,11 +1,12 @@
 """The Cycles reference: which camera pixels the light reaches, from two renders."""
-import contextlib
 import os
 import tempfile
 import time
 from dataclasses import dataclass
 
 import numpy as np
+
+from addon.overrides import temporarily
 
 
 @dataclass
@@ -21,20 +22,6 @@ class Reference:
     @property
     def shadow(self):
         return self.domain & (self.visibility < 0.5)
-
-
-@contextlib.contextmanager
-def temporarily(pairs):
-    """Set ``(owner, attribute, value)`` triples, and put the old values back afterwards."""
-    old = [(owner, name, getattr(owner, name)) for owner, name, _ in pairs]
-    try:
-        for owner, name, value in pairs:
-            setattr(owner, name, value)
-        yield
-    finally:
-        # Forward order: the file format must go back before its colour depth can.
-        for owner, name, value in old:
-            setattr(owner, name, value)
 
 
 def _plain_world_and_material():

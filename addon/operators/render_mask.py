@@ -44,14 +44,10 @@ class UMBRA_OT_render_mask(InputsPollMixin, bpy.types.Operator):
             if method is None:
                 self.report({'ERROR'}, why)
                 return {'CANCELLED'}
-        settings = context.scene.umbra
-        kept = settings.map_resolution
-        if resolution:
-            settings.map_resolution = resolution  # for this mask only; put back below
-        try:
+        from ..overrides import temporarily
+        # AUTO's map resolution is for this mask only.
+        with temporarily([(context.scene.umbra, "map_resolution", resolution)] if resolution else []):
             return self._mask(context, method, why)
-        finally:
-            settings.map_resolution = kept
 
     def _mask(self, context, method, why):
         from .. import scene_read, soft_light
