@@ -1,4 +1,6 @@
 """Reading Blender data into the numpy arrays that addon.core works on."""
+import contextlib
+
 import numpy as np
 
 #: Names of the collections that hold Umbra's outputs; scene readers skip them.
@@ -142,17 +144,13 @@ def world_corner_normals(obj, depsgraph, triangles):
     """World-space corner normals ``(k, 3, 3)`` of the given triangles (indices into the
     order of :func:`world_mesh`) of ``obj``'s evaluated mesh, unit length."""
     if instancer(obj):
-        return _instancer_corner_normals(obj, depsgraph, triangles)
+        # Its own surface's triangles, then each instance's, as world_mesh merges them.
+        parts = [_corner_normals_to_world(_mesh_corner_normals(mesh), matrix)
+                 for mesh, matrix in _surfaces(obj, depsgraph)]
+        return np.concatenate(parts)[triangles] if parts else np.zeros((len(triangles), 3, 3))
     evaluated = obj.evaluated_get(depsgraph)
-    mesh = evaluated.data if evaluated.type == 'MESH' else evaluated.to_mesh()
-    try:
-        corners = triangle_corners(mesh)[triangles]
-        normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
-        mesh.corner_normals.foreach_get("vector", normals)
-        normals = normals.reshape(-1, 3).astype(np.float64)[corners]
-    finally:
-        if evaluated.type != 'MESH':
-            evaluated.to_mesh_clear()
+    with _evaluated_mesh(evaluated) as mesh:
+        normals = _mesh_corner_normals(mesh, triangles)
     return _corner_normals_to_world(normals, matrix_to_numpy(evaluated.matrix_world))
 
 
@@ -163,30 +161,40 @@ def _corner_normals_to_world(normals, matrix):
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
 
 
-def _mesh_corner_normals(mesh):
-    """Object-space corner normals of every triangle of ``mesh`` ``(m, 3, 3)``."""
+def _mesh_corner_normals(mesh, triangles=None):
+    """Object-space corner normals ``(m, 3, 3)`` of the triangles of ``mesh`` (all, or
+    the indices ``triangles``)."""
+    corners = triangle_corners(mesh)
+    if triangles is not None:
+        corners = corners[triangles]
     normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
     mesh.corner_normals.foreach_get("vector", normals)
-    return normals.reshape(-1, 3).astype(np.float64)[triangle_corners(mesh)]
+    return normals.reshape(-1, 3).astype(np.float64)[corners]
 
 
-def _instancer_corner_normals(obj, depsgraph, triangles):
-    """:func:`world_corner_normals` of an instancer: its own surface's triangles, then
-    each instance's, in the order :func:`world_mesh` merges them."""
-    parts = []
+@contextlib.contextmanager
+def _evaluated_mesh(evaluated):
+    """The mesh of an evaluated object: its own data, or (a curve, text, metaball) a
+    temporary mesh, freed when the block ends."""
+    if evaluated.type == 'MESH':
+        yield evaluated.data
+        return
+    try:
+        yield evaluated.to_mesh()
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def _surfaces(obj, depsgraph):
+    """``(mesh, matrix (4, 4))`` of what a render shows of ``obj``: its own evaluated
+    surface (where shown), then each mesh instance it places.  Each mesh is valid only
+    until the next one is asked for."""
     evaluated = obj.evaluated_get(depsgraph)
     if own_surface_shown(obj):
-        mesh = evaluated.data if evaluated.type == 'MESH' else evaluated.to_mesh()
-        try:
-            parts.append(_corner_normals_to_world(_mesh_corner_normals(mesh), matrix_to_numpy(evaluated.matrix_world)))
-        finally:
-            if evaluated.type != 'MESH':
-                evaluated.to_mesh_clear()
-    for mesh, matrix in _instances(obj, depsgraph):
-        parts.append(_corner_normals_to_world(_mesh_corner_normals(mesh), matrix))
-    if not parts:
-        return np.zeros((len(triangles), 3, 3))
-    return np.concatenate(parts)[triangles]
+        with _evaluated_mesh(evaluated) as mesh:
+            yield mesh, matrix_to_numpy(evaluated.matrix_world)
+    if instancer(obj):
+        yield from _instances(obj, depsgraph)
 
 
 def _quad_flip(positions, q):
@@ -295,21 +303,7 @@ def world_mesh(obj, depsgraph):
 
 
 def _read_world_mesh(obj, depsgraph):
-    parts = []
-    evaluated = obj.evaluated_get(depsgraph)
-    if own_surface_shown(obj):
-        if evaluated.type == 'MESH':
-            parts.append((*mesh_triangles(evaluated.data), matrix_to_numpy(evaluated.matrix_world)))
-        else:
-            mesh = evaluated.to_mesh()
-            try:
-                parts.append((*mesh_triangles(mesh), matrix_to_numpy(evaluated.matrix_world)))
-            finally:
-                evaluated.to_mesh_clear()
-    if instancer(obj):
-        for mesh, matrix in _instances(obj, depsgraph):
-            parts.append((*mesh_triangles(mesh), matrix))
-    return _merged_world(parts)
+    return _merged_world([(*mesh_triangles(mesh), matrix) for mesh, matrix in _surfaces(obj, depsgraph)])
 
 
 def _to_world(positions, faces, face_edges, matrix):
