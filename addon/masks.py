@@ -313,10 +313,9 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         band = amount > 0
         for index in np.unique(owners[face_of_pixel[band]]):
             sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
-            if not casts[index]:
-                own[pix[sel]] = False  # it shadows nothing, itself included
-                continue
-            if index in coarse:
+            # Left lit by its own object: one that casts nothing (itself included), or
+            # one too large to test ray by ray.
+            if not casts[index] or index in coarse:
                 own[pix[sel]] = False
                 continue
             to_light = light.directions_to_light(lifted[sel])

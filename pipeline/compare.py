@@ -109,10 +109,9 @@ def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repea
         return job["done"] < max(1, repeats) or (repeats > 1 and job["spent"] < REPEAT_BUDGET
                                                  and job["done"] < MAX_REPEATS)
     from addon.render_evaluation import as_rendered
-    started = set()
     # Every method reads the scene as a render evaluates it, set once for all of them.
     with as_rendered(context) if context is not None else contextlib.nullcontext():
-        _run_rounds(jobs, wants, started, context, size, log)
+        _run_rounds(jobs, wants, context, size, log)
     out = {method: [] for method in methods}
     for job in jobs:
         for run in job["best"]:
@@ -122,9 +121,10 @@ def run_methods(methods, context, size, views, bake_sizes=None, grid=None, repea
     return out
 
 
-def _run_rounds(jobs, wants, started, context, size, log):
+def _run_rounds(jobs, wants, context, size, log):
     """Run the jobs of :func:`run_methods` in rounds until none wants another run."""
     from .reference import temporarily
+    started = set()
     while any(wants(job) for job in jobs):
         for job in jobs:
             if not wants(job):
