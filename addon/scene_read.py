@@ -16,6 +16,8 @@ def is_umbra_output(obj):
     return "umbra_kind" in obj.keys()
 
 
+#: Instancing that places an object's children at its vertices or faces.
+ELEMENT_INSTANCING = {'VERTS', 'FACES'}
 #: Object types whose evaluated geometry is a mesh a render shows.
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'}
 
@@ -51,7 +53,7 @@ def _hidden_by_database():
 def _placed_by_parent(obj):
     """True for the child of a vertex or face instancer: a render shows it only where
     its parent places it, which the parent's world mesh holds."""
-    return obj.parent is not None and obj.parent.instance_type in {'VERTS', 'FACES'}
+    return obj.parent is not None and obj.parent.instance_type in ELEMENT_INSTANCING
 
 
 def camera_meshes(scene, view_layer=None):
@@ -92,7 +94,7 @@ def instancer(obj):
     or face instancing, a particle system or Geometry Nodes (which can output instances)."""
     if obj.instance_type == 'COLLECTION':
         return obj.instance_collection is not None
-    if obj.instance_type in {'VERTS', 'FACES'}:
+    if obj.instance_type in ELEMENT_INSTANCING:
         return True
     return any(m.type in {'NODES', 'PARTICLE_SYSTEM'} for m in getattr(obj, "modifiers", ()))
 
@@ -342,7 +344,7 @@ def own_surface_shown(obj):
     particles shows it only with *Show Instancer for Render*)."""
     if obj.type not in GEOMETRY_TYPES:
         return False
-    if obj.instance_type in {'VERTS', 'FACES'} or any(m.type == 'PARTICLE_SYSTEM' for m in obj.modifiers):
+    if obj.instance_type in ELEMENT_INSTANCING or any(m.type == 'PARTICLE_SYSTEM' for m in obj.modifiers):
         return bool(obj.show_instancer_for_render)
     return True
 
