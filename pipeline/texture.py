@@ -1,5 +1,7 @@
 """``python -m pipeline texture SCENE --out DIR``: every baked (S, O) UV layer against the
-exact mapping, per pixel, rendered with Cycles; and how fine a mesh each mapping needs."""
+exact mapping, per pixel, rendered with Cycles; each S mapping's INTERMEDIATE bake against
+Cycles' own Image Texture projection (a reference that shares none of the bake's code),
+both seen through one texel image; and how fine a mesh each mapping needs."""
 import json
 import os
 import tempfile
@@ -34,9 +36,14 @@ def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), o
     os.makedirs(out_dir, exist_ok=True)
     meshes = [o for o in scene_read.render_meshes(scene)
               if o.type == 'MESH' and (o.name in objects if objects else len(o.data.polygons) > 1)]
-    rows, blender = [], []
+    rows, blender, cycles_rows = [], [], []
     for obj in meshes:
         blender += blender_agreement(bpy, scene, obj)
+        cycles_rows += cycles_projection_agreement(bpy, scene, obj, size,
+                                                   [m for m in (s_maps or S_MAPS) if m in CYCLES_PROJECTIONS])
+        for r in cycles_rows[-len(s_maps or S_MAPS):]:
+            log(f"[{name}] {obj.name} {r['s_map']} vs Cycles {r['cycles_projection']}: mean {r['mean_texels']:.2f}, "
+                f"median {r['median_texels']:.2f}, > 32 texels {100 * r['over_32_fraction']:.2f}%")
         for s_map in s_maps or S_MAPS:
             for o_map in o_maps or O_MAPS:
                 rows.append(_score_pair(bpy, scene, obj, s_map, o_map, size, out_dir))
@@ -44,11 +51,11 @@ def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), o
                     f"p99 {rows[-1]['p99_texels']:.2f} texels")
     levels_rows = _subdivision_sweep(bpy, scene, levels, size, o_maps or O_MAPS, log)
     result = {"scene": name, "resolution": list(size), "texels": TEXELS, "pairs": rows, "levels": levels_rows,
-              "blender": blender}
+              "blender": blender, "cycles_projection": cycles_rows}
     with open(os.path.join(out_dir, "texture.json"), "w", encoding="utf-8") as f:
         json.dump(result, f, indent=2)
     with open(os.path.join(out_dir, "texture.md"), "w", encoding="utf-8") as f:
-        f.write(format_table(rows) + "\n\n" + format_blender(blender) + "\n")
+        f.write(format_table(rows) + "\n\n" + format_blender(blender) + "\n\n" + format_cycles(cycles_rows) + "\n")
     _charts(out_dir, result)
     return result
 
@@ -90,13 +97,22 @@ def uv_error(a, b):
 def render_uv(bpy, scene, obj, layer, size):
     """Cycles' view of ``obj`` alone with its UV layer ``layer`` as emission colour:
     ``(uv (h, w, 2), seen (h, w) bool)``, top row first."""
+    def build(nodes, links):
+        uvmap = nodes.new("ShaderNodeUVMap")
+        uvmap.uv_map = layer
+        return uvmap.outputs["UV"]
+    return _render_emission(bpy, scene, obj, size, build)
+
+
+def _render_emission(bpy, scene, obj, size, build):
+    """Cycles' view of ``obj`` alone, its material an emission of the colour socket that
+    ``build(nodes, links)`` returns: ``(rg (h, w, 2), seen (h, w) bool)``, top row first."""
     from .reference import temporarily
     mat = bpy.data.materials.new("Umbra UV probe")
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
-    out, emit, uvmap = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeUVMap")
-    uvmap.uv_map = layer
-    links.new(uvmap.outputs["UV"], emit.inputs["Color"])
+    out, emit = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission")
+    links.new(build(nodes, links), emit.inputs["Color"])
     links.new(emit.outputs["Emission"], out.inputs["Surface"])
     width, height = size
     cycles, render = scene.cycles, scene.render
@@ -120,6 +136,130 @@ def render_uv(bpy, scene, obj, layer, size):
     bpy.data.materials.remove(mat)
     px = px.reshape(height, width, 4)[::-1]
     return px[..., :2].astype(np.float64), px[..., 3] > 0.5
+
+
+#: Umbra's S mappings and the Image Texture projection of Cycles' that is each of them
+#: with the INTERMEDIATE O mapping (the intermediate surface's own normal lines).
+CYCLES_PROJECTIONS = {"PLANE": 'FLAT', "CYLINDER": 'TUBE', "SPHERE": 'SPHERE', "BOX": 'BOX'}
+
+
+def texel_image(bpy, texels=TEXELS):
+    """A float image whose every texel holds its own centre (u, v) in red and green: a
+    texture seen through it tells which texel a render read."""
+    name = f"Umbra texel probe {texels}"
+    image = bpy.data.images.get(name)
+    if image is None:
+        image = bpy.data.images.new(name, texels, texels, float_buffer=True)
+        image.colorspace_settings.name = 'Non-Color'
+        centres = (np.arange(texels) + 0.5) / texels
+        px = np.zeros((texels, texels, 4), dtype=np.float32)
+        px[..., 0] = centres[None, :]
+        px[..., 1] = centres[:, None]  # row 0 is the image's bottom, v = 0
+        px[..., 3] = 1.0
+        image.pixels.foreach_set(px.ravel())
+    return image
+
+
+def _image_node(nodes, image, projection='FLAT'):
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation, tex.extension = image, 'Closest', 'REPEAT'
+    tex.projection, tex.projection_blend = projection, 0.0
+    return tex
+
+
+def enclosing_mapping(s_map, local_vertices, factor=1.1):
+    """Location and scale of a Mapping node that takes Object coordinates into the [0, 1]
+    box Cycles' projections read, for the intermediate surface Umbra's bake fits
+    (README: bounding sphere, cylinder about z or box of the object, times ``factor``;
+    a plane over the bounding rectangle).  Worked out here from the vertices, apart
+    from the bake's code, so the reference does not share its arithmetic."""
+    v = np.asarray(local_vertices, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    d = v - centre
+    if s_map == "SPHERE":
+        half = np.full(3, np.sqrt((d * d).sum(axis=1)).max())
+    elif s_map == "CYLINDER":
+        half = np.array([np.hypot(d[:, 0], d[:, 1]).max()] * 2 + [np.abs(d[:, 2]).max()])
+    else:
+        half = 0.5 * (hi - lo)
+    half = np.maximum(half * factor, 1e-6 * float(np.linalg.norm(hi - lo)) + 1e-30)
+    # unit = (p - centre) / half; Cycles wants (unit + 1) / 2.
+    return 0.5 - centre / (2.0 * half), 1.0 / (2.0 * half)
+
+
+def render_texels(bpy, scene, obj, size, layer=None, s_map=None):
+    """The texel of :func:`texel_image` Cycles shows at each pixel of ``obj``: through the
+    UV layer ``layer``, or (``s_map``) through Cycles' own projection of that S mapping
+    on Object coordinates.  ``(texel (h, w, 2) int64, seen (h, w) bool)``."""
+    image = texel_image(bpy)
+
+    def build(nodes, links):
+        if layer is not None:
+            uvmap = nodes.new("ShaderNodeUVMap")
+            uvmap.uv_map = layer
+            tex = _image_node(nodes, image)
+            links.new(uvmap.outputs["UV"], tex.inputs["Vector"])
+            return tex.outputs["Color"]
+        positions = np.empty(len(obj.data.vertices) * 3)
+        obj.data.vertices.foreach_get("co", positions)
+        location, scale = enclosing_mapping(s_map, positions.reshape(-1, 3))
+        coords, mapping = nodes.new("ShaderNodeTexCoord"), nodes.new("ShaderNodeMapping")
+        mapping.vector_type = 'POINT'
+        mapping.inputs["Location"].default_value = tuple(location)
+        mapping.inputs["Scale"].default_value = tuple(scale)
+        tex = _image_node(nodes, image, CYCLES_PROJECTIONS[s_map])
+        links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+        links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+        return tex.outputs["Color"]
+    rg, seen = _render_emission(bpy, scene, obj, size, build)
+    texel = np.clip(np.floor(rg * TEXELS), 0, TEXELS - 1).astype(np.int64)
+    return texel, seen
+
+
+def texel_error(a, b):
+    """Distance in texels between texel indices ``a`` and ``b`` ``(k, 2)``, both axes
+    taken round the texture (it repeats)."""
+    d = np.abs(a - b)
+    d = np.minimum(d, TEXELS - d)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def cycles_projection_agreement(bpy, scene, obj, size, s_maps=None):
+    """Each S mapping baked with INTERMEDIATE against Cycles' own Image Texture projection
+    (FLAT, TUBE, SPHERE, BOX on Object coordinates through a Mapping), both rendered
+    through the same texel image: one row per S mapping with the texel error's mean,
+    median, p99 and the fraction of pixels more than 32 texels off."""
+    from addon.operators.bake_uv import layer_name
+    rows = []
+    for s_map in s_maps or CYCLES_PROJECTIONS:
+        for other in scene.objects:
+            other.select_set(other == obj)
+        bpy.context.view_layer.objects.active = obj
+        bpy.ops.umbra.bake_uv(s_map=s_map, o_map="INTERMEDIATE")
+        layer = layer_name(s_map, "INTERMEDIATE")
+        baked, seen_baked = render_texels(bpy, scene, obj, size, layer=layer)
+        theirs, seen_theirs = render_texels(bpy, scene, obj, size, s_map=s_map)
+        obj.data.uv_layers.remove(obj.data.uv_layers[layer])
+        both = seen_baked & seen_theirs
+        err = texel_error(baked[both], theirs[both])
+        rows.append({"object": obj.name, "s_map": s_map, "o_map": "INTERMEDIATE",
+                     "cycles_projection": CYCLES_PROJECTIONS[s_map], "pixels": int(both.sum()),
+                     "mean_texels": round(float(err.mean()) if len(err) else 0.0, 4),
+                     "median_texels": round(float(np.median(err)) if len(err) else 0.0, 4),
+                     "p99_texels": round(float(np.percentile(err, 99)) if len(err) else 0.0, 4),
+                     "over_32_fraction": round(float((err > 32).mean()) if len(err) else 0.0, 5)})
+    return rows
+
+
+def format_cycles(rows):
+    lines = ["| object | S (INTERMEDIATE) | Cycles projection | pixels | mean texels | median texels | p99 texels | "
+             "> 32 texels |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['object']} | {r['s_map']} | {r['cycles_projection']} | {r['pixels']} | "
+                     f"{r['mean_texels']:.2f} | {r['median_texels']:.2f} | {r['p99_texels']:.2f} | "
+                     f"{100 * r['over_32_fraction']:.2f}% |")
+    return "\n".join(lines)
 
 
 def exact_uv(bpy, scene, obj, s_map, o_map, size):

@@ -42,3 +42,29 @@ def test_non_uniformly_scaled_object_keeps_finite_uvs(bpy_module, scene, o_map):
     uv = np.empty(len(layer.data) * 2)
     layer.data.foreach_get("uv", uv)
     assert np.all(np.isfinite(uv)) and uv.reshape(-1, 2)[:, 1].min() >= 0.0
+
+
+def test_box_bake_matches_cycles_box_projection_on_a_scan_like_mesh(bpy_module, scene):
+    # Issue 13: the BOX bake with INTERMEDIATE picked the face by the normal but snapped
+    # the position's own dominant axis, so about a third of a lumpy mesh read a snapped
+    # 0 or 1 (36% of pixels more than 32 texels off Cycles' Box projection).  What is
+    # left is the triangles whose corners' normals pick different faces: a UV layer
+    # cannot hold the jump inside a triangle.
+    bpy = bpy_module
+    import numpy as np
+
+    from pipeline import scene_build as sb
+    from pipeline.texture import cycles_projection_agreement
+    v, f = sb.uv_sphere_arrays(48, 24, 1.0, (0, 0, 0))
+    v = np.asarray(v)
+    r = 1 + 0.15 * np.sin(3 * v[:, 0] + 1) * np.cos(2 * v[:, 1]) + 0.1 * np.sin(5 * v[:, 2])
+    obj = sb.mesh_object(scene, "Lumpy", v * r[:, None] * [1.3, 1.0, 0.8], f)
+    obj.rotation_euler, obj.location = (0.3, 0.2, 0.5), (0.2, 0.1, 0.3)
+    sb.camera(scene, (3, -4, 2.5), (0, 0, 0), size=(64, 64))
+    bpy.context.view_layer.update()
+    rows = {r["s_map"]: r for r in cycles_projection_agreement(bpy, scene, obj, (64, 64))}
+    assert all(r["pixels"] > 300 for r in rows.values())
+    assert rows["PLANE"]["p99_texels"] < 1.0
+    for s_map in ("CYLINDER", "SPHERE"):
+        assert rows[s_map]["median_texels"] < 1.0 and rows[s_map]["over_32_fraction"] < 0.03
+    assert rows["BOX"]["median_texels"] < 1.0 and rows["BOX"]["over_32_fraction"] < 0.2, rows["BOX"]

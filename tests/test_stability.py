@@ -26,11 +26,12 @@ def _measure(sweep, value, methods, size=None):
     return out
 
 
-def test_a_grazing_sun_breaks_the_shadow_map_but_not_the_exact_methods(bpy_module):
+def test_a_grazing_sun_keeps_the_shadow_map_and_the_exact_methods(bpy_module):
     got = _measure("light_elevation", 1.0, ("shadow_map", "shadow_volume", "polygon_db", "ground_plane"))
-    # One fitted map over a shadow tens of metres long: its texels are far larger than a
-    # pixel, and the shadow falls apart.
-    assert got["shadow_map"][1] < 0.9
+    # The ground's depth changes by tan(89 deg) = 57 texels across a texel: the map's
+    # bias follows that footprint uncapped (issue 16 item 8; it scored below 0.9 when the
+    # slope factor stopped at tan 10).
+    assert got["shadow_map"][1] >= 0.98
     assert got["shadow_volume"][1] >= 0.98 and got["polygon_db"][1] >= 0.98
     # The ground plane refuses, with the reason, instead of drawing a shadow to the horizon.
     run = got["ground_plane"][0]

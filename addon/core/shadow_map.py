@@ -159,6 +159,13 @@ def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, sl
            tol: Tolerance = TOL):
     """Pass 2: which ``points`` ``(k, 3)`` the light reaches, by the map.
 
+    The bias follows the texel's footprint on the receiver: a point is compared with the
+    depth stored at a texel's centre, and its own surface, continued as a plane to the
+    ray through that centre, lies deeper or shallower than the point by an amount that
+    grows with the texel's world size and with tan(angle to the light).  That amount
+    (where the surface comes nearer the light) is what the slope bias scales, so a
+    surface the light grazes gets just the bias it needs, uncapped, and no more.
+
     Parameters
     ----------
     points : (k, 3) float64
@@ -168,8 +175,9 @@ def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, sl
     bias : float
         Constant bias, in texels of the map at the point.
     slope : float
-        Slope-scaled bias: texels per unit of tan(angle between the normal and the light),
-        tan clamped at 10 for grazing surfaces.
+        Slope-scaled bias: how many times the receiver plane's own rise towards the light
+        between the point and the texel centre read (1 is exactly enough for a plane;
+        0 gives acne).
     kernel : int
         Percentage-closer filtering over a ``kernel`` x ``kernel`` block of texels (1: none);
         lit where at least half of the block is.
@@ -184,11 +192,11 @@ def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, sl
     lit = np.ones(len(points))
     if len(points) == 0:
         return lit
-    to_light = light.directions_to_light(points)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     n_len = np.linalg.norm(n, axis=1)
-    cos = np.abs(np.einsum("ij,ij->i", n, to_light)) / np.maximum(n_len, tol.zero)
-    tan = np.where(n_len > tol.zero, np.sqrt(np.maximum(1 - cos * cos, 0.0)) / np.maximum(cos, 0.1), 0.0)
+    # Relative to the longest normal: a scene modelled at 1e-6 keeps its normals.
+    known = n_len > tol.zero * float(n_len.max(initial=0.0))
+    n_hat = np.divide(n, n_len[:, None], out=np.zeros_like(n), where=known[:, None])
     face = _choose_view(shadow_map.views, points, light)
     half = kernel // 2
     offsets = [(dy, dx) for dy in range(-half, kernel - half) for dx in range(-half, kernel - half)]
@@ -198,21 +206,52 @@ def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, sl
             continue
         clip = apply_homogeneous(view.matrix, points[sel])
         w = clip[:, 3]
-        inside = w > tol.zero
+        inside = w > 0
         ndc = clip[:, :3] / np.where(inside, w, 1.0)[:, None]
-        depth = -apply_homogeneous(view.view, points[sel])[:, 2]
+        eye = apply_homogeneous(view.view, points[sel])[:, :3]
+        depth = -eye[:, 2]
         inside &= (np.abs(ndc[:, 0]) <= 1) & (np.abs(ndc[:, 1]) <= 1) & (depth >= view.near) & (depth <= view.far)
         r = view.resolution
-        col = np.rint((ndc[:, 0] * 0.5 + 0.5) * r - 0.5).astype(np.int64)
-        row = np.rint((0.5 - ndc[:, 1] * 0.5) * r - 0.5).astype(np.int64)
+        col_f = (ndc[:, 0] * 0.5 + 0.5) * r
+        row_f = (0.5 - ndc[:, 1] * 0.5) * r
+        col = np.rint(col_f - 0.5).astype(np.int64)
+        row = np.rint(row_f - 0.5).astype(np.int64)
         texel = view.texel if view.ortho else view.texel * depth
-        allowed = depth - texel * (bias + slope * np.minimum(tan[sel], 10.0))
+        rise = _plane_rise(view, eye, n_hat[sel] @ view.view[:3, :3].T, tol)
         hits = np.zeros(len(sel))
         for dy, dx in offsets:
             rr, cc = np.clip(row + dy, 0, r - 1), np.clip(col + dx, 0, r - 1)
+            # The texel centre's offset from the point, in world units at the point.
+            step_x = (cc + 0.5 - col_f) * texel
+            step_y = (row_f - (rr + 0.5)) * texel
+            towards = np.maximum(-(rise[0] * step_x + rise[1] * step_y), 0.0)
+            allowed = depth - texel * bias - slope * towards
             hits += allowed <= shadow_map.depths[i][rr, cc]
         lit[sel] = np.where(inside, hits / len(offsets), 1.0)
     return lit
+
+
+def _plane_rise(view, eye, n_eye, tol):
+    """How the receiver's plane deepens per unit of sideways step at each point:
+    ``(gx (k,), gy (k,))``, so that a step ``(sx, sy)`` in the view's x and y (world
+    units at the point's depth) meets the plane ``gx sx + gy sy`` deeper along the ray
+    through the stepped-to texel (first order; exact for an orthographic view).
+
+    The denominator is the normal's component along the ray (the cosine to the light):
+    edge-on surfaces (below ``tol.facing``) get that floor, a large, finite rise.
+    """
+    nx, ny, nz = n_eye[:, 0], n_eye[:, 1], n_eye[:, 2]
+    if view.ortho:
+        den, ray = nz, np.ones(len(nz))
+    else:
+        # The ray from the light through the point runs along (x/d, y/d, -1).
+        d = np.maximum(-eye[:, 2], 1e-300)
+        den = nz - (nx * eye[:, 0] + ny * eye[:, 1]) / d
+        ray = np.sqrt(1.0 + (eye[:, 0] ** 2 + eye[:, 1] ** 2) / (d * d))
+    floor = tol.facing * ray
+    den = np.where(np.abs(den) < floor, np.where(den < 0, -floor, floor), den)
+    scale = np.where((nx == 0) & (ny == 0) & (nz == 0), 0.0, 1.0 / den)
+    return nx * scale, ny * scale
 
 
 def _choose_view(views, points, light):

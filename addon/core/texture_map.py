@@ -12,11 +12,12 @@ a Mapping of scale 0.5 and location 0.5):
   the latitude clamped at +-L (``mercator_limit``), where Mercator diverges.
 * CYLINDER (Cycles TUBE): u = (1 - atan2(x, y) / pi) / 2, v = (z + 1) / 2.
 * PLANE (Cycles FLAT): u = (x + 1) / 2, v = (y + 1) / 2.
-* BOX: Cycles' BOX projection with no blending: the face of the box the O mapping lands
-  on picks the planar projection (x faces show (y, z), y faces (x, z), z faces (y, x)),
+* BOX: Cycles' BOX projection with no blending: the face is the one Cycles picks, by the
+  dominant axis of the shaded object's object-space normal (svm_node_tex_image_box),
+  and picks the planar projection (x faces show (y, z), y faces (x, z), z faces (y, x)),
   u mirrored on the -x, +y and +z faces so that no face shows the texture backwards.
-  Each face spans the whole texture, as in Cycles (which picks the face by the
-  object-space normal; on a box-like object that is the same face).
+  Each face spans the whole texture.  With INTERMEDIATE (the box's own normal lines)
+  the point goes along the picked face's axis: exactly Cycles' Box projection.
 """
 from dataclasses import dataclass
 
@@ -123,7 +124,7 @@ def environment_u(u):
     return np.mod(1.0 - np.asarray(u), 1.0)
 
 
-def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tolerance = TOL):
+def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tolerance = TOL, normal_frame=None):
     """O mapping: where each object point lands on the intermediate surface.
 
     Parameters
@@ -138,6 +139,11 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
     centroid : (3,) float64
     eye : (3,) float64
         The camera's position, for REFLECTION.
+    normal_frame : (4, 4) float64
+        For BOX: the world matrix of the object whose own-frame normal picks each point's
+        face, as Cycles' Box projection picks it (by the shaded object's object-space
+        normal, whatever frame the coordinates come from).  Default: the surface's frame
+        (world axes for an infinite surface, which always uses them).
 
     Returns
     -------
@@ -157,6 +163,7 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
     n_hat = np.divide(n, n_len, out=np.zeros_like(n), where=n_len > tol.zero)
     c = np.asarray(centroid, dtype=np.float64)
     undefined = np.zeros(len(p), dtype=bool)
+    frame = np.eye(4) if surface.infinite else (surface.matrix if normal_frame is None else normal_frame)
     if kind == "NORMAL":
         origin, direction = p, n_hat
         undefined |= n_len[:, 0] <= tol.zero
@@ -172,8 +179,10 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         origin, direction = np.broadcast_to(c, p.shape), p - c
         undefined |= np.einsum("ij,ij->i", direction, direction) <= (tol.zero * max(1.0, float(np.abs(c).max()))) ** 2
     elif kind == "INTERMEDIATE":
+        if surface.kind == "BOX" and not surface.infinite:
+            return _box_planar(surface, p, n_hat, frame)
         q, _, missed = _intermediate(surface, p, c, tol)
-        return q, _face_by_normal(n_hat, q, np.eye(4) if surface.infinite else surface.matrix), missed
+        return q, _face_by_normal(n_hat, q, frame), missed
     else:
         raise DegenerateInputError(f"Unknown O mapping '{kind}'.")
 
@@ -182,13 +191,29 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         length = np.linalg.norm(d, axis=1, keepdims=True)
         fallback = length[:, 0] <= tol.zero
         d = np.where(fallback[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
-        return d, _face_by_normal(n_hat, d, np.eye(4)), undefined | fallback
+        return d, _face_by_normal(n_hat, d, frame), undefined | fallback
     inv = np.linalg.inv(surface.matrix)
     o_local = origin @ inv[:3, :3].T + inv[:3, 3]
     d_local = direction @ inv[:3, :3].T
     q, missed = _exit_point(surface.kind, o_local, d_local, tol)
     missed |= undefined
-    return q, _face_by_normal(n_hat, q, surface.matrix), missed
+    return q, _face_by_normal(n_hat, q, frame), missed
+
+
+def _box_planar(surface, p, n_hat, frame):
+    """INTERMEDIATE on a box: Cycles' Box projection itself.  The face is the one the
+    normal picks (:func:`_face_by_normal`), and the point goes straight along that
+    face's axis onto it, so the face's two coordinates are the point's own (a box's
+    normal lines are its axes).  Picking the face by the point's position instead, as
+    the surface's nearest face, read a snapped 0 or 1 wherever the two disagreed."""
+    inv = np.linalg.inv(surface.matrix)
+    o = p @ inv[:3, :3].T + inv[:3, 3]
+    missed = np.any(np.abs(o) > 1.0, axis=1)
+    face = _face_by_normal(n_hat, o, frame)
+    q = np.clip(o, -1.0, 1.0)
+    rows = np.arange(len(o))
+    q[rows, face // 2] = np.where(face % 2 == 0, 1.0, -1.0)
+    return q, face, missed
 
 
 def _intermediate(surface, p, centroid, tol):
@@ -212,7 +237,9 @@ def _intermediate(surface, p, centroid, tol):
     elif kind == "CYLINDER":
         r = np.hypot(o[:, 0], o[:, 1])[:, None]
         missed = (r[:, 0] <= tol.zero) | (np.abs(o[:, 2]) > 1.0)
-        xy = np.where(r > tol.zero, o[:, :2] / np.maximum(r, 1e-300), [0.0, 1.0])
+        # A point on the axis stays on it (0, 0, z): a pole, whose u corner_uvs takes
+        # from its face, not a made-up direction.
+        xy = np.where(r > tol.axis, o[:, :2] / np.maximum(r, 1e-300), [0.0, 0.0])
         q = np.column_stack([xy, np.clip(o[:, 2], -1.0, 1.0)])
     elif kind == "BOX":
         axis = np.argmax(np.abs(o), axis=1)
@@ -273,12 +300,25 @@ def _exit_point(kind, o, d, tol):
 
 
 def _face_by_normal(normals, q, matrix):
-    """The box face (see :func:`s_map`) each point shows: by its surface normal in the box's
-    frame, as Cycles' BOX projection picks it, where there is a normal; by the point's own
-    direction where there is none (a zero normal)."""
+    """The box face (see :func:`s_map`) each point shows: by its surface normal in the
+    frame of ``matrix``, on Cycles' rule for a Box projection without blending
+    (:func:`cycles_box_face`), where there is a normal; by the point's own direction
+    where there is none (a zero normal)."""
     n = normals @ np.asarray(matrix, dtype=np.float64)[:3, :3]  # normals go by the transpose
     has = np.einsum("ij,ij->i", n, n) > 0
-    return np.where(has, _box_face(n), _box_face(q))
+    return np.where(has, cycles_box_face(n), _box_face(q))
+
+
+def cycles_box_face(n):
+    """0..5 (+x, -x, +y, -y, +z, -z) for directions ``n`` ``(k, 3)``, as Cycles'
+    svm_node_tex_image_box picks a face at blend 0: the axis whose |component| is
+    strictly the largest; on a tie, x ("no valid choice, fall back to one side").  The
+    side is the component's sign (x: negative below 0; y and z: positive above 0)."""
+    ax, ay, az = np.abs(n[:, 0]), np.abs(n[:, 1]), np.abs(n[:, 2])
+    axis = np.where((ay > ax) & (ay > az), 1, np.where((az > ax) & (az > ay), 2, 0))
+    comp = np.take_along_axis(n, axis[:, None], axis=1)[:, 0]
+    negative = np.where(axis == 0, comp < 0, ~(comp > 0))
+    return axis * 2 + negative.astype(np.int64)
 
 
 def _box_face(q):
@@ -306,7 +346,9 @@ def corner_uvs(kind, q, face_axis, face_start, projection="EQUIRECTANGULAR",
     (c, 2) float64
         A face that straddles the u wrap gets continuous u (its low corners shifted by
         one), and a corner on the axis (a pole) takes the mean u of its face's other
-        corners, so no face is smeared across the texture or pinched to a point.
+        corners, so no face is smeared across the texture or pinched to a point
+        (on the axis: within ``tol.axis`` of it; a cylinder's axis corner keeps its
+        height as v).
     """
     uv = s_map(kind, q, face_axis, projection, mercator_limit_deg)
     if kind not in ("SPHERE", "CYLINDER") or len(q) == 0:
@@ -314,9 +356,14 @@ def corner_uvs(kind, q, face_axis, face_start, projection="EQUIRECTANGULAR",
     face_start = np.asarray(face_start, dtype=np.int64)
     sizes = np.diff(np.append(face_start, len(q)))
     corner_face = np.repeat(np.arange(len(face_start)), sizes)
-    u = uv[:, 0]
-    rxy2 = q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]
-    pole = rxy2 <= 1e-18 * np.maximum(rxy2 + q[:, 2] * q[:, 2], 1e-300)
+    u, v = uv[:, 0], uv[:, 1]
+    rxy = np.hypot(q[:, 0], q[:, 1])
+    # q lies on a unit surface, so the tolerance is relative to 1 (or to |q|, for
+    # the few fallbacks inside it).
+    pole = rxy <= tol.axis * np.maximum(np.linalg.norm(q, axis=1), 1.0)
+    if kind == "CYLINDER":
+        # A tube's axis point keeps its height; only its angle is undefined.
+        v = np.where(pole, (np.clip(q[:, 2], -1.0, 1.0) + 1.0) / 2.0, v)
     # Faces are runs of corners, so per-face extremes are reductions over those runs.
     lo = np.minimum.reduceat(np.where(pole, np.inf, u), face_start)
     hi = np.maximum.reduceat(np.where(pole, -np.inf, u), face_start)
@@ -327,4 +374,4 @@ def corner_uvs(kind, q, face_axis, face_start, projection="EQUIRECTANGULAR",
         count = np.add.reduceat((~pole).astype(np.float64), face_start)
         mean = np.divide(total, count, out=np.zeros(len(face_start)), where=count > 0)
         u = np.where(pole, mean[corner_face], u)
-    return np.column_stack([u, uv[:, 1]])
+    return np.column_stack([u, v])

@@ -35,6 +35,11 @@ class Tolerance:
     #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
     #: shadows float over its casters.
     lift: float = 1e-3
+    #: A point of a unit sphere or cylinder (or a direction) closer than this to its
+    #: axis is on the axis, a pole with no angle of its own: float32 vertices put a
+    #: sphere's pole about 1e-8 off the axis once they are centred, far more than a
+    #: relative 1e-9 (the squared 1e-18 of the old test) allows.
+    axis: float = 1e-5
 
 
 TOL = Tolerance()

@@ -99,7 +99,9 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
                 else:
                     surface = enclosing_surface(self.s_map, positions, matrix, self.factor)
                 centroid = (positions.mean(axis=0) @ matrix[:3, :3].T + matrix[:3, 3]) if len(positions) else np.zeros(3)
-                q, axis, missed = o_map(self.o_map, surface, points, world_normals, centroid, eye)
+                # A box face is picked by the object's own-frame normal, as Cycles does.
+                q, axis, missed = o_map(self.o_map, surface, points, world_normals, centroid, eye,
+                                        normal_frame=matrix)
                 uv = corner_uvs(self.s_map, q, axis, face_start, self.projection, self.mercator_limit)
                 if self.environment_u:
                     uv[:, 0] = environment_u(uv[:, 0])
