@@ -203,29 +203,42 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
 
     Orthographic and fitted to the scene's bounds for a sun, perspective for a spot
     (narrower than 160 degrees), a cube map for a point light (or a wider spot), whose
-    faces get half the resolution each.
+    faces get half the resolution each.  Resolution 0 (the default setting) sizes the
+    map from what the scene camera sees (addon.core.shadow_map.receiver_pixels and
+    map_resolution, for the Auto target IoU); the map's ``note`` says what was chosen.
+    A resolution whose map would not fit the memory budget is refused, never capped.
     """
     from .core.shadow_map import cube_views, render_map, spot_view, sun_view
+    from .map_view import resolution_from_view
     light_obj = scene_read.chosen_light(scene)
     light = scene_read.light_of(light_obj, depsgraph)
-    resolution = resolution or scene.umbra.map_resolution
+    settings = scene.umbra
+    resolution = int(resolution if resolution is not None else settings.map_resolution)
     meshes = scene_read.shadow_meshes(scene)
     boxes = scene_read.scene_boxes(scene, depsgraph)
     points = np.concatenate(list(boxes.values()))
     cone = scene_read.spot_cone(light_obj, depsgraph)
-    if light.kind == "SUN":
-        views = [sun_view(light, points, resolution)]
-    elif cone is not None and cone[1] < np.radians(80.0):
-        views = [spot_view(light, cone[0], cone[1], points, resolution, near)]
-    else:
+
+    def views_at(r):
+        if light.kind == "SUN":
+            return [sun_view(light, points, r)]
+        if cone is not None and cone[1] < np.radians(80.0):
+            return [spot_view(light, cone[0], cone[1], points, r, near)]
         # Six faces of half the resolution hold 1.5 times the texels of one full map.
-        views = cube_views(light, points, max(256, resolution // 2), near)
+        return cube_views(light, points, max(256, r // 2), near)
+
+    note = ""
+    if resolution <= 0:
+        resolution, note = resolution_from_view(scene, depsgraph, views_at(1024), settings.auto_target_iou)
+    views = views_at(resolution)
     vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
-    return light, render_map(views, vertices, faces)
+    return light, render_map(views, vertices, faces, note)
 
 
 def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
-    """``(h, w) bool``: pass 2, each visible camera point looked up in ``shadow_map``."""
+    """``(h, w) bool``: pass 2, each visible camera point looked up in ``shadow_map``.
+    The info holds the map's kind and the resolution it was rendered at (and, when it
+    was sized from the view, how)."""
     from .core.shadow_map import lookup
     size = size or scene_read.render_size(scene)
     settings = scene.umbra
@@ -248,7 +261,10 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     shadow[covered] = lit < 0.5
     views = shadow_map.views
     kind = "ortho" if views[0].ortho else ("cube" if len(views) == 6 else "perspective")
-    return shadow.reshape(size[1], size[0]), {"map": kind}
+    info = {"map": kind, "resolution": int(views[0].resolution * (2 if len(views) == 6 else 1))}
+    if shadow_map.note:
+        info["resolution_from"] = shadow_map.note
+    return shadow.reshape(size[1], size[0]), info
 
 
 def _unproject(matrix, depth, size):

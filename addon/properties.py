@@ -53,8 +53,10 @@ class UmbraSettings(bpy.types.PropertyGroup):
                ('ZFAIL', "z-fail", "Count volume faces behind the point (needs closed volumes)")],
         description="How the +1/-1 count of shadow-volume faces is taken")
     map_resolution: IntProperty(
-        name="Resolution", default=2048, min=64, max=4096,
-        description="Shadow map size in texels; each face of a point light's cube map gets half")
+        name="Resolution", default=0, min=0, max=65536, soft_max=8192,
+        description="Shadow map size in texels (0: from what the camera sees, for the Auto target IoU); "
+                    "each face of a point light's cube map gets half. A map over the memory budget "
+                    "(about 32 bytes a texel, 4 GiB) is refused")
     map_bias: FloatProperty(
         name="Bias", default=1.0, min=0.0, soft_max=20.0,
         description="Constant depth bias, in texels of the map: too little gives shadow acne, "

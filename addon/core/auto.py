@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import shadow_map
 from .tolerance import TOL
 
 #: Above this many triangles the database's build (about 7 s per 50k on two cores)
@@ -81,20 +82,14 @@ class Choice:
 
 
 def texels_per_pixel(target_iou):
-    """Texels across per receiver pixel that an accuracy target asks of a shadow map: two
-    for IoU 0.99 and above (a texel per pixel along each axis of a light view tilted up to
-    60 degrees; the built-in scenes' maps reach 0.99 there), one for 0.97, half below."""
-    return 2.0 if target_iou >= 0.99 else (1.0 if target_iou >= 0.97 else 0.5)
+    """The shadow map's rule (addon.core.shadow_map.texels_per_pixel)."""
+    return shadow_map.texels_per_pixel(target_iou)
 
 
 def map_resolution(receiver_pixels, target_iou=0.99):
-    """The smallest map size of MAP_SIZES with :func:`texels_per_pixel` texels per
-    receiver pixel across, for the accuracy target ``target_iou``."""
-    need = texels_per_pixel(target_iou) * max(float(receiver_pixels), 1.0)
-    for size in MAP_SIZES:
-        if size >= need:
-            return size
-    return MAP_SIZES[-1]
+    """The shadow map's resolution rule (addon.core.shadow_map.map_resolution) over
+    AUTO's MAP_SIZES."""
+    return shadow_map.map_resolution(receiver_pixels, target_iou, MAP_SIZES)
 
 
 def choose_method(facts: SceneFacts) -> Choice:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DegenerateInputError
+from .errors import DegenerateInputError, UmbraError
 from .geometry import Light, scene_scale
 from .projection import apply_homogeneous
 from .raster import depth_map
@@ -43,10 +43,90 @@ class LightView:
 @dataclass
 class ShadowMap:
     """Pass 1's result: the views and, per view, the linear depth along the view axis of
-    the nearest surface at each texel centre, ``(r, r) float64`` (+inf where empty)."""
+    the nearest surface at each texel centre, ``(r, r) float64`` (+inf where empty);
+    ``note`` says how the resolution was chosen (empty when it was asked for)."""
 
     views: list
     depths: list
+    note: str = ""
+
+
+#: Map sizes the resolution rule picks from (a point light's cube faces get half).
+MAP_SIZES = (256, 512, 1024, 2048, 4096, 8192)
+#: Bytes pass 1 holds per texel while it renders a view (float64 NDC depth, the linear
+#: depth it becomes and their temporaries: 16384^2 peaked at 8.7 GB, 32 bytes a texel).
+BYTES_PER_TEXEL = 32
+#: A map that would take more memory than this is refused, with its estimate, rather
+#: than capped: 8192^2 (2 GiB) is honoured, 16384^2 (8 GiB) is not.
+MEMORY_BUDGET = 4 * 2 ** 30
+
+
+class MapTooLargeError(UmbraError):
+    """A shadow map whose resolution asks for more memory than MEMORY_BUDGET."""
+
+
+def texels_per_pixel(target_iou):
+    """Texels across per receiver pixel that an accuracy target asks of a shadow map: two
+    for IoU 0.99 and above (a texel per pixel along each axis of a light view tilted up to
+    60 degrees; the built-in scenes' maps reach 0.99 there), one for 0.97, half below."""
+    return 2.0 if target_iou >= 0.99 else (1.0 if target_iou >= 0.97 else 0.5)
+
+
+def map_resolution(receiver_pixels, target_iou=0.99, sizes=MAP_SIZES):
+    """The smallest map size of ``sizes`` with :func:`texels_per_pixel` texels per
+    receiver pixel across, for the accuracy target ``target_iou``; the largest of
+    ``sizes`` where none is enough (:func:`needed_texels` says by how much)."""
+    need = needed_texels(receiver_pixels, target_iou)
+    for size in sizes:
+        if size >= need:
+            return size
+    return sizes[-1]
+
+
+def needed_texels(receiver_pixels, target_iou=0.99):
+    """Texels across that ``receiver_pixels`` camera pixels across the map ask for."""
+    return texels_per_pixel(target_iou) * max(float(receiver_pixels), 1.0)
+
+
+def map_bytes(resolution, views=1):
+    """Estimated peak bytes of pass 1 for ``views`` views of ``resolution``^2 texels: each
+    finished view keeps its float64 depths; the one being rendered holds its temporaries."""
+    r2 = float(resolution) ** 2
+    return int(8 * r2 * max(views - 1, 0) + BYTES_PER_TEXEL * r2)
+
+
+def check_memory(resolution, views=1, budget=MEMORY_BUDGET):
+    """Raise MapTooLargeError, with the estimate, when the map would take over ``budget``."""
+    need = map_bytes(resolution, views)
+    if need > budget:
+        largest = max((s for s in MAP_SIZES if map_bytes(s, views) <= budget), default=MAP_SIZES[0])
+        what = f"{views} x {resolution}^2" if views > 1 else f"{resolution}^2"
+        raise MapTooLargeError(
+            f"A {what} shadow map needs about {need / 1e9:.1f} GB, over the {budget / 1e9:.1f} GB budget: "
+            f"ask for {largest * (2 if views == 6 else 1)} or less, or set Resolution to 0 to size it from the view.")
+
+
+def receiver_pixels(view, points, pixel_sizes):
+    """How many camera pixels across the view's map spans at the receivers the camera
+    sees: the mean, over ``points`` ``(k, 3)`` inside the view, of the map's width at
+    the point's depth over ``pixel_sizes`` ``(k,)``, the world size of the camera pixel
+    there.  ``None`` when no point falls in the view.
+
+    The mean, not the median: a shadow edge costs a pixel about texel / pixel of it, so
+    a map whose texels are ``1 / texels_per_pixel`` of the camera's pixels on average over
+    what it sees keeps the average loss per edge pixel where the target wants it."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    clip = apply_homogeneous(view.matrix, points)
+    w = clip[:, 3]
+    ok = w > 0
+    ndc = clip[:, :3] / np.where(ok, w, 1.0)[:, None]
+    ok &= (np.abs(ndc[:, 0]) <= 1) & (np.abs(ndc[:, 1]) <= 1) & (np.asarray(pixel_sizes) > 0)
+    if not ok.any():
+        return None
+    width = view.texel * view.resolution
+    if not view.ortho:
+        width = width * -apply_homogeneous(view.view, points[ok])[:, 2]
+    return float(np.mean(width / np.asarray(pixel_sizes, dtype=np.float64)[ok]))
 
 
 #: Where each cube face sits in the cross layout, in tiles (row, column).
@@ -134,13 +214,16 @@ def cube_views(light: Light, points, resolution, near=None):
     return views
 
 
-def render_map(views, vertices, faces):
-    """Pass 1: the depth of ``faces`` ``(m, 3)`` over ``vertices`` ``(n, 3)`` from each view."""
+def render_map(views, vertices, faces, note=""):
+    """Pass 1: the depth of ``faces`` ``(m, 3)`` over ``vertices`` ``(n, 3)`` from each view.
+    Refuses (MapTooLargeError) a map over the memory budget before any work."""
+    if views:
+        check_memory(views[0].resolution, len(views))
     depths = []
     for v in views:
         ndc = depth_map(apply_homogeneous(v.matrix, vertices), faces, v.resolution, v.resolution)
         depths.append(_linear_depth(v, ndc))
-    return ShadowMap(list(views), depths)
+    return ShadowMap(list(views), depths, note)
 
 
 def _linear_depth(view, ndc_z):

@@ -48,5 +48,6 @@ class UMBRA_OT_shadow_map(InputsPollMixin, bpy.types.Operator):
         image = map_image.write_map_image(map_image.image_name(light_obj.name), shadow_map)
         views = shadow_map.views
         kind = "orthographic" if views[0].ortho else ("cube map" if len(views) == 6 else "perspective")
-        self.report({'INFO'}, f"'{image.name}': {kind}, {len(views)} x {views[0].resolution}^2 texels")
+        how = f"; resolution {shadow_map.note}" if shadow_map.note else ""
+        self.report({'INFO'}, f"'{image.name}': {kind}, {len(views)} x {views[0].resolution}^2 texels{how}")
         return {'FINISHED'}
