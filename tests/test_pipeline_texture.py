@@ -47,9 +47,10 @@ def test_non_uniformly_scaled_object_keeps_finite_uvs(bpy_module, scene, o_map):
 def test_box_bake_matches_cycles_box_projection_on_a_scan_like_mesh(bpy_module, scene):
     # Issue 13: the BOX bake with INTERMEDIATE picked the face by the normal but snapped
     # the position's own dominant axis, so about a third of a lumpy mesh read a snapped
-    # 0 or 1 (36% of pixels more than 32 texels off Cycles' Box projection).  What is
-    # left is the triangles whose corners' normals pick different faces: a UV layer
-    # cannot hold the jump inside a triangle.
+    # 0 or 1 (36% of pixels more than 32 texels off Cycles' Box projection; 13% with
+    # each corner's own face, whose polygons then smear two projections together).
+    # What is left is the part of a polygon where Cycles' per-pixel face is not the one
+    # at the polygon's centre: a UV layer cannot hold a jump inside a polygon.
     bpy = bpy_module
     import numpy as np
 
@@ -67,4 +68,4 @@ def test_box_bake_matches_cycles_box_projection_on_a_scan_like_mesh(bpy_module, 
     assert rows["PLANE"]["p99_texels"] < 1.0
     for s_map in ("CYLINDER", "SPHERE"):
         assert rows[s_map]["median_texels"] < 1.0 and rows[s_map]["over_32_fraction"] < 0.03
-    assert rows["BOX"]["median_texels"] < 1.0 and rows["BOX"]["over_32_fraction"] < 0.2, rows["BOX"]
+    assert rows["BOX"]["median_texels"] < 1.0 and rows["BOX"]["over_32_fraction"] < 0.06, rows["BOX"]

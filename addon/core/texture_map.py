@@ -17,7 +17,9 @@ a Mapping of scale 0.5 and location 0.5):
   and picks the planar projection (x faces show (y, z), y faces (x, z), z faces (y, x)),
   u mirrored on the -x, +y and +z faces so that no face shows the texture backwards.
   Each face spans the whole texture.  With INTERMEDIATE (the box's own normal lines)
-  the point goes along the picked face's axis: exactly Cycles' Box projection.
+  the point goes along the picked face's axis: exactly Cycles' Box projection.  The
+  bake picks one face per polygon, by its corners' mean normal (Cycles' pick at the
+  polygon's centre), so each polygon is one planar projection its UVs hold exactly.
 """
 from dataclasses import dataclass
 
@@ -124,7 +126,8 @@ def environment_u(u):
     return np.mod(1.0 - np.asarray(u), 1.0)
 
 
-def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tolerance = TOL, normal_frame=None):
+def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tolerance = TOL, normal_frame=None,
+          box_normals=None):
     """O mapping: where each object point lands on the intermediate surface.
 
     Parameters
@@ -144,6 +147,9 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         face, as Cycles' Box projection picks it (by the shaded object's object-space
         normal, whatever frame the coordinates come from).  Default: the surface's frame
         (world axes for an infinite surface, which always uses them).
+    box_normals : (k, 3) float64
+        For BOX: the normals that pick the face, if not ``normals`` (the bake gives each
+        corner its polygon's mean normal, so that a polygon is one planar projection).
 
     Returns
     -------
@@ -163,6 +169,7 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
     n_hat = np.divide(n, n_len, out=np.zeros_like(n), where=n_len > tol.zero)
     c = np.asarray(centroid, dtype=np.float64)
     undefined = np.zeros(len(p), dtype=bool)
+    pick = n_hat if box_normals is None else np.asarray(box_normals, dtype=np.float64).reshape(-1, 3)
     frame = np.eye(4) if surface.infinite else (surface.matrix if normal_frame is None else normal_frame)
     if kind == "NORMAL":
         origin, direction = p, n_hat
@@ -180,9 +187,9 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         undefined |= np.einsum("ij,ij->i", direction, direction) <= (tol.zero * max(1.0, float(np.abs(c).max()))) ** 2
     elif kind == "INTERMEDIATE":
         if surface.kind == "BOX" and not surface.infinite:
-            return _box_planar(surface, p, n_hat, frame)
+            return _box_planar(surface, p, pick, frame)
         q, _, missed = _intermediate(surface, p, c, tol)
-        return q, _face_by_normal(n_hat, q, frame), missed
+        return q, _face_by_normal(pick, q, frame), missed
     else:
         raise DegenerateInputError(f"Unknown O mapping '{kind}'.")
 
@@ -191,13 +198,13 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         length = np.linalg.norm(d, axis=1, keepdims=True)
         fallback = length[:, 0] <= tol.zero
         d = np.where(fallback[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
-        return d, _face_by_normal(n_hat, d, frame), undefined | fallback
+        return d, _face_by_normal(pick, d, frame), undefined | fallback
     inv = np.linalg.inv(surface.matrix)
     o_local = origin @ inv[:3, :3].T + inv[:3, 3]
     d_local = direction @ inv[:3, :3].T
     q, missed = _exit_point(surface.kind, o_local, d_local, tol)
     missed |= undefined
-    return q, _face_by_normal(n_hat, q, frame), missed
+    return q, _face_by_normal(pick, q, frame), missed
 
 
 def _box_planar(surface, p, n_hat, frame):

@@ -99,9 +99,13 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
                 else:
                     surface = enclosing_surface(self.s_map, positions, matrix, self.factor)
                 centroid = (positions.mean(axis=0) @ matrix[:3, :3].T + matrix[:3, 3]) if len(positions) else np.zeros(3)
-                # A box face is picked by the object's own-frame normal, as Cycles does.
+                # A box face is picked by the object's own-frame normal, as Cycles does, at
+                # the polygon's centre (its corners' mean normal): one face per polygon is
+                # one planar projection, which its UVs interpolate exactly, where corners
+                # of different faces would smear the texture across the whole polygon.
+                box_normals = _polygon_mean(world_normals, face_start) if self.s_map == 'BOX' else None
                 q, axis, missed = o_map(self.o_map, surface, points, world_normals, centroid, eye,
-                                        normal_frame=matrix)
+                                        normal_frame=matrix, box_normals=box_normals)
                 uv = corner_uvs(self.s_map, q, axis, face_start, self.projection, self.mercator_limit)
                 if self.environment_u:
                     uv[:, 0] = environment_u(uv[:, 0])
@@ -118,6 +122,17 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         missed = f"; {total_missed} corner(s) missed the surface and took its nearest point" if total_missed else ""
         self.report({'INFO'}, f"UV layer '{name}'{extra} on {len(_selected_meshes(context))} mesh(es){missed}")
         return {'FINISHED'}
+
+
+def _polygon_mean(corner_values, face_start):
+    """Each corner's polygon's mean of ``corner_values`` ``(c, 3)`` (faces are runs of corners)."""
+    import numpy as np
+    face_start = np.asarray(face_start, dtype=np.int64)
+    if len(face_start) == 0:
+        return corner_values
+    sizes = np.diff(np.append(face_start, len(corner_values)))
+    sums = np.add.reduceat(corner_values, face_start, axis=0)
+    return np.repeat(sums / sizes[:, None], sizes, axis=0)
 
 
 def _corner_arrays(mesh, need_normals):
