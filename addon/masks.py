@@ -44,11 +44,6 @@ def read_volume(obj, depsgraph):
                         far)
 
 
-#: Above this many (pixel, triangle) pairs, the own-occlusion of terminator pixels falls
-#: back from ray casting to leaving the object's own volume out there.
-_RAY_PAIRS = 3e6
-
-
 def _grazing(meshes, vertices, faces, light, face_map):
     """``(m,) bool``: the faces seen in ``face_map`` that may hold terminator points (a
     superset of _terminator's candidates: within the widest cutoff of grazing, or turned
@@ -89,15 +84,12 @@ def _smooth(obj):
     return not values.all()
 
 
-def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light, max_pairs=None):
+def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light):
     """Cycles' shadow-terminator offset at the camera's visible points (see
-    addon.core.terminator): ``(lifted (k, 3), amount (k,), coarse)`` for points ``(k, 3)``
-    on faces ``face_of_pixel`` ``(k,)`` of the merged ``faces``.
-
-    With ``max_pairs``, an object whose near-terminator points times its triangles exceed
-    it is not worked out exactly: its candidates get amount 1 and stay where they are,
-    and its index is in the set ``coarse``.
-    """
+    addon.core.terminator): ``(lifted (k, 3), amount (k,))`` for points ``(k, 3)`` on
+    faces ``face_of_pixel`` ``(k,)`` of the merged ``faces``, worked out at every point
+    (no budget: the rays from them go to addon.core.ray_query, whose cost grows with
+    the points plus the triangles)."""
     from .core.terminator import terminator_offset
     lifted, amount = points.copy(), np.zeros(len(points))
     # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
@@ -116,19 +108,9 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     near = (np.abs(ngl) < cutoffs + 0.05) | ((ngl < 0) & (ngl > -0.5))
     near &= cutoffs > 0
     cand = np.flatnonzero(near)
-    coarse = set()
     if len(cand) == 0:
-        return lifted, amount, coarse
+        return lifted, amount
     starts = np.searchsorted(owners, np.arange(len(meshes)))
-    sizes = np.bincount(owners, minlength=len(meshes))
-    keep = np.ones(len(cand), dtype=bool)
-    for i in np.unique(owners[face_of_pixel[cand]]):
-        on = owners[face_of_pixel[cand]] == i
-        if max_pairs is not None and on.sum() * sizes[i] > max_pairs:
-            coarse.add(int(i))
-            amount[cand[on]] = 1.0
-            keep &= ~on
-    cand = cand[keep]
     normals = np.zeros((len(cand), 3, 3))
     for i, obj in enumerate(meshes):
         sel = np.flatnonzero(owners[face_of_pixel[cand]] == i)
@@ -139,7 +121,7 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
         sel = cand[cutoffs[cand] == cutoff]
         sub = np.flatnonzero(cutoffs[cand] == cutoff)
         lifted[sel], amount[sel] = terminator_offset(points[sel], tri[sel], normals[sub], to_light[sel], cutoff)
-    return lifted, amount, coarse
+    return lifted, amount
 
 
 def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
@@ -167,35 +149,31 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     pix = np.flatnonzero(covered & grazing[np.maximum(raster.face.reshape(-1), 0)])
     face_of_pixel = raster.face.reshape(-1)[pix]
     points = _unproject_pixels(matrix, raster.depth, size, pix)
-    lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
-                                         light, _RAY_PAIRS)
+    lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
     band = amount > 0
     owner_of_pixel = owners[face_of_pixel]
     names = [mesh.name for mesh in meshes]
     # Each pixel shows one object, whose own volume (if any) is the one left out there.
     skip = np.full(size[0] * size[1], -1, dtype=np.int64)
-    own_hit, how = np.zeros(len(pix), dtype=bool), "ray"
+    own_hit = np.zeros(len(pix), dtype=bool)
     for v, o in enumerate(outputs):
         index = names.index(o["umbra_source"]) if o.get("umbra_source") in names else -1
         sel = np.flatnonzero(band & (owner_of_pixel == index))
         skip[pix[sel]] = v
         if len(sel) == 0:
             continue
-        if index not in coarse:
-            own = faces[owners == index]
-            to_light = light.directions_to_light(lifted[sel])
-            dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
-                    else np.full(len(sel), np.inf))
-            own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, own)
-        else:
-            how = "skip"
+        own = faces[owners == index]
+        to_light = light.directions_to_light(lifted[sel])
+        dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
+                else np.full(len(sel), np.inf))
+        own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, own)
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
     shadow = (count.reshape(-1) > 0)
     shadow[pix[own_hit]] = True
     shadow &= covered
     kinds = sorted(set(used) - {"none"})
     return shadow.reshape(size[1], size[0]), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none",
-                                              "terminator": how}
+                                              "terminator": "ray", "terminator_points": int(band.sum())}
 
 
 def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
@@ -241,7 +219,7 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     f = faces[seen]
     normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])[which]
     # Near a smooth terminator, look the map up where Cycles starts its shadow ray.
-    lifted, _, _ = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
+    lifted, _ = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
     lit = lookup(shadow_map, lifted, normals, light, bias=settings.map_bias,
                  slope=settings.map_slope_bias, kernel=settings.map_kernel)
     shadow = np.zeros(size[0] * size[1], dtype=bool)
@@ -308,14 +286,12 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         masked = masked.reshape(image.face.shape)
         raster_depth = _face_depth(matrix, vertices, faces, masked, size)
         points = _unproject_pixels(matrix, raster_depth, size, pix)
-        lifted, amount, coarse = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points,
-                                             light, _RAY_PAIRS)
+        lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
         band = amount > 0
         for index in np.unique(owners[face_of_pixel[band]]):
             sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
-            # Left lit by its own object: one that casts nothing (itself included), or
-            # one too large to test ray by ray.
-            if not casts[index] or index in coarse:
+            # Left lit by its own object where it casts nothing (itself included).
+            if not casts[index]:
                 own[pix[sel]] = False
                 continue
             to_light = light.directions_to_light(lifted[sel])

@@ -38,8 +38,17 @@ def polygon_mesh(name, mesh, validate=True):
     data.vertices.add(len(mesh.vertices))
     data.loops.add(len(mesh.corners))
     data.polygons.add(mesh.n_faces)
-    data.vertices.foreach_set("co", np.ascontiguousarray(mesh.vertices, dtype=np.float32).ravel())
-    data.loops.foreach_set("vertex_index", np.ascontiguousarray(mesh.corners, dtype=np.int32))
+    positions = np.ascontiguousarray(mesh.vertices, dtype=np.float32).ravel()
+    corners = np.ascontiguousarray(mesh.corners, dtype=np.int32)
+    # The generic attributes take a buffer in one copy; vertices.co and loops.vertex_index
+    # go item by item through RNA, ten to a hundred times slower on a large volume.
+    position, corner_vert = data.attributes.get("position"), data.attributes.get(".corner_vert")
+    if position is not None and corner_vert is not None:
+        position.data.foreach_set("vector", positions)
+        corner_vert.data.foreach_set("value", corners)
+    else:
+        data.vertices.foreach_set("co", positions)
+        data.loops.foreach_set("vertex_index", corners)
     sizes = np.asarray(mesh.sizes, dtype=np.int64)
     starts = (np.cumsum(sizes) - sizes).astype(np.int32)
     data.polygons.foreach_set("loop_start", starts)
