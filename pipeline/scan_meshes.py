@@ -235,13 +235,14 @@ def stone_point(scene, size=(256, 256), subdivisions=5):
 
 
 def suzanne_tilted(scene, size=(256, 256), levels=2):
-    """A subdivided Suzanne over a tilted ground, a sun low from the side."""
+    """A subdivided Suzanne over a tilted ground, a sun low from the front and side (brows,
+    nose and ears shadow the face)."""
     ground = _ground(scene)
     ground.rotation_euler = (math.radians(12.0), math.radians(-8.0), 0.0)
     obj = suzanne(scene, "Suzanne", 2.0, (0, 0, 0.4), levels)
     obj.rotation_euler[0] = math.radians(20.0)
-    sb.sun(scene, "Sun", 30.0, 20.0)
-    sb.camera(scene, (1.0, -5.0, 2.6), (0, 0, 1.2), lens=40.0, size=size)
+    sb.sun(scene, "Sun", 30.0, -50.0)
+    sb.camera(scene, (1.0, -5.0, 2.6), (0, 0, 1.0), lens=40.0, size=size)
     return scene
 
 

@@ -54,12 +54,43 @@ def terminator_offset(points, corners, corner_normals, to_light, cutoff=0.1):
     amount = np.where(nl < cutoff, np.clip(2.0 - (ngl + nl) / cutoff, 0.0, 1.0),
                       np.clip(1.0 - ngl / cutoff, 0.0, 1.0))
     amount = np.where((nl > 0) & (area > 0), amount, 0.0)
-    # Each corner's tangent plane pushes the point out (never in); the blend of the three
-    # is a parabolic patch through the triangle's corners with the corners' normals.
-    d = points[:, None, :] - corners
-    push = np.minimum(np.einsum("kij,kij->ki", d, corner_normals), 0.0)
-    offset = -np.einsum("ki,ki,kij->kj", w, push, corner_normals)
-    return points + amount[:, None] * offset, amount
+    return points + amount[:, None] * smooth_surface_offset(points, corners, corner_normals, w, ng), amount
+
+
+def smooth_surface_offset(points, corners, corner_normals, weights, ng):
+    """The lift Cycles gives a shadow ray's origin at full amount (``kernel/light/sample.h``,
+    ``shadow_ray_smooth_surface_offset``): the interpolated normal times a height, the
+    parabolic estimate through the corners' normals, bounded by the corners' tangent
+    planes (its local linear envelope).
+
+    ``points`` ``(k, 3)`` on triangles ``corners`` ``(k, 3, 3)`` with unit corner normals
+    ``(k, 3, 3)``, barycentric ``weights`` ``(k, 3)`` and the unit geometric normal ``ng``
+    ``(k, 3)``.
+    Returns ``(k, 3)``.
+    """
+    V, N = corners, corner_normals
+    u, v = weights[:, 0], weights[:, 1]
+
+    def dot(x, y):
+        return np.einsum("ij,ij->i", x, y)
+    a = dot(N[:, 2] - N[:, 0], V[:, 0] - V[:, 2])
+    b = dot(N[:, 2] - N[:, 1], V[:, 1] - V[:, 2])
+    c = dot(N[:, 1] - N[:, 0], V[:, 1] - V[:, 0])
+    h = a * u * (u - 1) + (a + b + c) * u * v + b * v * (v - 1)
+    # Cycles leaves the interpolated normal unnormalized: its length scales the lift.
+    n = np.einsum("ki,kij->kj", weights, N)
+    outward = dot(n, ng) > 0
+    s = np.where(outward, 1.0, -1.0)
+    heights = []
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        # Outward: how far the other corners rise along this corner's normal; inward, how
+        # far they fall.
+        reach = np.maximum(np.maximum(s * dot(V[:, j] - V[:, i], N[:, i]), s * dot(V[:, k] - V[:, i], N[:, i])), 0)
+        heights.append(np.maximum(s * dot(V[:, i] - points, N[:, i]) + reach, 0.0))
+    envelope = np.minimum(np.minimum(heights[0], heights[1]), heights[2])
+    h = np.where(outward, np.maximum(envelope, h * 0.5), np.minimum(-envelope, h * 0.5))
+    return n * h[:, None]
 
 
 def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL):
