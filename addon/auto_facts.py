@@ -86,6 +86,7 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     facts = SceneFacts(views=int(views), target_iou=float(target_iou if target_iou is not None
                                                           else scene.umbra.auto_target_iou))
+    facts.pixels = int(size[0]) * int(size[1])
     parts, planes, closed, flat = [], [], [], set()
     for obj in meshes:
         vertices, faces, face_edges = scene_read.world_mesh(obj, depsgraph)
@@ -99,10 +100,8 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
             flat.add(obj.name)
         closed.append(bool(len(faces)) and is_closed(faces, len(vertices), face_edges))
     facts.planes = sum(p is not None for p in planes)
-    # Only a shadow map is sized from the receivers' size on screen, and one is chosen
-    # only past the scan-line method's limit.
-    from .core.auto import SCANLINE_LIMIT
-    if meshes and facts.triangles > SCANLINE_LIMIT:
+    # A shadow map is sized from the receivers' size on screen.
+    if meshes:
         facts.receiver_pixels = receiver_pixels(scene, depsgraph, meshes, size)
     # The casters: every mesh but the ground the ground-plane method would use, when all
     # the others lie on its lit side.
@@ -132,4 +131,42 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     facts.convex = facts.ground_only and facts.separate and bool(casters) \
         and all(planes[j] is not None or closed[j] for j in casters) \
         and all(planes[j] is not None or is_convex(*parts[j][:2]) for j in casters)
+    _map_facts(facts, meshes, parts, planes, closed, casters, light)
     return facts
+
+
+def _smooth_offset(obj):
+    """True when Cycles lifts ``obj``'s terminator rays: some face smooth-shaded and the
+    object's shadow-terminator geometry offset on."""
+    from .masks import _smooth
+    return obj.shadow_terminator_geometry_offset > 0 and _smooth(obj)
+
+
+def _thickness(vertices, faces, used, closed):
+    """A caster's thickness: three times its volume over its area where closed (a ball's
+    radius, half a cube's side), its smallest box side where open."""
+    if not closed or len(faces) == 0:
+        return float(np.ptp(used, axis=0).min()) if len(used) else float("inf")
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    cross = np.cross(b - a, c - a)
+    area = 0.5 * float(np.linalg.norm(cross, axis=1).sum())
+    volume = abs(float(np.einsum("ij,ij->i", a - used.mean(axis=0), cross).sum())) / 6.0
+    return 3.0 * volume / area if area > 0 else 0.0
+
+
+def _map_facts(facts, meshes, parts, planes, closed, casters, light):
+    """What makes a shadow map miss the target: smooth casters that can shadow
+    themselves, and the thinnest caster against the scene's extent as the light sees it."""
+    from .core.auto import is_convex
+    smooth = [j for j in casters if planes[j] is None and _smooth_offset(meshes[j])]
+    facts.smooth_self_shadowing = sum(1 for j in smooth if not (closed[j] and is_convex(*parts[j][:2])))
+    thick = [_thickness(parts[j][0], parts[j][1], parts[j][2], closed[j]) for j in casters if planes[j] is None]
+    facts.thinnest = min(thick, default=float("inf"))
+    every = [p[2] for p in parts if len(p[2])]
+    if every:
+        from .core.geometry import Plane
+        points = np.concatenate(every)
+        axis = light.vector if light.kind == 'SUN' else points.mean(axis=0) - light.vector
+        if np.linalg.norm(axis) > 0:
+            flat = Plane.from_point_normal(np.zeros(3), axis).to_2d(points)
+            facts.light_extent = float(np.ptp(flat, axis=0).max())

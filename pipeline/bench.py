@@ -1,4 +1,10 @@
-"""``python -m pipeline bench``: the methods against Cycles on casters of growing size."""
+"""``python -m pipeline bench``: the methods against Cycles on casters of growing size, and
+on scanned-style models (``--scans``).
+
+Every ratio is against ONE Cycles render at 1 sample per pixel (the one with shadows on,
+the render a user would make), timed in the same process just before the methods run;
+the reference mask itself still comes from two renders (shadows on and off).
+"""
 import json
 import math
 
@@ -15,6 +21,17 @@ def _report(rows, table, out, log):
         with open(out, "w", encoding="utf-8") as f:
             json.dump(rows, f, indent=2)
     return rows
+
+
+ONE_RENDER = "ratios against one Cycles 1-spp render (shadows on), timed in this process"
+
+
+def reference_and_one_render(scene, light, size, hidden=()):
+    """The Cycles reference of ``scene`` and the seconds of its one render with shadows on."""
+    from pipeline.reference import render_visibility
+    timings = []
+    reference = render_visibility(scene, light, size, hidden=hidden, timings=timings)
+    return reference, timings[0]
 
 
 def bench_scene(triangles, size):
@@ -36,27 +53,98 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
     import bpy
 
     from addon.core.metrics import compare_masks
-    from pipeline.reference import render_visibility
     rows = []
     for n in triangle_counts:
         scene, ball, sun = bench_scene(n, size)
         n_tris = len(ball.data.polygons)
-        reference = render_visibility(scene, sun, size)
+        reference, one = reference_and_one_render(scene, sun, size)
         for method in methods:
             run = METHODS[method](bpy.context, size)
             row = {"method": method, "triangles": n_tris, "resolution": list(size),
-                   "cycles_seconds": round(reference.seconds, 4), "status": run.status}
+                   "cycles_seconds": round(one, 4), "status": run.status}
             if "pairs" in run.params:
                 row["pairs"], row["polygons"] = run.params["pairs"], run.params["polygons"]
             if run.status == "ok":
                 total = run.seconds_build + run.seconds_mask
                 row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
-                           ratio=round(total / reference.seconds, 4),
+                           ratio=round(total / one, 4),
                            iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
             else:
                 row["reason"] = run.reason
             rows.append(row)
     return _report(rows, format_table(rows), out, log)
+
+
+#: Methods of the scan rows: the exact counts, a 2048 shadow map, and AUTO's choice.
+SCAN_METHODS = ("shadow_volume", "scanline", "shadow_map", "auto")
+
+
+def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, map_resolution=2048, log=print):
+    """The methods on the scanned-style scenes of pipeline.scan_meshes (the bunny, Spot,
+    a noise-displaced stone, a subdivided Suzanne, a group of them, an arcade) at each
+    square size of ``sizes``, against one Cycles 1-spp render of the same scene in the
+    same run; a scene whose model is missing gets a row saying so.  Print and return."""
+    import bpy
+
+    from addon import scene_read
+    from addon.core.metrics import compare_masks
+    from addon.render_evaluation import as_rendered
+
+    from . import scan_meshes
+    rows = []
+    log("\n".join(format_scan_table([]).splitlines()[:3]))
+    for name in names or list(scan_meshes.SCAN_SCENES):
+        for side in sizes:
+            size = (int(side), int(side))
+            scene = scan_meshes.build(name, size)
+            if scene is None:
+                rows.append({"scene": name, "resolution": list(size), "method": "-", "status": "skipped",
+                             "reason": f"model missing from {scan_meshes.MODELS}"})
+                continue
+            scene.umbra.map_resolution = map_resolution
+            reference, one = reference_and_one_render(scene, scene_read.chosen_light(scene), size)
+            # As compare runs them: every method reads the geometry a render evaluates.
+            with as_rendered(bpy.context):
+                depsgraph = bpy.context.evaluated_depsgraph_get()
+                triangles = sum(len(scene_read.world_mesh(o, depsgraph)[1]) for o in scene_read.render_meshes(scene))
+                runs = [METHODS[method](bpy.context, size) for method in methods]
+            for method, run in zip(methods, runs):
+                row = {"scene": name, "method": method, "triangles": triangles, "resolution": list(size),
+                       "cycles_seconds": round(one, 4), "status": run.status}
+                if run.status == "ok":
+                    total = run.seconds_build + run.seconds_mask
+                    row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
+                               ratio=round(total / one, 4),
+                               iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
+                    for key in ("chosen", "estimates", "terminator", "terminator_points"):
+                        if key in run.params:
+                            row[key] = run.params[key]
+                    if "resolution" in run.params:
+                        row["map_resolution"] = run.params["resolution"]
+                else:
+                    row["reason"] = run.reason
+                rows.append(row)
+                log(format_scan_row(row))
+    return _report(rows, format_scan_table(rows), out, lambda *_: None)
+
+
+def format_scan_row(r):
+    if r["status"] != "ok":
+        return f"{r['scene']:<16}{r['resolution'][0]:>5} {r['method']:<14} {r['status']}: {r.get('reason', '')}"
+    ours = r["seconds_build"] + r["seconds_mask"]
+    extra = ""
+    if r["method"] == "auto":
+        estimate = (r.get("estimates") or {}).get(r.get("chosen"))
+        extra = f"   chose {r.get('chosen')}" + (f", estimated {estimate:.3g} s" if estimate is not None else "")
+    return (f"{r['scene']:<16}{r['resolution'][0]:>5} {r['method']:<14}{r['triangles']:>9}{r['seconds_build']:>9.3f}"
+            f"{r['seconds_mask']:>9.3f}{ours:>9.3f}{r['cycles_seconds']:>10.3f}{r['ratio']:>13.3f}{r['iou']:>9.4f}"
+            f"{extra}")
+
+
+def format_scan_table(rows):
+    head = f"{'scene':<16}{'px':>5} {'method':<14}{'tris':>9}{'build s':>9}{'mask s':>9}{'ours s':>9}" \
+           f"{'Cycles s':>10}{'ours/Cycles':>13}{'IoU':>9}"
+    return "\n".join([ONE_RENDER, head, "-" * len(head)] + [format_scan_row(r) for r in rows])
 
 
 def database_scene(receivers, size):
@@ -77,12 +165,11 @@ def database_scene(receivers, size):
 
 def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=print):
     """Database build seconds, and seconds per view from ``views`` cameras round the
-    scene, beside Cycles' two renders per view in the same run; print and return the table."""
+    scene, beside one Cycles render per view in the same run; print and return the table."""
     import bpy
 
     from addon.core.metrics import compare_masks
     from pipeline.methods import polygon_db
-    from pipeline.reference import render_visibility
     from pipeline.views import camera_views, looking_from, remove_orbits
     rows = []
     for n in receiver_counts:
@@ -95,16 +182,18 @@ def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=pr
                 counts[obj.name] = len(obj.data.loop_triangles)
         cameras = camera_views(scene, views)
         try:
-            references = []
+            references, ones = [], []
             for camera in cameras:
                 with looking_from(scene, camera):
-                    references.append(render_visibility(scene, light, size))
+                    reference, one = reference_and_one_render(scene, light, size)
+                    references.append(reference)
+                    ones.append(one)
             run = polygon_db(bpy.context, size, views=cameras)
         finally:
             remove_orbits()
         row = {"method": "polygon_db", "receivers": sum(counts.values()), "casters": counts["Caster"],
                "resolution": list(size), "status": run.status, "views": len(cameras),
-               "cycles_seconds": round(float(np.mean([r.seconds for r in references])), 4)}
+               "cycles_seconds": round(float(np.mean(ones)), 4)}
         if run.status == "ok":
             masks = [(run.shadow, run.seconds_mask)] + run.views
             ious = [compare_masks(m, r.shadow, r.domain)["iou"] for (m, _), r in zip(masks, references)]
@@ -122,7 +211,7 @@ def bench_polygon_db(receiver_counts, size=(512, 512), views=3, out=None, log=pr
 def format_database_table(rows):
     head = f"{'receivers':>10}{'casters':>9}{'pairs / n^2':>13}{'build s':>10}{'1st view s':>12}{'view s':>9}" \
            f"{'Cycles s':>10}{'view/Cycles':>13}{'IoU (min)':>11}"
-    lines = [head, "-" * len(head)]
+    lines = [ONE_RENDER, head, "-" * len(head)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['receivers']:>10}{r['casters']:>9}  {r['status']}: {r.get('reason', '')}")
@@ -137,7 +226,7 @@ def format_database_table(rows):
 def format_table(rows):
     head = f"{'method':<14}{'triangles':>11}{'build s':>10}{'mask s':>10}{'ours s':>10}{'Cycles s':>10}" \
            f"{'ours/Cycles':>13}{'IoU':>9}"
-    lines = [head, "-" * len(head)]
+    lines = [ONE_RENDER, head, "-" * len(head)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['method']:<14}{r['triangles']:>11}  {r['status']}: {r.get('reason', '')}")

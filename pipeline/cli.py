@@ -4,6 +4,9 @@ import os
 import sys
 
 
+_BENCH_METHODS = "ground_plane,shadow_volume,shadow_map"
+
+
 def _parser():
     p = argparse.ArgumentParser(prog="python -m pipeline", description="Umbra's headless pipeline.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -27,9 +30,13 @@ def _parser():
     b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")
     b.add_argument("--triangles", default="10000,100000,1000000", help="comma-separated caster sizes")
     b.add_argument("--resolution", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
-    b.add_argument("--methods", default="ground_plane,shadow_volume,shadow_map",
-                   help="comma-separated method names")
+    b.add_argument("--methods", default=_BENCH_METHODS,
+                   help="comma-separated method names (with --scans: shadow_volume,scanline,shadow_map,auto)")
     b.add_argument("--out", help="also write the table as JSON here")
+    b.add_argument("--scans", nargs="?", const="all",
+                   help="time the methods on the scanned-style scenes (pipeline.scan_meshes; comma-separated "
+                        "names, default all) at --sizes, against one Cycles 1-spp render")
+    b.add_argument("--sizes", default="256,512", help="square render sizes for --scans")
     b.add_argument("--receivers", help="comma-separated receiver counts: time the polygon database's "
                                        "build and views instead (e.g. 1000,10000,50000)")
     b.add_argument("--views", type=int, default=3, help="cameras per scene for --receivers")
@@ -161,6 +168,12 @@ def main(argv=None):
             if args.receivers:
                 bench_polygon_db([int(float(r)) for r in args.receivers.split(",")], tuple(args.resolution),
                                  args.views, args.out)
+                return 0
+            if args.scans:
+                from .bench import SCAN_METHODS, bench_scans
+                methods = SCAN_METHODS if args.methods == _BENCH_METHODS else tuple(args.methods.split(","))
+                bench_scans(None if args.scans == "all" else args.scans.split(","),
+                            [int(x) for x in args.sizes.split(",")], methods, args.out)
                 return 0
             if args.texture:
                 bench_texture([int(float(c)) for c in args.corners.split(",")], args.out)

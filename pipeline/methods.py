@@ -221,7 +221,7 @@ def auto(context, size, views=None):
             chosen = METHODS[choice.method](context, size, views=views)
     chosen.method = "auto"
     chosen.params = {"chosen": choice.method, "why": choice.why, "choose_seconds": round(seconds, 6),
-                     **chosen.params}
+                     "estimates": {m: round(s, 4) for m, s in choice.estimates.items()}, **chosen.params}
     chosen.seconds_build += seconds
     return chosen
 

@@ -177,8 +177,17 @@ def suzanne(scene, name="Suzanne", size=2.0, location=(0, 0, 0), levels=2):
 
 
 def arcade(scene, name="Arcade", arches=4, location=(0, 0, 0)):
+    """An arcade whose curved faces (intrados, extrados, pillars' sides) are smooth and
+    whose flat front, back and feet are sharp, as an architect would shade it."""
     v, f = arcade_arrays(arches)
     obj = _smooth(sb.mesh_object(scene, name, v + np.asarray(location, float), f))
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n = np.cross(b - a, c - a)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    flat = (np.abs(n[:, 1]) > 0.9) | (np.abs(n[:, 2]) > 0.999)
+    sharp = obj.data.attributes.get("sharp_face") or obj.data.attributes.new("sharp_face", 'BOOLEAN', 'FACE')
+    sharp.data.foreach_set("value", flat)
+    obj.data.update()
     return obj
 
 

@@ -1,5 +1,5 @@
-"""Automatic method choice: the cheapest of Umbra's methods that is exact for a scene,
-from a few facts about it, with the reason in one line.
+"""Automatic method choice: the fastest of Umbra's methods that reaches the scene's
+accuracy target, from a few facts about it, with the reason in one line.
 
 Exact here means: the method's assumptions hold for the scene, so its mask agrees with
 the reference up to pixel sampling.
@@ -7,13 +7,18 @@ the reference up to pixel sampling.
 1. One planar receiver, every other mesh on its lit side, each of them convex and none
    able to shadow another: nothing is shadowed but the ground, so the ground-plane
    shadows are the whole answer, at the cost of one outline per caster.
-2. Otherwise, of the exact methods that hold for the casters (shadow volumes when every
-   caster edge joins at most two faces; the scan-line method and the polygon database
-   for any polygons), the one whose estimated seconds for the scene's views are fewest:
-   the database pays its cut once, the others pay per view (COSTS, measured by the
-   atlas on two cores at 256 x 256).
-3. A scene too large for any of them: a shadow map, at the resolution the receivers'
-   size on screen and the accuracy target ask for, and no larger.
+2. Otherwise every method that can reach the target is weighed by its estimated
+   seconds for the scene's views and pixels (one cost function per method, fitted to
+   ``python -m pipeline bench --scans``), and the fewest seconds win:
+
+   - shadow volumes when every caster edge joins at most two faces, the scan-line
+     method and the polygon database for any polygons: exact, self-shadows of smooth
+     casters included (their terminator rays go to addon.core.ray_query, uncapped);
+   - a shadow map, at the resolution :func:`map_resolution` gives, only where nothing
+     in the scene makes a map inexact (:func:`map_trouble`): a smooth caster that can
+     shadow itself (the map's bias cannot follow Cycles' lifted terminator rays, a band
+     of wrong pixels along every terminator), or a caster thinner than two texels.
+3. A scene too large for every exact method: a shadow map anyway, the why saying so.
 """
 from dataclasses import dataclass, field
 
@@ -28,13 +33,21 @@ DATABASE_LIMIT = 60_000
 VOLUME_LIMIT = 500_000
 #: ... and than the scan-line method's rows.
 SCANLINE_LIMIT = 200_000
-#: Seconds as (fixed, per triangle), from the atlas's growth runs (two cores, 256 x 256):
-#: per view for the volumes, the scan-line method and a view of the database; once for
-#: the database's cut, whose shadows merge into outlines only for closed casters (open
-#: ones cut about ten times slower).
-COSTS = {"shadow_volume": (0.015, 1.2e-6), "scanline": (0.03, 2e-5), "polygon_db_view": (0.003, 5e-7),
-         "polygon_db_build": (0.02, 1.5e-4)}
+#: Seconds of one view as (fixed, per triangle, per pixel): the volumes' build and mask,
+#: the scan-line method's preprocessing and rows.  Fitted to ``python -m pipeline bench
+#: --scans --sizes 128,256,512`` (two shared cores, under load, as the tests run).
+VOLUME_COST = (0.15, 1.5e-5, 2.0e-6)
+SCANLINE_COST = (0.3, 1.2e-4, 1.6e-5)
+#: A shadow map's two passes: (fixed, per triangle, per map texel, per pixel).
+MAP_COST = (0.3, 5e-6, 2.2e-7, 3.5e-6)
+#: The polygon database: its cut once as (fixed, per triangle, per triangle squared),
+#: then a view as (fixed, per pixel); open casters cut OPEN_CUT_FACTOR times slower.
+#: Fitted to today's database (being rewritten): refit in :func:`database_seconds`.
+DATABASE_COST = (0.5, 1.5e-4, 2.0e-8)
+DATABASE_VIEW_COST = (0.05, 1.0e-6)
 OPEN_CUT_FACTOR = 10.0
+#: A caster thinner than this many map texels can slip between them.
+THIN_TEXELS = 2.0
 #: Shadow-map resolutions AUTO picks from.
 MAP_SIZES = (256, 512, 1024, 2048, 4096)
 
@@ -54,7 +67,12 @@ class SceneFacts:
     ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver (read
     from a scene only past SCANLINE_LIMIT triangles, where a map can be chosen);
     ``target_iou``: the accuracy the scene asks for (a shadow map is sized for it; the
-    exact methods meet any target).
+    exact methods meet any target); ``pixels``: of one view;
+    ``smooth_self_shadowing``: how many casters are smooth-shaded (with Cycles' terminator
+    offset on) and not convex, so can shadow themselves along a terminator band;
+    ``thinnest``: the world size of the thinnest caster (three times its volume over its
+    area where closed, its smallest box side where open); ``light_extent``: the world
+    size of the scene across the light's view, which a map's texels divide.
     """
 
     planes: int = 0
@@ -68,16 +86,23 @@ class SceneFacts:
     triangles: int = 0
     receiver_pixels: float = 512.0
     target_iou: float = 0.99
+    pixels: int = 256 * 256
+    smooth_self_shadowing: int = 0
+    thinnest: float = float("inf")
+    light_extent: float = 0.0
     notes: list = field(default_factory=list)
 
 
 @dataclass
 class Choice:
-    """``method`` (a compare method name), ``params`` for it, and ``why`` in one line."""
+    """``method`` (a compare method name), ``params`` for it, ``why`` in one line, and the
+    ``estimates`` (seconds) of every method weighed."""
 
     method: str
     why: str
     params: dict = field(default_factory=dict)
+    #: Estimated seconds of each method weighed.
+    estimates: dict = field(default_factory=dict)
 
 
 def texels_per_pixel(target_iou):
@@ -97,8 +122,86 @@ def map_resolution(receiver_pixels, target_iou=0.99):
     return MAP_SIZES[-1]
 
 
+def facts_map_resolution(facts):
+    """The map size AUTO weighs and picks for ``facts``: the one call of
+    :func:`map_resolution`."""
+    return map_resolution(facts.receiver_pixels, facts.target_iou)
+
+
+def volume_seconds(facts):
+    """Estimated seconds of the shadow volumes (build and every view's mask)."""
+    fixed, per_triangle, per_pixel = VOLUME_COST
+    return max(1, facts.views) * (fixed + per_triangle * facts.triangles + per_pixel * facts.pixels)
+
+
+def scanline_seconds(facts):
+    """Estimated seconds of the scan-line method (preprocessing and every view's rows)."""
+    fixed, per_triangle, per_pixel = SCANLINE_COST
+    return max(1, facts.views) * (fixed + per_triangle * facts.triangles + per_pixel * facts.pixels)
+
+
+def map_seconds(facts, resolution):
+    """Estimated seconds of a shadow map of ``resolution`` squared (its two passes)."""
+    fixed, per_triangle, per_texel, per_pixel = MAP_COST
+    return fixed + per_triangle * facts.triangles + per_texel * resolution ** 2 \
+        + max(1, facts.views) * per_pixel * facts.pixels
+
+
+def database_seconds(facts):
+    """Estimated seconds of the polygon database: its cut once (superlinear in the
+    triangles, ten times slower for open casters), then a raster per view.  The one
+    place to refit when the database changes."""
+    fixed, per_triangle, per_pair = DATABASE_COST
+    t = facts.triangles
+    cut = fixed + (per_triangle * t + per_pair * t * t) * (1.0 if facts.closed else OPEN_CUT_FACTOR)
+    view_fixed, per_pixel = DATABASE_VIEW_COST
+    return cut + max(1, facts.views) * (view_fixed + per_pixel * facts.pixels)
+
+
+def map_trouble(facts, resolution):
+    """Why a shadow map of ``resolution`` would miss the target here ('' when nothing
+    does): smooth casters shadowing themselves, or casters thinner than its texels."""
+    if facts.smooth_self_shadowing:
+        return (f"{facts.smooth_self_shadowing} smooth caster(s) shadow themselves: a map's bias leaves a band "
+                "of wrong pixels along each terminator, where Cycles lifts its shadow rays")
+    texel = facts.light_extent / max(resolution, 1)
+    if texel > 0 and facts.thinnest < THIN_TEXELS * texel:
+        return (f"a caster {facts.thinnest:.3g} thick, under {THIN_TEXELS:g} texels of {texel:.3g} at "
+                f"{resolution}^2: it slips between them")
+    return ""
+
+
+def estimates(facts):
+    """``(options, excluded)``: estimated seconds of each method that can reach the
+    target on ``facts``, and why each other one is left out."""
+    t = facts.triangles
+    options, excluded = {}, {}
+    if not facts.manifold:
+        excluded["shadow_volume"] = "an edge joins three faces or more"
+    elif t > VOLUME_LIMIT:
+        excluded["shadow_volume"] = f"over {VOLUME_LIMIT} triangles"
+    else:
+        options["shadow_volume"] = volume_seconds(facts)
+    if t <= SCANLINE_LIMIT:
+        options["scanline"] = scanline_seconds(facts)
+    else:
+        excluded["scanline"] = f"over {SCANLINE_LIMIT} triangles"
+    if t <= DATABASE_LIMIT:
+        options["polygon_db"] = database_seconds(facts)
+    else:
+        excluded["polygon_db"] = f"over {DATABASE_LIMIT} triangles"
+    size = facts_map_resolution(facts)
+    trouble = map_trouble(facts, size)
+    if trouble:
+        excluded["shadow_map"] = trouble
+    else:
+        options["shadow_map"] = map_seconds(facts, size)
+    return options, excluded
+
+
 def choose_method(facts: SceneFacts) -> Choice:
-    """The :class:`Choice` for a scene described by ``facts``."""
+    """The :class:`Choice` for a scene described by ``facts``; its ``estimates`` hold the
+    seconds estimated for every method weighed."""
     if facts.casters == 0:
         return Choice("shadow_volume", "nothing but the ground: no shadow to draw, so the cheapest count "
                                        "(shadow volumes, none of them needed)")
@@ -106,35 +209,33 @@ def choose_method(facts: SceneFacts) -> Choice:
         return Choice("ground_plane", "one planar receiver with every caster above it, each convex and none "
                                       "shadowing another: ground-plane shadows are exact")
     t, views = facts.triangles, max(1, facts.views)
-
-    def per_view(method):
-        fixed, per = COSTS[method]
-        return views * (fixed + per * t)
-
-    options = {}
-    if facts.manifold and t <= VOLUME_LIMIT:
-        options["shadow_volume"] = per_view("shadow_volume")
-    if t <= SCANLINE_LIMIT:
-        options["scanline"] = per_view("scanline")
-    if t <= DATABASE_LIMIT:
-        fixed, per = COSTS["polygon_db_build"]
-        cut = fixed + per * t * (1.0 if facts.closed else OPEN_CUT_FACTOR)
-        options["polygon_db"] = cut + per_view("polygon_db_view")
-    if options:
-        method = min(options, key=options.get)
-        rivals = ", ".join(f"{m} {s:.2g} s" for m, s in sorted(options.items(), key=lambda kv: kv[1]))
-        why = {"shadow_volume": "every caster is closed: shadow volumes count exactly" if facts.closed else
-               "every caster edge joins at most two faces: shadow volumes count exactly, open borders as "
-               "silhouettes",
-               "scanline": "casters that volumes cannot count (an edge of three faces or more): the scan-line "
-               "method cuts every span exactly",
-               "polygon_db": f"one light and {views} views: the polygon database is cut once and rasterized "
-               "per view"}[method]
-        return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles: {rivals})")
-    size = map_resolution(facts.receiver_pixels, facts.target_iou)
-    return Choice("shadow_map", f"{t} triangles, too many to count exactly in time: a shadow map of {size}^2, {texels_per_pixel(facts.target_iou):g} "
-                                f"texels per pixel across the largest receiver ({facts.receiver_pixels:.0f} px on "
-                                f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
+    options, excluded = estimates(facts)
+    size = facts_map_resolution(facts)
+    exact = {m: s for m, s in options.items() if m != "shadow_map"}
+    if not exact:
+        # Too large for every exact method: the map, whatever it may miss.
+        seconds = map_seconds(facts, size)
+        caveat = f"; it may miss the target: {excluded['shadow_map']}" if "shadow_map" in excluded else ""
+        return Choice("shadow_map", f"{t} triangles, too many to count exactly in time: a shadow map of {size}^2, "
+                                    f"{texels_per_pixel(facts.target_iou):g} texels per pixel across the largest "
+                                    f"receiver ({facts.receiver_pixels:.0f} px on screen) for IoU "
+                                    f"{facts.target_iou:g}{caveat}", {"resolution": size},
+                      {"shadow_map": seconds})
+    method = min(options, key=options.get)
+    rivals = ", ".join(f"{m} {s:.2g} s" for m, s in sorted(options.items(), key=lambda kv: kv[1]))
+    left_out = "; ".join(f"not {m}: {why}" for m, why in excluded.items())
+    why = {"shadow_volume": "every caster is closed: shadow volumes count exactly" if facts.closed else
+           "every caster edge joins at most two faces: shadow volumes count exactly, open borders as "
+           "silhouettes",
+           "scanline": "the scan-line method cuts every span exactly" + (
+               "" if facts.manifold else " (an edge of three faces or more, which volumes cannot count)"),
+           "polygon_db": f"one light and {views} views: the polygon database is cut once and rasterized "
+           "per view",
+           "shadow_map": f"nothing here makes a map miss IoU {facts.target_iou:g} (no smooth caster shadows "
+           f"itself, none thinner than {THIN_TEXELS:g} texels): a shadow map of {size}^2 is fastest"}[method]
+    params = {"resolution": size} if method == "shadow_map" else {}
+    return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles at {facts.pixels} px: {rivals}"
+                          f"{'; ' + left_out if left_out else ''})", params, dict(options))
 
 
 def is_convex(vertices, faces, tol_scale=None, chunk=4_000_000, exhaustive=200_000):

@@ -55,10 +55,10 @@ class _View:
         safe = np.where(ok, depth, 1.0)
         return np.stack([rel @ self.u, rel @ self.v], axis=1) / safe[:, None], ok
 
-    def boxes(self, vertices, faces):
-        """``(lo (m, 2), hi (m, 2), ok (m,) bool)``: the image boxes of triangles ``faces``
-        ``(m, 3)`` of ``vertices`` ``(n, 3)``; one reaching beside or behind the light has
-        none (it must meet every ray).  Each vertex is seen once, then gathered."""
+    def triangles(self, vertices, faces):
+        """``(corners (m, 3, 2), ok (m,) bool)``: the images of triangles ``faces`` ``(m, 3)``
+        of ``vertices`` ``(n, 3)``; one reaching beside or behind the light has none (it
+        must meet every ray).  Each vertex is seen once, then gathered."""
         if self.parallel:
             img = vertices @ np.stack([self.u, self.v], axis=1)
             ok = np.ones(len(faces), dtype=bool)
@@ -69,7 +69,7 @@ class _View:
             img = (rel @ np.stack([self.u, self.v], axis=1)) / np.where(front, depth, 1.0)[:, None]
             ok = front[faces].all(axis=1)
         corners = img[faces]
-        return corners.min(axis=1), corners.max(axis=1), ok
+        return corners, ok
 
 
 class _Level:
@@ -120,9 +120,52 @@ def _grid(points_img, lo, hi, ids):
     return levels
 
 
-def _hits(origins, to_light, light_distance, vertices, faces, point, face, scale, tol):
-    """``(q,) bool``: whether each pair's segment crosses its triangle (both sides,
-    Moller-Trumbore), past ``tol.clip * scale`` from its origin."""
+class _Triangles:
+    """What a pair test needs of each triangle: its image's three edge lines (for the
+    inside test along the ray), its plane (for where the ray meets it)."""
+
+    def __init__(self, vertices, faces, corners):
+        nxt = np.roll(corners, -1, axis=1)
+        a = corners[:, :, 1] - nxt[:, :, 1]
+        b = nxt[:, :, 0] - corners[:, :, 0]
+        c = -(a * corners[:, :, 0] + b * corners[:, :, 1])
+        self.edges = np.stack([a, b, c], axis=2)  # (m, 3 edges, 3 coefficients)
+        v0 = vertices[faces[:, 0]]
+        self.normal = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
+        self.offset = np.einsum("ij,ij->i", self.normal, v0)
+        self.area2 = np.abs(np.einsum("ij,ij->i", self.edges[:, :, 2], np.ones((len(faces), 3))))
+
+
+def _hits(images, origins, to_light, light_distance, tris, point, face, scale, tol):
+    """``(q,) bool``: whether each pair's segment crosses its triangle, either side:
+    the ray's image inside the triangle's (edges included), and the triangle's plane
+    met past ``tol.clip * scale`` from the origin and before the light."""
+    q = images[point]
+    e = tris.edges[face]
+    side = e[:, :, 0] * q[:, 0:1] + e[:, :, 1] * q[:, 1:2] + e[:, :, 2]
+    inside = (np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)) & (tris.area2[face] > 0)
+    hit = np.zeros(len(point), dtype=bool)
+    k = np.flatnonzero(inside)
+    if len(k) == 0:
+        return hit
+    pk, fk = point[k], face[k]
+    n = tris.normal[fk]
+    along = np.einsum("ij,ij->i", n, to_light[pk])
+    ok = np.abs(along) > 1e-14 * scale * np.linalg.norm(n, axis=1)
+    t = (tris.offset[fk] - np.einsum("ij,ij->i", n, origins[pk])) / np.where(ok, along, 1.0)
+    hit[k] = ok & (t > tol.clip * scale) & (t < light_distance[pk])
+    return hit
+
+
+def _test_pairs(hit, images, origins, to_light, light_distance, tris, point, face, scale, tol):
+    for s in range(0, len(point), _PAIR_CHUNK):
+        pi, fi = point[s:s + _PAIR_CHUNK], face[s:s + _PAIR_CHUNK]
+        inside = _hits(images, origins, to_light, light_distance, tris, pi, fi, scale, tol)
+        hit[pi[inside]] = True
+
+
+def _mt_hits(origins, to_light, light_distance, vertices, faces, point, face, scale, tol):
+    """Moller-Trumbore on pairs, for rays no common view holds."""
     v0 = vertices[faces[face, 0]]
     e1, e2 = vertices[faces[face, 1]] - v0, vertices[faces[face, 2]] - v0
     d, o = to_light[point], origins[point]
@@ -138,15 +181,8 @@ def _hits(origins, to_light, light_distance, vertices, faces, point, face, scale
     return ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tol.clip * scale) & (t < light_distance[point])
 
 
-def _test_pairs(hit, origins, to_light, light_distance, vertices, faces, point, face, scale, tol):
-    for s in range(0, len(point), _PAIR_CHUNK):
-        pi, fi = point[s:s + _PAIR_CHUNK], face[s:s + _PAIR_CHUNK]
-        inside = _hits(origins, to_light, light_distance, vertices, faces, pi, fi, scale, tol)
-        hit[pi[inside]] = True
-
-
 def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points, face_ids, scale, tol):
-    """Test each of ``points`` against each of ``face_ids``, in chunks."""
+    """Test each of ``points`` against each of ``face_ids`` (Moller-Trumbore), in chunks."""
     if len(points) == 0 or len(face_ids) == 0:
         return
     step = max(1, _PAIR_CHUNK // len(face_ids))
@@ -154,7 +190,8 @@ def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points,
         block = points[s:s + step]
         point = np.repeat(block, len(face_ids))
         face = np.tile(face_ids, len(block))
-        _test_pairs(hit, origins, to_light, light_distance, vertices, faces, point, face, scale, tol)
+        inside = _mt_hits(origins, to_light, light_distance, vertices, faces, point, face, scale, tol)
+        hit[point[inside]] = True
 
 
 def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL):
@@ -194,7 +231,8 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
                     scale, tol)
         return hit
     images, seen = view.points(origins)
-    lo, hi, boxed = view.boxes(vertices, faces)
+    corners, boxed = view.triangles(vertices, faces)
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
     # Rays the view cannot hold, and triangles reaching beside the light, meet everything.
     _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.flatnonzero(~seen), everything,
                 scale, tol)
@@ -208,6 +246,7 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     if len(ids) == 0:
         return hit
     levels = _grid(images[todo], lo[ids], hi[ids], ids)
+    tris = _Triangles(vertices, faces, corners)
     for level in levels:
         for s in range(0, len(todo), _POINT_CHUNK):
             block = todo[s:s + _POINT_CHUNK]
@@ -215,5 +254,5 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
             if len(block) == 0:
                 continue
             point, face = level.pairs(images[block])
-            _test_pairs(hit, origins, to_light, light_distance, vertices, faces, block[point], face, scale, tol)
+            _test_pairs(hit, images, origins, to_light, light_distance, tris, block[point], face, scale, tol)
     return hit
