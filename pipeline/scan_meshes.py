@@ -89,8 +89,8 @@ def arch_arrays(span=1.6, height=1.2, width=0.3, depth=0.5, segments=24, centre=
             k1 = (k + 1) % 4
             quads.append([a + k, b + k, b + k1, a + k1])
     last = 4 * (len(rings) - 1)
-    quads.append([3, 2, 1, 0])
-    quads.append([last, last + 1, last + 2, last + 3])
+    quads.append([0, 1, 2, 3])
+    quads.append([last + 3, last + 2, last + 1, last])
     v = v + np.asarray(centre, dtype=np.float64)
     # Orient outward: the signed volume of a closed, outward mesh is positive.
     q = np.array(quads, dtype=np.int64)
@@ -176,10 +176,10 @@ def suzanne(scene, name="Suzanne", size=2.0, location=(0, 0, 0), levels=2):
     return _fit(obj, size, location)
 
 
-def arcade(scene, name="Arcade", arches=4, location=(0, 0, 0)):
+def arcade(scene, name="Arcade", arches=4, location=(0, 0, 0), segments=24):
     """An arcade whose curved faces (intrados, extrados, pillars' sides) are smooth and
     whose flat front, back and feet are sharp, as an architect would shade it."""
-    v, f = arcade_arrays(arches)
+    v, f = arcade_arrays(arches, segments=segments)
     obj = _smooth(sb.mesh_object(scene, name, v + np.asarray(location, float), f))
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     n = np.cross(b - a, c - a)
@@ -269,10 +269,10 @@ def group(scene, size=(256, 256), decimate=None):
     return scene
 
 
-def arcade_sun(scene, size=(256, 256)):
+def arcade_sun(scene, size=(256, 256), segments=24):
     """An arcade of smooth arches under a low sun along the row: each arch shadows the next."""
     _ground(scene)
-    arcade(scene, "Arcade", 4)
+    arcade(scene, "Arcade", 4, segments=segments)
     sb.sun(scene, "Sun", 28.0, 15.0)
     sb.camera(scene, (2.5, -5.0, 2.6), (0, 0, 0.8), lens=35.0, size=size)
     return scene
