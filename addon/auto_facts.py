@@ -144,9 +144,11 @@ def _smooth_offset(obj):
 
 def _thickness(vertices, faces, used, closed):
     """A caster's thickness: three times its volume over its area where closed (a ball's
-    radius, half a cube's side), its smallest box side where open."""
-    if not closed or len(faces) == 0:
-        return float(np.ptp(used, axis=0).min()) if len(used) else float("inf")
+    radius, half a cube's side), 0 where open (a sheet)."""
+    if len(faces) == 0:
+        return float("inf")
+    if not closed:
+        return 0.0
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     cross = np.cross(b - a, c - a)
     area = 0.5 * float(np.linalg.norm(cross, axis=1).sum())
@@ -159,6 +161,7 @@ def _map_facts(facts, meshes, parts, planes, closed, casters, light):
     themselves, and the thinnest caster against the scene's extent as the light sees it."""
     from .core.auto import is_convex
     smooth = [j for j in casters if planes[j] is None and _smooth_offset(meshes[j])]
+    facts.smooth_casters = len(smooth)
     facts.smooth_self_shadowing = sum(1 for j in smooth if not (closed[j] and is_convex(*parts[j][:2])))
     thick = [_thickness(parts[j][0], parts[j][1], parts[j][2], closed[j]) for j in casters if planes[j] is None]
     facts.thinnest = min(thick, default=float("inf"))

@@ -15,9 +15,10 @@ the reference up to pixel sampling.
      method and the polygon database for any polygons: exact, self-shadows of smooth
      casters included (their terminator rays go to addon.core.ray_query, uncapped);
    - a shadow map, at the resolution :func:`map_resolution` gives, only where nothing
-     in the scene makes a map inexact (:func:`map_trouble`): a smooth caster that can
-     shadow itself (the map's bias cannot follow Cycles' lifted terminator rays, a band
-     of wrong pixels along every terminator), or a caster thinner than two texels.
+     in the scene makes a map inexact (:func:`map_trouble`): a smooth caster (the map's
+     bias cannot follow Cycles' lifted terminator rays: a band of wrong pixels along
+     every terminator, wide where the caster shadows itself, 0.97 to 0.985 IoU on the
+     scans at 2048), or a caster thinner than two texels (an open sheet among them).
 3. A scene too large for every exact method: a shadow map anyway, the why saying so.
 """
 from dataclasses import dataclass, field
@@ -26,8 +27,7 @@ import numpy as np
 
 from .tolerance import TOL
 
-#: Above this many triangles the database's build (about 7 s per 50k on two cores)
-#: is not considered.
+#: Above this many triangles the database's build (minutes) is not considered.
 DATABASE_LIMIT = 60_000
 #: Above this many triangles a shadow map's two passes cost less than the volumes'.
 VOLUME_LIMIT = 500_000
@@ -36,16 +36,19 @@ SCANLINE_LIMIT = 200_000
 #: Seconds of one view as (fixed, per triangle, per pixel): the volumes' build and mask,
 #: the scan-line method's preprocessing and rows.  Fitted to ``python -m pipeline bench
 #: --scans --sizes 128,256,512`` (two shared cores, under load, as the tests run).
-VOLUME_COST = (0.15, 1.5e-5, 2.0e-6)
-SCANLINE_COST = (0.3, 1.2e-4, 1.6e-5)
+VOLUME_COST = (0.19, 3.5e-5, 2.7e-6)
+SCANLINE_COST = (0.57, 1.7e-4, 1.5e-5)
 #: A shadow map's two passes: (fixed, per triangle, per map texel, per pixel).
-MAP_COST = (0.3, 5e-6, 2.2e-7, 3.5e-6)
-#: The polygon database: its cut once as (fixed, per triangle, per triangle squared),
-#: then a view as (fixed, per pixel); open casters cut OPEN_CUT_FACTOR times slower.
-#: Fitted to today's database (being rewritten): refit in :func:`database_seconds`.
-DATABASE_COST = (0.5, 1.5e-4, 2.0e-8)
-DATABASE_VIEW_COST = (0.05, 1.0e-6)
-OPEN_CUT_FACTOR = 10.0
+MAP_COST = (0.0, 5.2e-6, 3.85e-7, 1.1e-5)
+#: The polygon database: its cut once as (fixed, per triangle), then a view as (fixed,
+#: per triangle); open casters cost OPEN_CUT_FACTOR times more.  Fitted to today's
+#: database on two loaded cores: noise-displaced stones of 322 and 1282 triangles (7.8 s
+#: and 17.9 s to cut), arcades of 338 and 850 (6.8 s, 46 s: crowded shadows cut slower),
+#: an open Suzanne of 970 (46 s).  The database is being rewritten: refit here, in
+#: :func:`database_seconds` alone.
+DATABASE_COST = (4.4, 1.05e-2)
+DATABASE_VIEW_COST = (0.15, 1e-4)
+OPEN_CUT_FACTOR = 5.0
 #: A caster thinner than this many map texels can slip between them.
 THIN_TEXELS = 2.0
 #: Shadow-map resolutions AUTO picks from.
@@ -67,12 +70,13 @@ class SceneFacts:
     ``receiver_pixels``: the largest on-screen extent, in pixels, of a receiver (read
     from a scene only past SCANLINE_LIMIT triangles, where a map can be chosen);
     ``target_iou``: the accuracy the scene asks for (a shadow map is sized for it; the
-    exact methods meet any target); ``pixels``: of one view;
-    ``smooth_self_shadowing``: how many casters are smooth-shaded (with Cycles' terminator
-    offset on) and not convex, so can shadow themselves along a terminator band;
-    ``thinnest``: the world size of the thinnest caster (three times its volume over its
-    area where closed, its smallest box side where open); ``light_extent``: the world
-    size of the scene across the light's view, which a map's texels divide.
+    exact methods meet any target); ``pixels``: of one view; ``smooth_casters``: how many
+    casters are smooth-shaded with Cycles' terminator offset on (each has a terminator
+    band where Cycles lifts its shadow rays); ``smooth_self_shadowing``: how many of those
+    are not convex, so shadow themselves along it; ``thinnest``: the world size of the
+    thinnest caster (three times its volume over its area where closed, 0 for an open
+    sheet); ``light_extent``: the world size of the scene across the light's view, which
+    a map's texels divide.
     """
 
     planes: int = 0
@@ -87,6 +91,7 @@ class SceneFacts:
     receiver_pixels: float = 512.0
     target_iou: float = 0.99
     pixels: int = 256 * 256
+    smooth_casters: int = 0
     smooth_self_shadowing: int = 0
     thinnest: float = float("inf")
     light_extent: float = 0.0
@@ -148,26 +153,30 @@ def map_seconds(facts, resolution):
 
 
 def database_seconds(facts):
-    """Estimated seconds of the polygon database: its cut once (superlinear in the
-    triangles, ten times slower for open casters), then a raster per view.  The one
-    place to refit when the database changes."""
-    fixed, per_triangle, per_pair = DATABASE_COST
+    """Estimated seconds of the polygon database: its cut once (ten times slower for
+    open casters), then a raster of its fragments per view.  The one place to refit when
+    the database changes."""
+    fixed, per_triangle = DATABASE_COST
     t = facts.triangles
-    cut = fixed + (per_triangle * t + per_pair * t * t) * (1.0 if facts.closed else OPEN_CUT_FACTOR)
-    view_fixed, per_pixel = DATABASE_VIEW_COST
-    return cut + max(1, facts.views) * (view_fixed + per_pixel * facts.pixels)
+    cut = (fixed + per_triangle * t) * (1.0 if facts.closed else OPEN_CUT_FACTOR)
+    view_fixed, per_fragment = DATABASE_VIEW_COST
+    return cut + max(1, facts.views) * (view_fixed + per_fragment * t * (1.0 if facts.closed else OPEN_CUT_FACTOR))
 
 
 def map_trouble(facts, resolution):
     """Why a shadow map of ``resolution`` would miss the target here ('' when nothing
-    does): smooth casters shadowing themselves, or casters thinner than its texels."""
+    does): smooth casters (whose terminator bands a map's bias cannot follow, the more
+    so where they shadow themselves), or casters thinner than two of its texels."""
     if facts.smooth_self_shadowing:
         return (f"{facts.smooth_self_shadowing} smooth caster(s) shadow themselves: a map's bias leaves a band "
                 "of wrong pixels along each terminator, where Cycles lifts its shadow rays")
+    if facts.smooth_casters:
+        return (f"{facts.smooth_casters} smooth caster(s): a map's bias cannot follow Cycles' lifted rays along "
+                "their terminator bands")
     texel = facts.light_extent / max(resolution, 1)
-    if texel > 0 and facts.thinnest < THIN_TEXELS * texel:
-        return (f"a caster {facts.thinnest:.3g} thick, under {THIN_TEXELS:g} texels of {texel:.3g} at "
-                f"{resolution}^2: it slips between them")
+    if facts.thinnest < THIN_TEXELS * texel or facts.thinnest <= 0:
+        return (f"a caster {facts.thinnest:.3g} thick (an open sheet counts as 0), under {THIN_TEXELS:g} "
+                f"texels of {texel:.3g} at {resolution}^2: it slips between them")
     return ""
 
 
@@ -231,8 +240,8 @@ def choose_method(facts: SceneFacts) -> Choice:
                "" if facts.manifold else " (an edge of three faces or more, which volumes cannot count)"),
            "polygon_db": f"one light and {views} views: the polygon database is cut once and rasterized "
            "per view",
-           "shadow_map": f"nothing here makes a map miss IoU {facts.target_iou:g} (no smooth caster shadows "
-           f"itself, none thinner than {THIN_TEXELS:g} texels): a shadow map of {size}^2 is fastest"}[method]
+           "shadow_map": f"nothing here makes a map miss IoU {facts.target_iou:g} (no smooth caster, none "
+           f"thinner than {THIN_TEXELS:g} texels): a shadow map of {size}^2 is fastest"}[method]
     params = {"resolution": size} if method == "shadow_map" else {}
     return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles at {facts.pixels} px: {rivals}"
                           f"{'; ' + left_out if left_out else ''})", params, dict(options))
