@@ -86,6 +86,10 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     facts = SceneFacts(views=int(views), target_iou=float(target_iou if target_iou is not None
                                                           else scene.umbra.auto_target_iou))
+    # Hostile placements (issue 16): a light on or inside a caster, a camera inside one.
+    placed = scene_read.placement(scene, depsgraph)
+    facts.light_on = placed.light_on_problem(scene_read.chosen_light(scene).name)
+    facts.light_inside, facts.camera_inside = bool(placed.light_inside), bool(placed.camera_inside)
     parts, planes, closed, flat = [], [], [], set()
     for obj in meshes:
         vertices, faces, face_edges = scene_read.world_mesh(obj, depsgraph)

@@ -12,9 +12,30 @@ def _outputs(kind):
     return [o for o in bpy.data.objects if o.get("umbra_kind") == kind]
 
 
+def refuse_camera_inside(scene, depsgraph, method):
+    """CameraPlacementError, naming the mesh, when the scene camera is inside a closed mesh:
+    ``method`` draws the wrong shadows from there (issue 16)."""
+    from .core.errors import CameraPlacementError
+    problem = scene_read.placement(scene, depsgraph).camera_inside_problem(scene.camera.name, method)
+    if problem:
+        raise CameraPlacementError(problem)
+
+
+def refuse_light_on(scene, depsgraph):
+    """LightPlacementError when the chosen point light lies on a caster's surface (see
+    addon.operators.common.light_on_problem), for the methods built without an operator."""
+    from .core.errors import LightPlacementError
+    light = scene_read.chosen_light(scene)
+    if light is not None and light.data.type != 'SUN':
+        problem = scene_read.placement(scene, depsgraph, light).light_on_problem(light.name)
+        if problem:
+            raise LightPlacementError(problem)
+
+
 def ground_plane_mask(scene, depsgraph, size=None):
     """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene."""
     from .operators.ground_shadow import SHADOW_KIND
+    refuse_camera_inside(scene, depsgraph, "the ground-plane mask")
     shadows = [o for o in _outputs(SHADOW_KIND) if o.name in scene.objects]
     objects = scene_read.camera_meshes(scene) + shadows
     _, owner = camera_raster(scene, depsgraph, objects, size)
@@ -206,6 +227,7 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
     faces get half the resolution each.
     """
     from .core.shadow_map import cube_views, render_map, spot_view, sun_view
+    refuse_light_on(scene, depsgraph)
     light_obj = scene_read.chosen_light(scene)
     light = scene_read.light_of(light_obj, depsgraph)
     resolution = resolution or scene.umbra.map_resolution
@@ -227,6 +249,7 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
 def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     """``(h, w) bool``: pass 2, each visible camera point looked up in ``shadow_map``."""
     from .core.shadow_map import lookup
+    refuse_camera_inside(scene, depsgraph, "the shadow map")
     size = size or scene_read.render_size(scene)
     settings = scene.umbra
     meshes = scene_read.camera_meshes(scene)
@@ -266,6 +289,7 @@ def scanline_preprocess(scene, depsgraph):
     """The scan-line method's light-centred preprocessing of the rendered scene:
     ``(light, vertices, faces, owners, pairs)``."""
     from .core.angular import angular_bounds, shadow_pairs
+    refuse_light_on(scene, depsgraph)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     meshes = scene_read.render_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
@@ -287,6 +311,7 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     """
     from .core.scanline import scanline_render
     from .core.terminator import occluded
+    refuse_camera_inside(scene, depsgraph, "the scan-line method")
     size = size or scene_read.render_size(scene)
     light, vertices, faces, owners, pairs = prepared
     matrix = scene_read.camera_matrix(scene, depsgraph, size)

@@ -12,6 +12,40 @@ def matrix_to_numpy(matrix):
     return np.array(matrix, dtype=np.float64)
 
 
+# Hostile input is stopped here, where the scene is read, once for every method: NaN or
+# infinite coordinates and transforms that flatten space (a zero scale on some axis) give
+# a message that names the object and the fix instead of a LinAlgError or NaN deep in
+# the core.
+
+def checked_matrix(name, matrix):
+    """``matrix`` ``(4, 4)``, the world matrix of the object ``name``, when it is finite
+    and invertible; else NonFiniteError or SingularTransformError for the user."""
+    from .core.errors import NonFiniteError, SingularTransformError
+    from .core.tolerance import TOL
+    matrix = np.asarray(matrix, dtype=np.float64)
+    if not np.all(np.isfinite(matrix)):
+        raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
+                             "rotation and scale (Object > Clear) or those of its parents")
+    linear = matrix[:3, :3]
+    if abs(np.linalg.det(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
+        raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
+                                     "every axis of its scale (and its parents') a non-zero value")
+    return matrix
+
+
+def checked_points(name, points):
+    """``points`` ``(n, 3)`` of the object ``name`` when every coordinate is finite, else
+    NonFiniteError for the user."""
+    from .core.errors import NonFiniteError
+    # Blender stores an infinite coordinate as float32's largest value: that is inf too.
+    finite = np.abs(points) < np.finfo(np.float32).max
+    if not finite.all():
+        bad = int((~finite.reshape(len(points), -1).all(axis=1)).sum()) if len(points) else 0
+        raise NonFiniteError(f"'{name}' has {bad} vertex(es) with NaN or infinite coordinates: fix or delete "
+                             "them (or the modifier that makes them) before Umbra can read it")
+    return points
+
+
 def is_umbra_output(obj):
     return "umbra_kind" in obj.keys()
 
@@ -147,13 +181,13 @@ def world_corner_normals(obj, depsgraph, triangles):
     order of :func:`world_mesh`) of ``obj``'s evaluated mesh, unit length."""
     if instancer(obj):
         # Its own surface's triangles, then each instance's, as world_mesh merges them.
-        parts = [_corner_normals_to_world(_mesh_corner_normals(mesh), matrix)
+        parts = [_corner_normals_to_world(_mesh_corner_normals(mesh), checked_matrix(obj.name, matrix))
                  for mesh, matrix in _surfaces(obj, depsgraph)]
         return np.concatenate(parts)[triangles] if parts else np.zeros((len(triangles), 3, 3))
     evaluated = obj.evaluated_get(depsgraph)
     with _evaluated_mesh(evaluated) as mesh:
         normals = _mesh_corner_normals(mesh, triangles)
-    return _corner_normals_to_world(normals, matrix_to_numpy(evaluated.matrix_world))
+    return _corner_normals_to_world(normals, checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world)))
 
 
 def _corner_normals_to_world(normals, matrix):
@@ -305,7 +339,9 @@ def world_mesh(obj, depsgraph):
 
 
 def _read_world_mesh(obj, depsgraph):
-    return _merged_world([(*mesh_triangles(mesh), matrix) for mesh, matrix in _surfaces(obj, depsgraph)])
+    vertices, faces, face_edges = _merged_world([(*mesh_triangles(mesh), checked_matrix(obj.name, matrix))
+                                                 for mesh, matrix in _surfaces(obj, depsgraph)])
+    return checked_points(obj.name, vertices), faces, face_edges
 
 
 def _to_world(positions, faces, face_edges, matrix):
@@ -409,16 +445,20 @@ def scene_boxes(scene, depsgraph):
                                         for z in (lo[2], hi[2])], dtype=np.float64)
             continue
         evaluated = obj.evaluated_get(depsgraph)
-        box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
-        matrix = matrix_to_numpy(evaluated.matrix_world)
+        box = checked_points(obj.name, np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64))
+        matrix = checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
         boxes[obj.name] = box @ matrix[:3, :3].T + matrix[:3, 3]
     return boxes
 
 
 def light_of(obj, depsgraph):
     """The core Light for a Blender light object: suns are directions, others points."""
+    from .core.errors import NonFiniteError
     from .core.geometry import Light
     matrix = matrix_to_numpy(obj.evaluated_get(depsgraph).matrix_world)
+    if not np.all(np.isfinite(matrix)):
+        raise NonFiniteError(f"The light '{obj.name}' has a transform with NaN or infinite values: reset its "
+                             "location and rotation (Object > Clear)")
     if obj.data.type == 'SUN':
         # A sun shines along its local -Z; the lesson's L points back at the light.
         return Light.sun(matrix[:3, 2])
@@ -445,6 +485,7 @@ def camera_matrix(scene, depsgraph, size=None):
     (sensor fit, shift, clipping, pixel aspect) for an image of ``size`` pixels."""
     width, height = size or render_size(scene)
     cam = scene.camera.evaluated_get(depsgraph)
+    checked_matrix(cam.name, matrix_to_numpy(cam.matrix_world))
     projection = cam.calc_matrix_camera(depsgraph, x=width, y=height,
                                         scale_x=scene.render.pixel_aspect_x,
                                         scale_y=scene.render.pixel_aspect_y)
@@ -477,7 +518,8 @@ def flat_upward_plane(obj, depsgraph):
         # A cheap test first, in object space (an affine map keeps planes planar), so that
         # dense casters cost one pass over their vertices: a plane through a sample of
         # the vertices must hold all the others.
-        positions = positions.reshape(-1, 3)
+        positions = checked_points(obj.name, positions.reshape(-1, 3))
+        checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
         if len(positions) < 3:
             return None
         sample = positions[:: max(1, len(positions) // 256)].astype(np.float64)
@@ -551,3 +593,72 @@ def chosen_casters(context, ground):
     if selected:
         return selected
     return [o for o in render_meshes(scene, context.view_layer) if o != ground and casts_shadow(o)]
+
+
+class Placement:
+    """Where the chosen light and the camera are against the scene's meshes, the cases
+    that break methods silently: ``light_on`` (a mesh whose surface the point light
+    touches: Cycles' shadow rays all end on it), ``light_inside`` (closed meshes that
+    enclose the light: everything outside them is in shadow) and ``camera_inside``
+    (closed meshes round the camera), each a list of object names.  Only meshes whose
+    bounding box holds the point are read."""
+
+    def __init__(self, light_on=(), light_inside=(), camera_inside=()):
+        self.light_on, self.light_inside, self.camera_inside = list(light_on), list(light_inside), list(camera_inside)
+
+    def light_on_problem(self, light_name):
+        if not self.light_on:
+            return ""
+        return (f"The light '{light_name}' lies on the surface of '{self.light_on[0]}', so every shadow ray "
+                "ends on it and Cycles shadows the whole scene: move the light off the surface")
+
+    def light_inside_problem(self, light_name, method):
+        if not self.light_inside:
+            return ""
+        return (f"The light '{light_name}' is inside the closed mesh '{self.light_inside[0]}', so everything "
+                f"outside it is in shadow, which {method} cannot show: move the light out, or use the shadow "
+                "volumes, the shadow map or the scan-line method")
+
+    def camera_inside_problem(self, camera_name, method):
+        if not self.camera_inside:
+            return ""
+        return (f"The camera '{camera_name}' is inside the closed mesh '{self.camera_inside[0]}', which {method} "
+                "cannot draw from: move the camera out, or use the shadow volumes or the polygon database")
+
+
+def placement(scene, depsgraph, light_obj=None):
+    """The :class:`Placement` of the chosen light (or ``light_obj``) and the scene camera."""
+    from .core.geometry import surface_distance, winding_number
+    from .core.silhouette import is_closed
+    light_obj = light_obj or chosen_light(scene)
+    points = {}
+    if light_obj is not None and light_obj.data.type != 'SUN':
+        points["light"] = light_of(light_obj, depsgraph).vector
+    if scene.camera is not None:
+        points["camera"] = matrix_to_numpy(scene.camera.evaluated_get(depsgraph).matrix_world)[:3, 3]
+    found = Placement()
+    if not points:
+        return found
+    boxes = scene_boxes(scene, depsgraph)
+    shadowing = {o.name for o in shadow_meshes(scene)}
+    for obj in render_meshes(scene):
+        box = boxes[obj.name]
+        lo, hi = box.min(axis=0), box.max(axis=0)
+        slack = 1e-6 * max(float(np.linalg.norm(hi - lo)), 1e-30)
+        near = {k: p for k, p in points.items() if np.all(p >= lo - slack) and np.all(p <= hi + slack)}
+        if not near:
+            continue
+        vertices, faces, face_edges = world_mesh(obj, depsgraph)
+        if len(faces) == 0:
+            continue
+        closed = is_closed(faces, len(vertices), face_edges)
+        for key, p in near.items():
+            on = surface_distance(vertices, faces, p) <= slack
+            if key == "light" and obj.name in shadowing:
+                if on:
+                    found.light_on.append(obj.name)
+                elif closed and abs(winding_number(vertices, faces, p)) > 0.5:
+                    found.light_inside.append(obj.name)
+            elif key == "camera" and closed and not on and abs(winding_number(vertices, faces, p)) > 0.5:
+                found.camera_inside.append(obj.name)
+    return found

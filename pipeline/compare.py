@@ -4,6 +4,8 @@ import json
 import os
 import time
 
+import numpy as np
+
 from . import images, scenes
 from .blender_env import ensure_addon
 from .methods import DEFAULT_METHODS, METHODS
@@ -150,6 +152,18 @@ def _run_rounds(jobs, wants, context, size, log):
                 for a, b in zip(made, best)]
 
 
+def check_reference(domain, name, camera=None):
+    """EmptyReferenceError when the Cycles reference ``domain`` ``(h, w) bool`` (the pixels
+    the light reaches with shadows off) is empty: every method would score 1.0 against it."""
+    from addon.core.errors import EmptyReferenceError
+    if not np.asarray(domain).any():
+        where = f" from the camera '{camera}'" if camera else ""
+        raise EmptyReferenceError(
+            f"The Cycles reference of '{name}'{where} is empty: no pixel the camera sees is reached by the "
+            "light, so there is nothing to score. Check that the receivers render (a saved polygon database "
+            "hides them: remove it first), that the light points at them and that the camera sees them.")
+
+
 def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=print, cameras=1, bake_sizes=None,
             grid=None, repeats=1):
     """Run ``methods`` on ``scene_arg`` (a built-in name or a .blend path) and write
@@ -194,6 +208,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     log(f"[{name}] Cycles reference at {size[0]}x{size[1]}, {samples} spp ...")
     outputs = [o for o in scene.objects if scene_read.is_umbra_output(o)]
     reference = render_visibility(scene, light, size, samples, hidden=outputs)
+    check_reference(reference.domain, name)
     images.write_png(os.path.join(out_dir, "reference.png"), images.mask_image(reference.shadow, reference.domain))
     views = camera_views(scene, cameras) if cameras > 1 else [scene.camera]
     references = [reference]
@@ -201,6 +216,7 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
         log(f"[{name}] Cycles reference from camera {camera.name} ...")
         with looking_from(scene, camera):
             references.append(render_visibility(scene, light, size, samples, hidden=outputs))
+            check_reference(references[-1].domain, name, camera.name)
     from addon.core.metrics import compare_masks
 
     def progress(item):

@@ -85,10 +85,16 @@ def _run_operator_method(run, context, problem, build, mask, views=None):
         run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
         return run
     run.seconds_build = time.perf_counter() - start
+    from addon.core.errors import UmbraError
     start = time.perf_counter()
-    run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
-    run.seconds_mask = time.perf_counter() - start
-    run.views = _other_views(context.scene, views, lambda: mask(context.scene, context.evaluated_depsgraph_get()))
+    try:
+        run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
+        run.seconds_mask = time.perf_counter() - start
+        run.views = _other_views(context.scene, views,
+                                 lambda: mask(context.scene, context.evaluated_depsgraph_get()))
+    except UmbraError as err:
+        run.status, run.reason, run.shadow = "failed", str(err), None
+        return run
     run.params.update(info)
     return run
 
@@ -212,8 +218,13 @@ def auto(context, size, views=None):
     # As umbra.render_mask does: the facts, the build and the masks share one read of
     # the source meshes.
     with scene_read.reading_once():
+        from addon.core.errors import UmbraError
         start = time.perf_counter()
-        choice = choose_method(scene_facts(scene, context.evaluated_depsgraph_get(), len(views or [None]), size))
+        try:
+            choice = choose_method(scene_facts(scene, context.evaluated_depsgraph_get(), len(views or [None]), size))
+        except UmbraError as err:
+            run.status, run.reason = "failed", str(err)
+            return run
         seconds = time.perf_counter() - start
         settings = [(scene.umbra, "map_resolution", choice.params["resolution"])] if "resolution" in choice.params \
             else []

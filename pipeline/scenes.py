@@ -134,5 +134,12 @@ def load(scene):
     else:
         from addon.core.errors import UmbraError
         raise UmbraError(f"Unknown scene '{scene}': give a .blend path or one of {', '.join(BUILTIN)}.")
-    bpy.ops.wm.open_mainfile(filepath=path)
+    try:
+        bpy.ops.wm.open_mainfile(filepath=path)
+    except RuntimeError as err:
+        # A corrupt or truncated file: Blender's own words, without its traceback.
+        from addon.core.errors import UmbraError
+        detail = str(err).removeprefix("Error: ").strip().splitlines()
+        raise UmbraError(f"Cannot open '{path}' as a .blend file ({detail[0] if detail else 'unreadable'}): "
+                         "is it truncated or not a Blender file?") from err
     return name

@@ -51,6 +51,8 @@ def _soft_visibility(method, context, size, n):
     from addon import scene_read, soft_light
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)
+    from .sweep import _check_inputs
+    _check_inputs(scene, name, light_obj)
     depsgraph = context.evaluated_depsgraph_get()
     start = time.perf_counter()
     samples = soft_light.sample_lights(scene, depsgraph, light_obj, n)
@@ -86,6 +88,8 @@ def soft_compare(scene_arg, out_dir, methods=SOFT_METHODS, light_samples=LIGHT_S
     os.makedirs(out_dir, exist_ok=True)
     log(f"[{name}] Cycles soft reference, 2 x {reference_samples} spp ...")
     v1, domain, s1 = cycles_soft(scene, light_obj, size, reference_samples, seed=1)
+    from .compare import check_reference
+    check_reference(domain, name)
     v2, _, s2 = cycles_soft(scene, light_obj, size, reference_samples, seed=2)
     reference = 0.5 * (v1 + v2)
     noise = float(np.abs(v1 - v2)[domain].mean()) / 2.0

@@ -33,7 +33,10 @@ def sweep_shadow_map(scene_arg, out_dir, resolution=None, resolutions=RESOLUTION
     scene = bpy.context.scene
     size = tuple(resolution) if resolution else scene_read.render_size(scene)
     light = scene_read.chosen_light(scene)
+    _check_inputs(scene, name, light)
     reference = render_visibility(scene, light, size, hidden=[o for o in scene.objects if scene_read.is_umbra_output(o)])
+    from .compare import check_reference
+    check_reference(reference.domain, name)
     settings = scene.umbra
     slopes = [settings.map_slope_bias if s is None else s for s in slopes]
     rows = []
@@ -67,6 +70,14 @@ def sweep_shadow_map(scene_arg, out_dir, resolution=None, resolutions=RESOLUTION
     return result
 
 
+def _check_inputs(scene, name, light):
+    from addon.core.errors import UmbraError
+    if light is None:
+        raise UmbraError(f"The scene '{name}' has no light: add a sun, spot or point light.")
+    if scene.camera is None:
+        raise UmbraError(f"The scene '{name}' has no camera to compare from.")
+
+
 def format_table(rows):
     head = "| resolution | bias | slope bias | kernel | pass 1 s | pass 2 s | IoU | false shadow px | false lit px |"
     lines = [head, "|---|---|---|---|---|---|---|---|---|"]
@@ -96,7 +107,9 @@ def _charts(out_dir, result):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
 
-    res = max(r["resolution"] for r in rows if r["resolution"] <= 2048)
+    # The bias chart at the largest map of at most 2048 texels (or the smallest there is).
+    small = [r["resolution"] for r in rows if r["resolution"] <= 2048]
+    res = max(small) if small else min(r["resolution"] for r in rows)
     with figure(os.path.join(out_dir, "error_vs_bias.png")) as (fig, ax):
         for k in kernels:
             sel = sorted((r for r in flat if r["kernel"] == k and r["resolution"] == res), key=lambda r: r["bias"])

@@ -30,6 +30,9 @@ def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), o
     ensure_addon()
     name = scenes.load(scene_arg)
     scene = bpy.context.scene
+    if scene.camera is None:
+        from addon.core.errors import UmbraError
+        raise UmbraError(f"The scene '{name}' has no camera: the texture comparison renders from it.")
     size = tuple(size) if size else (160, 120)
     os.makedirs(out_dir, exist_ok=True)
     meshes = [o for o in scene_read.render_meshes(scene)

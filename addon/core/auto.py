@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import CameraPlacementError, LightPlacementError
 from .tolerance import TOL
 
 #: Above this many triangles the database's build (about 7 s per 50k on two cores)
@@ -69,6 +70,12 @@ class SceneFacts:
     receiver_pixels: float = 512.0
     target_iou: float = 0.99
     notes: list = field(default_factory=list)
+    #: Hostile placements (issue 16), from ``addon.scene_read.placement``: the refusal
+    #: when the light lies on a caster's surface (every method refuses it), and whether
+    #: the light or the camera is inside a closed mesh.
+    light_on: str = ""
+    light_inside: bool = False
+    camera_inside: bool = False
 
 
 @dataclass
@@ -99,6 +106,12 @@ def map_resolution(receiver_pixels, target_iou=0.99):
 
 def choose_method(facts: SceneFacts) -> Choice:
     """The :class:`Choice` for a scene described by ``facts``."""
+    # Hostile placements (issue 16), apart from the cost model: never a method that would
+    # refuse the scene or be wrong in it.
+    if facts.light_on:
+        raise LightPlacementError(facts.light_on)
+    if facts.light_inside or facts.camera_inside:
+        return _placed_choice(facts)
     if facts.casters == 0:
         return Choice("shadow_volume", "nothing but the ground: no shadow to draw, so the cheapest count "
                                        "(shadow volumes, none of them needed)")
@@ -135,6 +148,28 @@ def choose_method(facts: SceneFacts) -> Choice:
     return Choice("shadow_map", f"{t} triangles, too many to count exactly in time: a shadow map of {size}^2, {texels_per_pixel(facts.target_iou):g} "
                                 f"texels per pixel across the largest receiver ({facts.receiver_pixels:.0f} px on "
                                 f"screen) for IoU {facts.target_iou:g}", {"resolution": size})
+
+
+def _placed_choice(facts):
+    """AUTO's choice with the light or the camera inside a closed mesh: shadow volumes
+    (which turn a caster round a light inside out, and count z-fail round a camera
+    inside), else the scan-line method or a shadow map for a light inside (exact there),
+    the polygon database for a camera inside; an error when none of them holds."""
+    where = "the light is inside a closed caster" if facts.light_inside else "the camera is inside a closed mesh"
+    t = facts.triangles
+    if facts.manifold and t <= VOLUME_LIMIT:
+        return Choice("shadow_volume", f"{where}: shadow volumes count it exactly (ground-plane shadows "
+                                       "cannot show it)")
+    if facts.camera_inside:
+        if t <= DATABASE_LIMIT:
+            return Choice("polygon_db", f"{where}: the polygon database draws it exactly")
+        raise CameraPlacementError("The camera is inside a closed mesh, and the scene is too large for the shadow "
+                                  "volumes or the polygon database, the methods that draw from there: move the "
+                                  "camera out")
+    if t <= SCANLINE_LIMIT:
+        return Choice("scanline", f"{where}: the scan-line method cuts every span exactly")
+    size = map_resolution(facts.receiver_pixels, facts.target_iou)
+    return Choice("shadow_map", f"{where} and {t} triangles: a shadow map of {size}^2", {"resolution": size})
 
 
 def is_convex(vertices, faces, tol_scale=None, chunk=4_000_000, exhaustive=200_000):

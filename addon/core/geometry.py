@@ -4,7 +4,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import DegenerateInputError, NotPlanarError
+from .errors import DegenerateInputError, NonFiniteError, NotPlanarError
 from .tolerance import TOL, Tolerance
 
 
@@ -127,6 +127,15 @@ def check_mesh(vertices, faces, what="mesh"):
     return vertices, faces
 
 
+def _finite(vertices):
+    """``vertices`` as ``(n, 3) float64``; NonFiniteError where one is NaN or infinite
+    (an SVD of them would not converge)."""
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(vertices)):
+        raise NonFiniteError("The mesh has vertices with NaN or infinite coordinates: fix or delete them.")
+    return vertices
+
+
 def fit_plane(vertices, tol: Tolerance = TOL, up=None):
     """Least-squares plane through ``vertices`` ``(n, 3)``.
 
@@ -135,7 +144,7 @@ def fit_plane(vertices, tol: Tolerance = TOL, up=None):
     mesh size from the plane, and :class:`DegenerateInputError` for fewer than three
     distinct points.
     """
-    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    vertices = _finite(vertices)
     scale = scene_scale(vertices)
     if len(vertices) < 3 or scale <= tol.zero:
         raise DegenerateInputError("A plane needs at least three distinct vertices.")
@@ -162,7 +171,7 @@ def flat_plane(vertices, tol: Tolerance = TOL):
     A plane through a sample of the vertices is tried first, so that a dense mesh that is
     far from flat costs one pass over its vertices, not a full fit.
     """
-    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    vertices = _finite(vertices)
     if len(vertices) < 3:
         return None
     scale = scene_scale(vertices)
@@ -175,3 +184,49 @@ def flat_plane(vertices, tol: Tolerance = TOL):
         return fit_plane(vertices, tol)
     except (NotPlanarError, DegenerateInputError):
         return None
+
+
+def winding_number(vertices, faces, point):
+    """The generalised winding number of the triangle mesh ``faces`` ``(m, 3)`` of
+    ``vertices`` ``(n, 3)`` about ``point`` ``(3,)``: the solid angle its faces span seen
+    from the point over 4 pi (Van Oosterom and Strackee).  About 1 inside a closed,
+    outward-facing mesh, 0 outside, -1 inside an inward-facing one."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        return 0.0
+    a, b, c = (vertices[faces[:, k]] - np.asarray(point, dtype=np.float64) for k in range(3))
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
+    denominator = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la
+                   + np.einsum("ij,ij->i", c, a) * lb)
+    return float(2.0 * np.arctan2(numerator, denominator).sum() / (4.0 * np.pi))
+
+
+def surface_distance(vertices, faces, point):
+    """The distance from ``point`` ``(3,)`` to the nearest point of the triangles ``faces``
+    ``(m, 3)`` of ``vertices`` ``(n, 3)`` (inf for no faces)."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        return float("inf")
+    p = np.asarray(point, dtype=np.float64)
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    # The nearest point is inside the triangle (its plane's foot) or on one of its sides.
+    n = np.cross(b - a, c - a)
+    nn = np.einsum("ij,ij->i", n, n)
+    ok = nn > 0
+    t = np.einsum("ij,ij->i", p - a, n) / np.where(ok, nn, 1.0)
+    foot = p - t[:, None] * n
+
+    def inside(x, y, z):
+        return np.einsum("ij,ij->i", np.cross(y - x, foot - x), n) >= 0
+
+    interior = ok & inside(a, b, c) & inside(b, c, a) & inside(c, a, b)
+    best = np.where(interior, np.abs(t) * np.sqrt(np.where(ok, nn, 0.0)), np.inf)
+    for x, y in ((a, b), (b, c), (c, a)):
+        d = y - x
+        dd = np.einsum("ij,ij->i", d, d)
+        s = np.clip(np.einsum("ij,ij->i", p - x, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(x + s[:, None] * d - p, axis=1))
+    return float(best.min())

@@ -7,7 +7,7 @@ import numpy as np
 
 from .clip import clip_triangles
 from .errors import LightPlacementError
-from .geometry import Light, Plane, check_mesh, scene_scale
+from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .polygon2d import _cross, clip_to_convex, drop_repeated_corners, is_simple, signed_area
 from .projection import apply_homogeneous, shadow_matrix
 from .silhouette import boundary_edges, chain_loops, is_closed
@@ -204,6 +204,10 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     closed = is_closed(faces, len(vertices), face_edges)
     scale = scene_scale(vertices)
     check_light(plane, light, horizon_limit_deg, scale, tol)
+    if light.kind == "POINT" and closed and winding_number(vertices, faces, light.vector) > 0.5:
+        raise LightPlacementError("The light is inside this closed caster, so everything outside it is in "
+                                  "shadow, which ground-plane shadows cannot show: move the light out, or use "
+                                  "the shadow volumes, the shadow map or the scan-line method.")
 
     # Clip away what is under the plane and, for a point light, what is at or above the
     # light's height: projecting those parts would make "anti-shadows".

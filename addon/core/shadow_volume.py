@@ -7,7 +7,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import DegenerateInputError
-from .geometry import Light, Plane, check_mesh, scene_scale
+from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .raster import fragment_batches
 from .silhouette import boundary_edges, facing_sign, is_closed
 from .tolerance import TOL, Tolerance
@@ -134,6 +134,8 @@ def box_normals(boxes, tol: Tolerance = TOL):
     """The normals of the flat ones among bounding boxes ``(b, 8, 3)`` (a ground, a wall),
     ``(f, 3)``: candidates for :func:`far_plane`."""
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 8, 3)
+    # A box of NaN or infinite corners is no plane (and would stop the SVD).
+    boxes = boxes[np.all(np.isfinite(boxes), axis=(1, 2))]
     if not len(boxes):
         return np.zeros((0, 3))
     centred = boxes - boxes.mean(axis=1, keepdims=True)
@@ -178,9 +180,16 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
         # Faces that touch the light itself have no direction to be extruded along.
         at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale
         keep &= ~np.any(at_light[faces], axis=1)
+    closed = bool(keep.all()) and is_closed(faces, len(vertices), face_edges)
+    if closed and light.kind == "POINT" and winding_number(vertices, faces, light.vector) > 0.5:
+        # A point light inside a closed caster sees only the backs of its faces, and no
+        # face would be a cap.  Turned inside out, the caster is a closed surface whose
+        # faces all look at the light: its volume (the caster to its far cap) is
+        # everything outside the caster, which is what the light cannot reach.
+        faces = faces[:, ::-1]
+        face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]
     facing = facing_sign(vertices, faces, light, tol)
     facing[~keep] = 0
-    closed = bool(keep.all()) and is_closed(faces, len(vertices), face_edges)
     front, back = facing > 0, facing < 0
     caps = faces[front]
     cap_edges = None if face_edges is None else face_edges[front]

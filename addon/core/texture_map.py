@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DegenerateInputError
+from .errors import DegenerateInputError, NonFiniteError, SingularTransformError
 from .tolerance import TOL, Tolerance
 
 S_MAPS = ("PLANE", "CYLINDER", "SPHERE", "BOX")
@@ -57,6 +57,8 @@ def enclosing_surface(kind, local_vertices, object_matrix, factor=1.1):
     v = np.asarray(local_vertices, dtype=np.float64).reshape(-1, 3)
     if len(v) == 0:
         raise DegenerateInputError("The object has no vertices to fit a surface around.")
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(object_matrix))):
+        raise NonFiniteError("The object has NaN or infinite coordinates: fix or delete those vertices.")
     lo, hi = v.min(axis=0), v.max(axis=0)
     centre = 0.5 * (lo + hi)
     d = v - centre
@@ -153,6 +155,9 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n)) and np.all(np.isfinite(centroid))):
+        raise NonFiniteError("The mesh has NaN or infinite coordinates (or normals): fix or delete those "
+                             "vertices before baking.")
     n_len = np.linalg.norm(n, axis=1, keepdims=True)
     n_hat = np.divide(n, n_len, out=np.zeros_like(n), where=n_len > tol.zero)
     c = np.asarray(centroid, dtype=np.float64)
@@ -183,12 +188,25 @@ def o_map(kind, surface: Surface, points, normals, centroid, eye=None, tol: Tole
         fallback = length[:, 0] <= tol.zero
         d = np.where(fallback[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
         return d, _face_by_normal(n_hat, d, np.eye(4)), undefined | fallback
-    inv = np.linalg.inv(surface.matrix)
+    inv = _inverse(surface.matrix)
     o_local = origin @ inv[:3, :3].T + inv[:3, 3]
     d_local = direction @ inv[:3, :3].T
     q, missed = _exit_point(surface.kind, o_local, d_local, tol)
     missed |= undefined
     return q, _face_by_normal(n_hat, q, surface.matrix), missed
+
+
+def _inverse(matrix, tol: Tolerance = TOL):
+    """The inverse of a surface's frame ``(4, 4)``; SingularTransformError for a frame with
+    a zero axis (an object scaled to zero along one), which no point can be mapped into."""
+    matrix = np.asarray(matrix, dtype=np.float64)
+    linear = matrix[:3, :3]
+    if not np.all(np.isfinite(matrix)) or \
+            abs(np.linalg.det(linear)) <= tol.zero * np.prod(np.linalg.norm(linear, axis=0)):
+        raise SingularTransformError("The intermediate surface's frame is flat or not finite (its object has "
+                                     "zero scale on an axis, or the mesh has no extent along one): give it a "
+                                     "non-zero scale on every axis, or pick another surface.")
+    return np.linalg.inv(matrix)
 
 
 def _intermediate(surface, p, centroid, tol):
@@ -201,7 +219,7 @@ def _intermediate(surface, p, centroid, tol):
         missed = length[:, 0] <= tol.zero
         d = np.where(missed[:, None], [0.0, 1.0, 0.0], d / np.maximum(length, 1e-300))
         return d, _box_face(d), missed
-    inv = np.linalg.inv(surface.matrix)
+    inv = _inverse(surface.matrix)
     o = p @ inv[:3, :3].T + inv[:3, 3]
     kind = surface.kind
     missed = np.zeros(len(o), dtype=bool)

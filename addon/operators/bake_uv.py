@@ -68,7 +68,7 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
         from ..core.errors import UmbraError
         from ..core.projection import apply_homogeneous
         from ..core.texture_map import Surface, corner_uvs, enclosing_surface, environment_u, o_map
-        from ..scene_read import matrix_to_numpy
+        from ..scene_read import checked_matrix, checked_points, matrix_to_numpy
         eye = None
         if self.o_map == 'REFLECTION':
             if context.scene.camera is None:
@@ -88,14 +88,17 @@ class UMBRA_OT_bake_uv(bpy.types.Operator):
                 mesh = obj.data
                 need_normals = self.o_map in ('NORMAL', 'REFLECTION') or self.s_map == 'BOX'
                 positions, corner_vert, face_start, normals = _corner_arrays(mesh, need_normals)
-                matrix = matrix_to_numpy(obj.matrix_world)
+                # Refused here, as the scene readers refuse them: NaN UVs otherwise.
+                matrix = checked_matrix(obj.name, matrix_to_numpy(obj.matrix_world))
+                checked_points(obj.name, np.asarray(positions).reshape(-1, 3))
                 points = apply_homogeneous(matrix[:3], positions)[corner_vert]
                 # Normals take the inverse transpose, so a squashed object keeps them normal.
                 world_normals = normals @ np.linalg.inv(matrix[:3, :3]) if need_normals else np.zeros_like(points)
                 if self.surface == 'INFINITE':
                     surface = Surface(self.s_map, None, True)
                 elif surface_obj is not None:
-                    surface = Surface(self.s_map, matrix_to_numpy(surface_obj.matrix_world))
+                    surface = Surface(self.s_map, checked_matrix(surface_obj.name,
+                                                                 matrix_to_numpy(surface_obj.matrix_world)))
                 else:
                     surface = enclosing_surface(self.s_map, positions, matrix, self.factor)
                 centroid = (positions.mean(axis=0) @ matrix[:3, :3].T + matrix[:3, 3]) if len(positions) else np.zeros(3)
@@ -168,12 +171,20 @@ class UMBRA_OT_texture_material(bpy.types.Operator):
         if image is None:
             self.report({'ERROR'}, f"No image named '{self.image}'")
             return {'CANCELLED'}
+        chosen = []
+        # Every mesh is checked before any is given the material.
         for obj in _selected_meshes(context):
             layers = [l.name for l in obj.data.uv_layers if l.name.startswith("Umbra ")]
             layer = self.layer or (layers[-1] if layers else "")
-            if not layer or layer not in obj.data.uv_layers:
+            if self.layer and layer not in obj.data.uv_layers:
+                have = ", ".join(f"'{n}'" for n in layers) or "none (run Bake UV first)"
+                self.report({'ERROR'}, f"'{obj.name}' has no UV layer '{self.layer}'; its Umbra UV layers: {have}")
+                return {'CANCELLED'}
+            if not layer:
                 self.report({'ERROR'}, f"'{obj.name}' has no Umbra UV layer: run Bake UV first")
                 return {'CANCELLED'}
+            chosen.append((obj, layer))
+        for obj, layer in chosen:
             mat = _material(layer, image)
             if obj.data.materials:
                 obj.data.materials[0] = mat

@@ -12,9 +12,15 @@ class InputsPollMixin:
 
     @classmethod
     def poll(cls, context):
+        from ..core.errors import UmbraError
         if context.scene is None:
             return False
-        problem = cls.problem(context)
+        try:
+            problem = cls.problem(context)
+        except UmbraError as err:
+            # A poll never raises: a scene Umbra cannot read (NaN coordinates, a zero
+            # scale) is the button's tooltip, as any other missing input is.
+            problem = str(err)
         if problem:
             cls.poll_message_set(problem)
             return False
@@ -23,15 +29,36 @@ class InputsPollMixin:
 
 def as_rendered(execute):
     """An operator's ``execute`` run with the scene evaluated as a render evaluates it
-    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders."""
+    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders.
+    An UmbraError that reaches it (a scene the readers refuse: NaN coordinates, a zero
+    scale) is reported, and the operator cancelled."""
     import functools
 
     @functools.wraps(execute)
     def run(self, context):
+        from ..core.errors import UmbraError
         from ..render_evaluation import as_rendered as evaluated
-        with evaluated(context):
-            return execute(self, context)
+        try:
+            with evaluated(context):
+                problem = light_on_problem(context)
+                if problem:
+                    self.report({'ERROR'}, problem)
+                    return {'CANCELLED'}
+                return execute(self, context)
+        except UmbraError as err:
+            self.report({'ERROR'}, str(err))
+            return {'CANCELLED'}
     return run
+
+
+def light_on_problem(context):
+    """A sentence for the user when the chosen point light lies on a caster's surface
+    (Cycles then shadows everything, and every method would be wrong), else ""."""
+    from .. import scene_read
+    light = scene_read.chosen_light(context.scene)
+    if light is None or light.data.type == 'SUN':
+        return ""
+    return scene_read.placement(context.scene, context.evaluated_depsgraph_get(), light).light_on_problem(light.name)
 
 
 def camera_problem(scene):

@@ -98,7 +98,13 @@ def one_mask(context, method):
     """Build ``method``'s outputs (as its button would) and its hard mask from the scene
     camera: ``(shadow (h, w) bool, info)``.  Raises RuntimeError when the build fails."""
     from .. import masks, scene_read
-    getattr(bpy.ops.umbra, _BUILD[method])()
+    from ..core.errors import UmbraError
+    build = getattr(bpy.ops.umbra, _BUILD[method])
+    if not build.poll():
+        # The build's own sentence, not Blender's "Operator bpy.ops.umbra.X.poll() ...".
+        raise UmbraError(_build_class(method).problem(context) or f"{method.replace('_', ' ').title()} "
+                         "cannot run on this scene")
+    build()
     scene = context.scene
     depsgraph = context.evaluated_depsgraph_get()
     size = scene_read.render_size(scene)
@@ -115,6 +121,18 @@ def one_mask(context, method):
         light, shadow_map = masks.shadow_map_pass1(scene, depsgraph)
         return masks.shadow_map_mask(scene, depsgraph, light, shadow_map, size)
     return masks.shadow_volume_mask(scene, depsgraph, size, scene.umbra.volume_count.lower())
+
+
+def _build_class(method):
+    """The operator class that builds ``method``'s outputs."""
+    from .ground_shadow import UMBRA_OT_ground_shadow
+    from .polygon_db import UMBRA_OT_polygon_db
+    from .scanline_render import UMBRA_OT_scanline_render
+    from .shadow_map import UMBRA_OT_shadow_map
+    from .shadow_volume import UMBRA_OT_shadow_volume
+    return {'GROUND_PLANE': UMBRA_OT_ground_shadow, 'SHADOW_VOLUME': UMBRA_OT_shadow_volume,
+            'SHADOW_MAP': UMBRA_OT_shadow_map, 'SCANLINE': UMBRA_OT_scanline_render,
+            'POLYGON_DB': UMBRA_OT_polygon_db}[method]
 
 
 def choose(context):

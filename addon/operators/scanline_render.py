@@ -19,6 +19,8 @@ class UMBRA_OT_scanline_render(InputsPollMixin, bpy.types.Operator):
         problem = camera_problem(context.scene)
         if not problem and scene_read.chosen_light(context.scene) is None:
             problem = NO_LIGHT
+        if not problem and not scene_read.render_meshes(context.scene, context.view_layer):
+            problem = "The scene has no mesh to render: add one (and a ground to catch its shadow)"
         return problem
 
     @as_rendered
