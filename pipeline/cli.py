@@ -41,6 +41,8 @@ def _parser():
     b.add_argument("--views", type=A.bounded_int(1, 64, "views"), default=3, help="cameras per scene for --receivers")
     b.add_argument("--texture", action="store_true",
                    help="time texture bakes against Blender's uv.sphere_project instead")
+    b.add_argument("--penumbra", type=A.int_list(2, 256, "light samples"),
+                   help="comma-separated light samples: time Umbra and Penumbra instead (e.g. 16,64,256)")
     b.add_argument("--corners", default="10000,100000,1000000", type=A.int_list(8, 10**8, "corner counts"), help="mesh sizes for --texture")
 
     w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")
@@ -176,6 +178,10 @@ def main(argv=None):
             if args.receivers:
                 bench_polygon_db(args.receivers, tuple(args.resolution),
                                  args.views, args.out)
+                return 0
+            if args.penumbra:
+                from .soft import bench_penumbra
+                bench_penumbra(args.penumbra)
                 return 0
             if args.texture:
                 bench_texture(_listed(args.corners), args.out)

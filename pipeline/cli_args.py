@@ -112,7 +112,7 @@ def scene_arg(text):
     from .scenes import BUILTIN
     if text in BUILTIN or os.path.isfile(text):
         return text
-    raise argparse.ArgumentTypeError(f"unknown scene '{text}': give a .blend path or one of {', '.join(BUILTIN)}")
+    raise argparse.ArgumentTypeError(f"Unknown scene '{text}': give a .blend path or one of {', '.join(BUILTIN)}")
 
 
 def builtin_scene(text):

@@ -169,3 +169,35 @@ def _charts(out_dir, result):
             ax.set_title(f"{result['scene']}: soft shadows")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
+
+
+def bench_penumbra(sample_counts=(16, 64, 256), segments=32, log=print):
+    """Seconds of ``umbra.ground_penumbra`` (every sample's ground shadow, then the umbra
+    and penumbra) on a UV sphere of ``segments`` over a plane, a sun of 5 degrees, at each
+    count of light samples; and each count's seconds over the first's.  Returns the rows."""
+    import bpy
+
+    from . import scene_build as sb
+    from .blender_env import ensure_addon
+    ensure_addon()
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 12.0)
+    sb.uv_sphere(scene, "Ball", segments, segments // 2, 1.0, (0, 0, 1.5))
+    sun = sb.sun(scene, "Sun", 50.0, 20.0)
+    sun.data.angle = math.radians(5.0)
+    rows = []
+    log("| samples | seconds | x of first | umbra pieces | penumbra pieces |")
+    log("|---|---|---|---|---|")
+    for n in sample_counts:
+        scene.umbra.soft_samples = n
+        start = time.perf_counter()
+        bpy.ops.umbra.ground_penumbra()
+        seconds = time.perf_counter() - start
+        umbra, penumbra = (bpy.data.objects.get(f"Ball {part}") for part in ("Umbra", "Penumbra"))
+        row = {"samples": n, "seconds": round(seconds, 4),
+               "umbra_faces": len(umbra.data.polygons) if umbra else 0,
+               "penumbra_faces": len(penumbra.data.polygons) if penumbra else 0}
+        rows.append(row)
+        log(f"| {n} | {seconds:.3f} | {seconds / rows[0]['seconds']:.1f} | {row['umbra_faces']} | "
+            f"{row['penumbra_faces']} |")
+    return rows

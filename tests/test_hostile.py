@@ -243,3 +243,36 @@ def test_render_mask_passes_on_the_builds_own_words(bpy_module, scene):
         bpy.ops.umbra.render_mask(method='GROUND_PLANE')
     assert "poll()" not in str(err.value) and "bpy.ops" not in str(err.value)
     assert "ground" in str(err.value).lower()
+
+
+# -- 15: umbra and penumbra, linear in samples (timed by `pipeline bench --penumbra`) --------
+
+def test_star_shaped_penumbra_matches_the_general_cut():
+    """The convex path (star-shaped union about the umbra) gives the pieces' areas and
+    coverage of the general path, which splits every sample by all earlier ones."""
+    from addon.core.polygon2d import points_in_polygon, signed_area
+    from addon.core.soft import umbra_and_penumbra
+    rng = np.random.default_rng(7)
+    t = np.linspace(0, 2 * np.pi, 20, endpoint=False)
+    shadows = [np.column_stack([o[0] + np.cos(t), o[1] + 0.6 * np.sin(t)]) for o in rng.uniform(-0.3, 0.3, (12, 2))]
+    umbra, penumbra = umbra_and_penumbra([[s] for s in shadows])
+    # Each sample cut in two halves: no longer one convex polygon, so the general path.
+    halves = [[s[:11], np.vstack([s[10:], s[:1]])] for s in shadows]
+    umbra_ref, penumbra_ref = umbra_and_penumbra(halves)
+
+    def area(pieces):
+        return sum(signed_area(p) for p in pieces)
+    assert area(umbra) == pytest.approx(area(umbra_ref), rel=1e-9)
+    assert area(penumbra) == pytest.approx(area(penumbra_ref), rel=1e-9)
+    assert all(signed_area(p) > 0 for p in penumbra)
+    points = rng.uniform(-1.6, 1.6, (4000, 2))
+    inside = np.array([points_in_polygon(points, s) for s in shadows])
+
+    def cover(pieces):
+        hits = np.zeros(len(points), int)
+        for p in pieces:
+            hits += points_in_polygon(points, p)
+        return hits
+    assert cover(penumbra).max() <= 1  # disjoint
+    assert np.array_equal(cover(penumbra) == 1, inside.any(axis=0) & ~inside.all(axis=0))
+    assert np.array_equal(cover(umbra) == 1, inside.all(axis=0))

@@ -6,7 +6,7 @@ import numpy as np
 
 from .errors import DegenerateInputError
 from .geometry import Light, Plane
-from .polygon2d import clip_to_convex, signed_area, triangulate
+from .polygon2d import clip_to_convex, drop_repeated_corners, signed_area, triangulate
 from .polygon_db import split_by_shadows
 from .tolerance import TOL, Tolerance
 
@@ -137,6 +137,14 @@ def _convex_ccw(poly, tol):
     return poly if np.all(turn >= -tol.clip * scale) else None
 
 
+def umbra_fast(umbra, convex):
+    """True when :func:`umbra_and_penumbra` takes its star-shaped path: every sample's
+    shadow one convex polygon (``convex``), and their intersection ``umbra`` of some area."""
+    umbra = [u for u in (umbra or []) if u is not None]
+    return bool(convex) and all(c is not None for c in convex) and len(umbra) == 1 \
+        and len(umbra[0]) >= 3 and signed_area(umbra[0]) > 0
+
+
 def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
     """Where every sample is shadowed (umbra) and where some but not all are (penumbra).
 
@@ -151,9 +159,9 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
         Convex, counter-clockwise, disjoint pieces: the intersection of the samples'
         shadows, and their union less that intersection.
     """
-    layers = [_triangles(s, tol) for s in sample_shadows]
     convex = [_convex_ccw(s[0], tol) if len(s) == 1 else None for s in sample_shadows]
-    if layers and all(c is not None for c in convex):
+    all_convex = bool(sample_shadows) and all(c is not None for c in convex)
+    if all_convex:
         # One convex shadow per sample (a convex caster): the umbra is one convex piece.
         umbra = [convex[0]]
         for c in convex[1:]:
@@ -161,6 +169,17 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
             umbra = [piece] if len(piece) >= 3 and signed_area(piece) > tol.fragment_area * signed_area(c) else []
             if not umbra:
                 break
+        if umbra_fast(umbra, convex):
+            # Convex shadows round a common umbra: their union is star-shaped about any
+            # point of the umbra, its outline the farthest of their boundaries along
+            # each ray from there, and the penumbra the ring between the two outlines.
+            # Linear in the samples, where splitting each sample's shadow by all the
+            # earlier ones (below) is quadratic.
+            centre = umbra[0].mean(axis=0)
+            return umbra, star_ring(umbra[0], star_union(convex, centre, tol), centre, tol)
+    layers = [_triangles(s, tol) for s in sample_shadows]
+    if all_convex:
+        pass
     elif not layers or not layers[0]:
         umbra = []
     else:
@@ -178,3 +197,95 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
     penumbra = [outside for piece in union for outside in split_by_shadows(piece, umbra_tris, tol)[0]] \
         if umbra_tris else union
     return umbra, penumbra
+
+
+def star_union(polygons, centre, tol: Tolerance = TOL):
+    """The outline ``(k, 2)``, counter-clockwise, of the union of convex counter-clockwise
+    ``polygons`` ``[(j, 2)]`` that all hold ``centre`` ``(2,)`` strictly inside.
+
+    The union is star-shaped about the centre: along each ray from it, its boundary is
+    the farthest of the polygons' boundaries.  The polygons join the outline one at a
+    time (:func:`_star_envelope`), each at the cost of its corners and the outline's,
+    so the whole is linear in the polygons for an outline of bounded size.
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    outline = None
+    for poly in polygons:
+        rel = np.asarray(poly, dtype=np.float64) - c
+        outline = rel if outline is None else _star_envelope(outline, rel, tol)
+    return outline + c
+
+
+def _star_envelope(p, q, tol: Tolerance = TOL):
+    """The union's outline of two outlines ``p``, ``q`` ``(k, 2)``, counter-clockwise and
+    star-shaped about the origin.  Between consecutive corner directions each is one line
+    ``m . x = 1``, met by the ray ``u`` at ``x = u / (m . u)``; the farther is the one of
+    smaller ``m . u``, which is linear along the sector, so the two swap at most once."""
+    events = np.unique(np.concatenate([np.arctan2(p[:, 1], p[:, 0]), np.arctan2(q[:, 1], q[:, 0])]))
+    ends = np.append(events[1:], events[0] + 2.0 * np.pi)
+    mid = 0.5 * (events + ends)
+    mid = np.where(mid > np.pi, mid - 2.0 * np.pi, mid)
+    mp, mq = _star_lines(p, mid), _star_lines(q, mid)
+    a = np.column_stack([np.cos(events), np.sin(events)])
+    b = np.column_stack([np.cos(ends), np.sin(ends)])
+    ap, bp = np.einsum("ij,ij->i", mp, a), np.einsum("ij,ij->i", mp, b)
+    aq, bq = np.einsum("ij,ij->i", mq, a), np.einsum("ij,ij->i", mq, b)
+    first = a / np.minimum(ap, aq)[:, None]
+    da, db = ap - aq, bp - bq
+    swap = da * db < 0
+    t = np.where(swap, da / np.where(swap, da - db, 1.0), 0.0)
+    u = (1.0 - t)[:, None] * a + t[:, None] * b
+    crossing = u / np.einsum("ij,ij->i", mp, u)[:, None]
+    points = np.stack([first, crossing], axis=1).reshape(-1, 2)[np.column_stack([np.ones_like(swap), swap]).reshape(-1)]
+    # Corners where the outline goes straight on, or repeats, are dropped.
+    scale = float(np.ptp(points, axis=0).max()) or 1.0
+    prev, nxt = np.roll(points, 1, axis=0), np.roll(points, -1, axis=0)
+    turn = (points[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (points[:, 1] - prev[:, 1]) * (nxt[:, 0] - prev[:, 0])
+    step = np.linalg.norm(points - prev, axis=1)
+    keep = (np.abs(turn) > tol.clip * scale * scale) & (step > tol.clip * scale)
+    return points[keep] if keep.sum() >= 3 else points
+
+
+def _star_lines(poly, directions):
+    """The line ``m . x = 1`` of the edge of ``poly`` ``(k, 2)`` (counter-clockwise,
+    star-shaped about the origin, its corners' directions in turn) that each direction
+    angle of ``directions`` ``(j,)`` crosses: ``(j, 2)``."""
+    a = np.arctan2(poly[:, 1], poly[:, 0])
+    order = np.argsort(a)
+    first = order[(np.searchsorted(a[order], directions, side="right") - 1) % len(a)]
+    p, q = poly[first], poly[(first + 1) % len(poly)]
+    normal = np.column_stack([q[:, 1] - p[:, 1], p[:, 0] - q[:, 0]])
+    return normal / np.einsum("ij,ij->i", normal, p)[:, None]
+
+
+def star_ring(inner, outer, centre, tol: Tolerance = TOL):
+    """The region between two outlines star-shaped about ``centre`` ``(2,)``, ``inner``
+    within ``outer`` (``(k, 2)`` each, counter-clockwise), as convex counter-clockwise
+    quadrilaterals: one per sector between consecutive corner directions of either, each
+    bounded by the two rays and one edge of each outline."""
+    c = np.asarray(centre, dtype=np.float64)
+    inner, outer = np.asarray(inner, dtype=np.float64) - c, np.asarray(outer, dtype=np.float64) - c
+    events = np.unique(np.concatenate([np.arctan2(inner[:, 1], inner[:, 0]), np.arctan2(outer[:, 1], outer[:, 0])]))
+    ends = np.append(events[1:], events[0] + 2.0 * np.pi)
+    mid = 0.5 * (events + ends)
+    mid = np.where(mid > np.pi, mid - 2.0 * np.pi, mid)
+    m_in, m_out = _star_lines(inner, mid), _star_lines(outer, mid)
+    a = np.column_stack([np.cos(events), np.sin(events)])
+    b = np.column_stack([np.cos(ends), np.sin(ends)])
+
+    def on(m, u):
+        return u / np.einsum("ij,ij->i", m, u)[:, None]
+
+    quads = np.stack([on(m_in, a), on(m_out, a), on(m_out, b), on(m_in, b)], axis=1) + c
+    x, y = quads[..., 0], quads[..., 1]
+    area = 0.5 * (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)
+    quads = np.where((area < 0)[:, None, None], quads[:, ::-1], quads)
+    scale = float(np.ptp(outer, axis=0).max()) or 1.0
+    pieces = []
+    for quad, size in zip(quads, np.abs(area)):
+        if size <= tol.fragment_area * scale * scale:
+            continue
+        quad = drop_repeated_corners(quad, tol.clip * scale)
+        if len(quad) >= 3:
+            pieces.append(quad)
+    return pieces
