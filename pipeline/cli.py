@@ -190,6 +190,10 @@ def main(argv=None):
     except UmbraError as err:
         print(f"umbra: {err}", file=sys.stderr)
         return 2
+    except RuntimeError as err:
+        # What Blender raises (an operator's error, a file it cannot read), in its words.
+        print(f"umbra: {str(err).removeprefix('Error: ').strip()}", file=sys.stderr)
+        return 2
     except OSError as err:
         # A folder that became unwritable, a full disk: said plainly, as the rest.
         print(f"umbra: {err.strerror or err}{f': {err.filename}' if err.filename else ''}", file=sys.stderr)

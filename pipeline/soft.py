@@ -51,8 +51,6 @@ def _soft_visibility(method, context, size, n):
     from addon import scene_read, soft_light
     scene = context.scene
     light_obj = scene_read.chosen_light(scene)
-    from .sweep import _check_inputs
-    _check_inputs(scene, name, light_obj)
     depsgraph = context.evaluated_depsgraph_get()
     start = time.perf_counter()
     samples = soft_light.sample_lights(scene, depsgraph, light_obj, n)
@@ -81,6 +79,8 @@ def soft_compare(scene_arg, out_dir, methods=SOFT_METHODS, light_samples=LIGHT_S
     name = scenes.load(scene_arg)
     scene = bpy.context.scene
     light_obj = scene_read.chosen_light(scene)
+    from .sweep import _check_inputs
+    _check_inputs(scene, name, light_obj)
     size = tuple(resolution) if resolution else scene_read.render_size(scene)
     kind = "SUN" if light_obj.data.type == 'SUN' else "POINT"
     if light_size is not None or size_of(light_obj) <= 0:

@@ -37,6 +37,10 @@ def texture_report(scene_arg, out_dir, size=None, levels=(8, 16, 32, 64, 128), o
     os.makedirs(out_dir, exist_ok=True)
     meshes = [o for o in scene_read.render_meshes(scene)
               if o.type == 'MESH' and (o.name in objects if objects else len(o.data.polygons) > 1)]
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for obj in meshes:
+        # Refused before any work (NaN coordinates, a zero scale), as the readers refuse them.
+        scene_read.world_mesh(obj, depsgraph)
     rows, blender = [], []
     for obj in meshes:
         blender += blender_agreement(bpy, scene, obj)
