@@ -662,3 +662,16 @@ def placement(scene, depsgraph, light_obj=None):
             elif key == "camera" and closed and not on and abs(winding_number(vertices, faces, p)) > 0.5:
                 found.camera_inside.append(obj.name)
     return found
+
+
+def check_scene(scene, depsgraph):
+    """Read every rendered mesh, the chosen light and the camera once, so that a scene
+    Umbra cannot read (NaN or infinite coordinates, a zero scale) is refused, naming the
+    object, before any work; the pipeline calls it before its reference renders."""
+    for obj in render_meshes(scene):
+        world_mesh(obj, depsgraph)
+    light = chosen_light(scene)
+    if light is not None:
+        light_of(light, depsgraph)
+    if scene.camera is not None:
+        checked_matrix(scene.camera.name, matrix_to_numpy(scene.camera.evaluated_get(depsgraph).matrix_world))

@@ -203,6 +203,8 @@ def compare(scene_arg, out_dir, methods=None, resolution=None, samples=1, log=pr
     if light is None:
         raise UmbraError(f"The scene '{name}' has no light.")
     size = tuple(resolution) if resolution else scene_read.render_size(scene)
+    # An unreadable scene (NaN coordinates, a zero scale) is refused before the reference.
+    scene_read.check_scene(scene, bpy.context.evaluated_depsgraph_get())
     os.makedirs(out_dir, exist_ok=True)
 
     log(f"[{name}] Cycles reference at {size[0]}x{size[1]}, {samples} spp ...")

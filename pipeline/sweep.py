@@ -76,6 +76,10 @@ def _check_inputs(scene, name, light):
         raise UmbraError(f"The scene '{name}' has no light: add a sun, spot or point light.")
     if scene.camera is None:
         raise UmbraError(f"The scene '{name}' has no camera to compare from.")
+    import bpy
+
+    from addon import scene_read
+    scene_read.check_scene(scene, bpy.context.evaluated_depsgraph_get())
 
 
 def format_table(rows):

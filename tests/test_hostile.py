@@ -276,3 +276,17 @@ def test_star_shaped_penumbra_matches_the_general_cut():
     assert cover(penumbra).max() <= 1  # disjoint
     assert np.array_equal(cover(penumbra) == 1, inside.any(axis=0) & ~inside.all(axis=0))
     assert np.array_equal(cover(umbra) == 1, inside.all(axis=0))
+
+
+@pytest.mark.parametrize("how", ["nan", "zero_scale"])
+def test_compare_refuses_an_unreadable_scene_before_its_reference(bpy_module, scene, tmp_path, how):
+    bpy = bpy_module
+    from addon.core.errors import DegenerateInputError
+    from pipeline.compare import compare
+    _ball_scene(scene, (32, 32))
+    _poison(bpy, scene, how)
+    path = str(tmp_path / "bad.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    with pytest.raises(DegenerateInputError, match="'Ball'"):
+        compare(path, str(tmp_path / "out"), ["ground_plane", "auto"], log=lambda *_: None)
+    assert not (tmp_path / "out" / "reference.png").exists()
