@@ -79,6 +79,8 @@ def soft_compare(scene_arg, out_dir, methods=SOFT_METHODS, light_samples=LIGHT_S
     name = scenes.load(scene_arg)
     scene = bpy.context.scene
     light_obj = scene_read.chosen_light(scene)
+    from .sweep import _check_inputs
+    _check_inputs(scene, name, light_obj)
     size = tuple(resolution) if resolution else scene_read.render_size(scene)
     kind = "SUN" if light_obj.data.type == 'SUN' else "POINT"
     if light_size is not None or size_of(light_obj) <= 0:
@@ -86,6 +88,8 @@ def soft_compare(scene_arg, out_dir, methods=SOFT_METHODS, light_samples=LIGHT_S
     os.makedirs(out_dir, exist_ok=True)
     log(f"[{name}] Cycles soft reference, 2 x {reference_samples} spp ...")
     v1, domain, s1 = cycles_soft(scene, light_obj, size, reference_samples, seed=1)
+    from .compare import check_reference
+    check_reference(domain, name)
     v2, _, s2 = cycles_soft(scene, light_obj, size, reference_samples, seed=2)
     reference = 0.5 * (v1 + v2)
     noise = float(np.abs(v1 - v2)[domain].mean()) / 2.0
@@ -165,3 +169,35 @@ def _charts(out_dir, result):
             ax.set_title(f"{result['scene']}: soft shadows")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
+
+
+def bench_penumbra(sample_counts=(16, 64, 256), segments=32, log=print):
+    """Seconds of ``umbra.ground_penumbra`` (every sample's ground shadow, then the umbra
+    and penumbra) on a UV sphere of ``segments`` over a plane, a sun of 5 degrees, at each
+    count of light samples; and each count's seconds over the first's.  Returns the rows."""
+    import bpy
+
+    from . import scene_build as sb
+    from .blender_env import ensure_addon
+    ensure_addon()
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 12.0)
+    sb.uv_sphere(scene, "Ball", segments, segments // 2, 1.0, (0, 0, 1.5))
+    sun = sb.sun(scene, "Sun", 50.0, 20.0)
+    sun.data.angle = math.radians(5.0)
+    rows = []
+    log("| samples | seconds | x of first | umbra pieces | penumbra pieces |")
+    log("|---|---|---|---|---|")
+    for n in sample_counts:
+        scene.umbra.soft_samples = n
+        start = time.perf_counter()
+        bpy.ops.umbra.ground_penumbra()
+        seconds = time.perf_counter() - start
+        umbra, penumbra = (bpy.data.objects.get(f"Ball {part}") for part in ("Umbra", "Penumbra"))
+        row = {"samples": n, "seconds": round(seconds, 4),
+               "umbra_faces": len(umbra.data.polygons) if umbra else 0,
+               "penumbra_faces": len(penumbra.data.polygons) if penumbra else 0}
+        rows.append(row)
+        log(f"| {n} | {seconds:.3f} | {seconds / rows[0]['seconds']:.1f} | {row['umbra_faces']} | "
+            f"{row['penumbra_faces']} |")
+    return rows
