@@ -13,27 +13,181 @@ def output_collection(scene, name):
     return coll
 
 
-def remove_outputs(collection, kind, sources=None):
-    """Delete the objects of ``kind`` in ``collection`` (for the given source names, or all),
-    and those whose source object no longer exists; their meshes go with them."""
+def outputs_of(kind, sources=None):
+    """Umbra's objects of ``kind`` wherever they are (in any collection, or in none after
+    their collection was deleted): the bookkeeping is on the objects themselves.  Only
+    those of the ``sources`` names when given, and always those whose source is gone."""
     import bpy
-    for obj in list(collection.objects):
+    found = []
+    for obj in bpy.data.objects:
         if obj.get("umbra_kind") != kind:
             continue
         source = obj.get("umbra_source", "")
         if sources is None or source in sources or source not in bpy.data.objects:
-            mesh = obj.data
-            bpy.data.objects.remove(obj)
-            if mesh is not None and mesh.users == 0:
-                bpy.data.meshes.remove(mesh)
+            found.append(obj)
+    return found
 
 
-def polygon_mesh(name, mesh, validate=True):
+def remove_outputs(collection, kind, sources=None):
+    """Delete Umbra's objects of ``kind`` (see :func:`outputs_of`; ``collection`` is where
+    new ones go and no longer limits the search), their meshes with them when nothing else
+    uses those.  One ``bpy.data.batch_remove`` for all of them: removing ID blocks one by
+    one costs time in the number of ID blocks in the file each, so replacing outputs would
+    grow with the scene's history."""
+    import bpy
+    objects = outputs_of(kind, sources)
+    if not objects:
+        return
+    from collections import Counter
+    used = Counter(obj.data for obj in objects if isinstance(obj.data, bpy.types.Mesh))
+    # A mesh another object (or a fake user) still holds stays.
+    orphans = [mesh for mesh, n in used.items() if mesh.users <= n]
+    bpy.data.batch_remove(list(objects) + orphans)
+
+
+def clean_polygons(mesh, tol=None):
+    """``mesh`` (a ``PolygonMesh``) without faces of no area.  A triangle with a straight
+    corner (a sliver of no area between a T-junction vertex and the edge across) is
+    dropped, and its straight vertex put into the face across that edge, so no crack
+    opens; an n-gon with a straight corner (a T-junction vertex on its edge, which keeps
+    the mesh crack-free) is cut here into triangles of positive area, since a viewer's own
+    triangulation of it would give triangles of no area.  Every other face is kept as it
+    is; vertices are unchanged.
+
+    Returns ``(PolygonMesh, face (f',) int64, (i, j, t))``: for each face written the input
+    face it came from, and for each corner written the input corners ``i``, ``j``
+    ``(c',) int64`` and ``t`` ``(c',) float64`` whose data it takes, ``(1 - t) d[i] + t d[j]``
+    (``t`` is 0 but for a vertex put into an edge), so per-face and per-corner data follow.
+    """
+    from .core.ground_shadow import PolygonMesh
+    from .core.tolerance import TOL
+    tol = tol or TOL
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    corners = np.asarray(mesh.corners, dtype=np.int64)
+    sizes = np.asarray(mesh.sizes, dtype=np.int64)
+    n = len(sizes)
+    if not n:
+        empty = np.zeros(0, np.int64)
+        return mesh, empty, (empty, empty, np.zeros(0))
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(n), sizes)
+    local = np.arange(len(corners)) - starts[owner]
+    nxt = starts[owner] + (local + 1) % sizes[owner]
+    prv = starts[owner] + (local - 1) % sizes[owner]
+    p = vertices[corners]
+    a, b = vertices[corners[prv]] - p, vertices[corners[nxt]] - p
+    turn = np.linalg.norm(np.cross(a, b), axis=1)
+    straight = turn <= tol.straight * np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    bad = np.bincount(owner, weights=straight, minlength=n) > 0
+    rings = {}  # the faces cut here: [(vertex, i, j, t)] round each
+    for f in np.flatnonzero(bad & (sizes > 3)):
+        rings[f] = [(corners[c], c, c, 0.0) for c in range(starts[f], starts[f] + sizes[f])]
+    slivers = np.flatnonzero(bad & (sizes == 3))
+    if len(slivers):
+        across = {(corners[c], corners[nxt[c]]): c for c in range(len(corners))}
+        for f in slivers:
+            ring = range(starts[f], starts[f] + 3)
+            # The middle corner: the one whose edges point apart.
+            mid = min(ring, key=lambda c: float(np.dot(a[c], b[c]) / max(np.linalg.norm(a[c]) * np.linalg.norm(b[c]),
+                                                                         1e-300)))
+            va, vm, vb = corners[prv[mid]], corners[mid], corners[nxt[mid]]
+            c = across.get((vb, va))
+            g = owner[c] if c is not None else -1
+            if g < 0 or va == vb or (sizes[g] == 3 and bad[g] and g not in rings):
+                continue  # a border sliver, or one beside another: dropping it opens no area
+            ring = rings.setdefault(g, [(corners[k], k, k, 0.0) for k in range(starts[g], starts[g] + sizes[g])])
+            length = np.linalg.norm(vertices[va] - vertices[vb])
+            t = float(np.linalg.norm(vertices[vm] - vertices[vb]) / length) if length > 0 else 0.0
+            at = next(k for k, corner in enumerate(ring) if corner[0] == vb and ring[(k + 1) % len(ring)][0] == va)
+            ring.insert(at + 1, (vm, c, nxt[c], t))
+    keep = ~bad
+    keep[list(rings)] = False
+    out_face, out_i, out_j, out_t, out_size = [np.flatnonzero(keep)], [np.flatnonzero(keep[owner])], [], [], []
+    out_j.append(out_i[0])
+    out_t.append(np.zeros(len(out_i[0])))
+    out_v = [corners[out_i[0]]]
+    out_size.append(sizes[keep])
+    for f, ring in rings.items():
+        ids = np.array([r[0] for r in ring], dtype=np.int64)
+        for tri in _ear_clip(vertices[ids], tol):
+            out_face.append(np.array([f]))
+            out_i.append(np.array([ring[k][1] for k in tri], dtype=np.int64))
+            out_j.append(np.array([ring[k][2] for k in tri], dtype=np.int64))
+            out_t.append(np.array([ring[k][3] for k in tri]))
+            out_v.append(ids[tri])
+            out_size.append(np.array([3]))
+    face, size = np.concatenate(out_face), np.concatenate(out_size).astype(np.int64)
+    ci, cj, ct, vertex = (np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_t),
+                          np.concatenate(out_v).astype(np.int64))
+    # Faces in their input order, so a mesh's face order follows what was asked (a
+    # stable sort keeps each face's corners, and an n-gon's triangles, in their order).
+    by_face = np.argsort(np.repeat(face, size), kind="stable")
+    ci, cj, ct, vertex = ci[by_face], cj[by_face], ct[by_face], vertex[by_face]
+    order = np.argsort(face, kind="stable")
+    face, size = face[order], size[order]
+    return PolygonMesh(vertices, vertex, size), face, (ci, cj, ct)
+
+
+def _ear_clip(points, tol):
+    """Triangles ``[(3,) int64]`` of positive area (indices into ``points`` ``(k, 3)``)
+    covering the simple polygon ``points``.  An ear with a straight corner is never cut,
+    and ears beside a straight corner go first (they give it a diagonal, which no other
+    ear can); what is left when only straight corners remain has no area."""
+    normal = np.cross(points - points.mean(axis=0), np.roll(points, -1, axis=0) - points.mean(axis=0)).sum(axis=0)
+    axis = int(np.argmax(np.abs(normal)))
+    xy = np.delete(points, axis, axis=1)
+    if _signed_area(xy) < 0:
+        xy = xy[::-1].copy()
+        flip = True
+    else:
+        flip = False
+    ring, out = list(range(len(points))), []
+
+    def cross(o, u, v):
+        return (u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0])
+
+    def turn(k):
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        return cross(xy[i], xy[j], xy[l]) / max(np.linalg.norm(xy[j] - xy[i]) * np.linalg.norm(xy[l] - xy[j]), 1e-300)
+
+    def is_ear(k):
+        if turn(k) <= tol.straight:
+            return False
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        a, b, c = xy[i], xy[j], xy[l]
+        return not any(cross(a, b, xy[m]) >= 0 and cross(b, c, xy[m]) >= 0 and cross(c, a, xy[m]) >= 0
+                       for m in ring if m not in (i, j, l))
+
+    while len(ring) > 3:
+        straight = [abs(turn(k)) <= tol.straight for k in range(len(ring))]
+        ears = [k for k in range(len(ring)) if is_ear(k)]
+        if not ears:
+            break  # only straight corners left: no area remains
+        beside = [k for k in ears if straight[k - 1] or straight[(k + 1) % len(ring)]]
+        k = (beside or ears)[0]
+        out.append(np.array([ring[k - 1], ring[k], ring[(k + 1) % len(ring)]]))
+        ring.pop(k)
+    if len(ring) == 3 and turn(1) > tol.straight:
+        out.append(np.array(ring))
+    n = len(points)
+    # Back to the input's numbering and winding.
+    return [n - 1 - t[::-1] for t in out] if flip else out
+
+
+def _signed_area(xy):
+    return 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
+
+
+def polygon_mesh(name, mesh, validate=True, clean=None):
     """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``.
 
     ``validate=False`` keeps repeated faces, which a shadow volume's count needs.
+    ``clean`` (default: as ``validate``) writes it through :func:`clean_polygons`, so it
+    holds no face of no area; a caller with per-face data cleans it first itself.
     """
     import bpy
+    if validate if clean is None else clean:
+        mesh = clean_polygons(mesh)[0]
     data = bpy.data.meshes.new(name)
     data.vertices.add(len(mesh.vertices))
     data.loops.add(len(mesh.corners))

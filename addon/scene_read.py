@@ -44,10 +44,11 @@ DATABASE_COLLECTION = "Umbra Polygon DB"
 
 def _hidden_by_database():
     """Names of the sources a polygon database hides from renders: its fragments stand in
-    for them there, and every method still reads them as the scene."""
+    for them there, and every method still reads them as the scene.  The mark is on each
+    source (``umbra_stood_in``, see addon.operators.polygon_db), so it holds wherever the
+    database's collection has gone."""
     import bpy
-    coll = bpy.data.collections.get(DATABASE_COLLECTION)
-    return set(coll.get("umbra_hidden", [])) if coll is not None else set()
+    return {o.name for o in bpy.data.objects if "umbra_stood_in" in o.keys()}
 
 
 def _placed_by_parent(obj):

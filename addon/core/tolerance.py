@@ -35,6 +35,11 @@ class Tolerance:
     #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
     #: shadows float over its casters.
     lift: float = 1e-3
+    #: A written mesh's corner whose two edges turn by less than this (the sine of the
+    #: angle) is straight: a triangle with one has no area, and an n-gon with one is
+    #: triangulated by Umbra, since a viewer's own triangulation would give it triangles
+    #: of no area (addon.mesh_write.clean_polygons).
+    straight: float = 1e-6
 
 
 TOL = Tolerance()

@@ -12,13 +12,23 @@ from .common import NO_LIGHT, InputsPollMixin, as_rendered
 DB_COLLECTION = DATABASE_COLLECTION
 DB_KIND = "POLYGON_DB"
 SHADED_SUFFIX = " (Umbra shaded)"
+#: The lit material of fragments whose source has none (glTF's default would be a
+#: white metal, single-sided): one real material, and its shaded copy.
+DEFAULT_MATERIAL = "Umbra Default"
+#: The glTF exporter leaves out every object in a collection of this name, whatever its
+#: options (io_scene_gltf2, blender/com/blender_default.py): a hidden source in it stays
+#: out of a default export, where its fragments stand in for it.
+GLTF_NOT_EXPORTED = "glTF_not_exported"
+#: On each source the database hid: what it changed, so that removing the database puts
+#: back exactly that (``{"hide_render": 1, "hide_viewport": 1, "not_exported": 1}``, each
+#: there only when the database changed it).  On the object itself, so deleting or moving
+#: a collection cannot lose it.
+STOOD_IN = "umbra_stood_in"
 
 
 def _hidden_by_database():
     """The sources an earlier database hid (they come back when it is rebuilt)."""
-    coll = bpy.data.collections.get(DB_COLLECTION)
-    names = coll.get("umbra_hidden", []) if coll is not None else []
-    return [bpy.data.objects[n] for n in names if n in bpy.data.objects]
+    return [o for o in bpy.data.objects if STOOD_IN in o.keys()]
 
 
 def _receivers(context):
@@ -31,37 +41,139 @@ def _receivers(context):
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
-def remove_database(scene):
-    """Show again the sources an earlier database hid, and remove that database."""
-    from .. import mesh_write
-    coll = bpy.data.collections.get(DB_COLLECTION)
+def _not_exported_collection():
+    """The exporter's "not exported" collection, kept in the file (a fake user: it is
+    linked to no scene) so that no render or view layer sees it."""
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
     if coll is None:
-        return
-    for obj in _hidden_by_database():
+        coll = bpy.data.collections.new(GLTF_NOT_EXPORTED)
+        coll.use_fake_user = True
+    return coll
+
+
+def hide_source(obj, depsgraph):
+    """Hide a source whose fragments now stand in for it, from renders, from the viewport
+    (unless it places instances: hidden there, it would lose them from the viewport's
+    depsgraph, where every method reads them) and from glTF exports, noting on the object
+    what was changed."""
+    from .. import scene_read
+    changed = {}
+    if not obj.hide_render:
+        obj.hide_render = True
+        changed["hide_render"] = 1
+    if obj.name in bpy.context.view_layer.objects and not obj.hide_get() \
+            and not scene_read.places_instances(obj, depsgraph):
+        obj.hide_set(True)
+        changed["hide_viewport"] = 1
+    coll = _not_exported_collection()
+    if obj.name not in coll.objects:
+        coll.objects.link(obj)
+        changed["not_exported"] = 1
+    obj[STOOD_IN] = changed
+
+
+def restore_source(obj):
+    """Undo :func:`hide_source` on ``obj``: only what it changed."""
+    changed = obj.get(STOOD_IN) or {}
+    if changed.get("hide_render"):
         obj.hide_render = False
-        if obj.name in bpy.context.view_layer.objects:
-            obj.hide_set(False)
-    coll["umbra_hidden"] = []
-    mesh_write.remove_outputs(coll, DB_KIND)
+    if changed.get("hide_viewport") and obj.name in bpy.context.view_layer.objects:
+        obj.hide_set(False)
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
+    if changed.get("not_exported") and coll is not None and obj.name in coll.objects:
+        coll.objects.unlink(obj)
+    del obj[STOOD_IN]
+
+
+def remove_database(scene):
+    """Show again the sources an earlier database hid (as they were before it), and remove
+    that database's fragments, wherever they now are."""
+    from .. import mesh_write
+    for obj in _hidden_by_database():
+        restore_source(obj)
+    mesh_write.remove_outputs(None, DB_KIND)
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
+    if coll is not None and coll.use_fake_user and not coll.objects and not coll.children:
+        bpy.data.collections.remove(coll)
     bpy.context.view_layer.update()
 
 
+def default_material():
+    """The one real material of fragments whose source has none: Blender's default grey
+    as a double-sided, non-metallic Principled BSDF."""
+    mat = bpy.data.materials.get(DEFAULT_MATERIAL)
+    if mat is None or not mat.get("umbra_default"):
+        mat = bpy.data.materials.new(DEFAULT_MATERIAL)
+        mat["umbra_default"] = True
+        mat.diffuse_color = (0.8, 0.8, 0.8, 1.0)
+        mat.use_backface_culling = False
+        bsdf = mat.node_tree.nodes.get("Principled BSDF")
+        if bsdf is not None:
+            bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+            bsdf.inputs["Metallic"].default_value = 0.0
+            bsdf.inputs["Roughness"].default_value = 0.5
+    return mat
+
+
+#: Shader nodes and the input that holds their surface colour.
+_COLOUR_INPUTS = {'BSDF_PRINCIPLED': "Base Color", 'BSDF_DIFFUSE': "Color"}
+
+
+def _darken(tree, socket, factor):
+    """Multiply what ``socket`` (a colour input) receives by ``factor``: its own value
+    when nothing feeds it; the constant of a Multiply Mix that feeds it; else a new
+    Multiply Mix (factor 1) between its source and it, the layout the glTF exporter writes
+    as the texture (or vertex colour) times a ``baseColorFactor``."""
+    if not socket.is_linked:
+        c = socket.default_value
+        socket.default_value = (c[0] * factor, c[1] * factor, c[2] * factor, c[3])
+        return
+    link = socket.links[0]
+    node = link.from_node
+    if node.type == 'MIX' and node.data_type == 'RGBA' and node.blend_type == 'MULTIPLY' \
+            and not node.inputs[0].is_linked and node.inputs[0].default_value == 1.0:
+        for name in ("A", "B"):
+            side = next(i for i in node.inputs if i.name == name and i.type == 'RGBA')
+            if not side.is_linked:
+                c = side.default_value
+                side.default_value = (c[0] * factor, c[1] * factor, c[2] * factor, c[3])
+                return
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type, mix.label = 'RGBA', 'MULTIPLY', "Umbra Shade"
+    mix.inputs[0].default_value = 1.0
+    a = next(i for i in mix.inputs if i.name == "A" and i.type == 'RGBA')
+    b = next(i for i in mix.inputs if i.name == "B" and i.type == 'RGBA')
+    out = next(o for o in mix.outputs if o.name == "Result" and o.type == 'RGBA')
+    b.default_value = (factor, factor, factor, 1.0)
+    mix.location = (node.location.x + 150, node.location.y - 200)
+    tree.links.new(link.from_socket, a)
+    tree.links.new(out, socket)
+
+
 def shaded_material(material, factor):
-    """The shadowed variant of ``material`` (None: the default grey): a copy with its
-    diffuse and base colours multiplied by ``factor``."""
-    name = (material.name if material else "Umbra Default") + SHADED_SUFFIX
-    shaded = bpy.data.materials.get(name)
-    if shaded is None:
-        shaded = material.copy() if material else bpy.data.materials.new(name)
-        shaded.name = name
-    base = material.diffuse_color if material else (0.8, 0.8, 0.8, 1.0)
+    """The shadowed variant of ``material`` (None: :func:`default_material`): a copy whose
+    surface colour, whatever feeds it (a constant, an image texture, a colour attribute),
+    is multiplied by ``factor``, so it keeps the receiver's look, darkened.  Made afresh
+    on each build (one left unused by the database just removed is replaced), so a
+    changed Shade or source is followed; within a build, receivers share it."""
+    material = material or default_material()
+    name = material.name + SHADED_SUFFIX
+    old = bpy.data.materials.get(name)
+    if old is not None and old.get("umbra_shaded_of") == material.name:
+        if old.users and old.get("umbra_shade") == factor:
+            return old
+        if not old.users:
+            bpy.data.materials.remove(old)
+    shaded = material.copy()
+    shaded.name = name
+    shaded["umbra_shaded_of"] = material.name
+    shaded["umbra_shade"] = factor
+    base = material.diffuse_color
     shaded.diffuse_color = (base[0] * factor, base[1] * factor, base[2] * factor, base[3])
     if shaded.node_tree is not None:
-        for node in shaded.node_tree.nodes:
-            if node.type == 'BSDF_PRINCIPLED' and not node.inputs["Base Color"].is_linked:
-                source = (material.node_tree.nodes.get(node.name) if material and material.node_tree else None)
-                c = source.inputs["Base Color"].default_value if source else base
-                node.inputs["Base Color"].default_value = (c[0] * factor, c[1] * factor, c[2] * factor, c[3])
+        for node in list(shaded.node_tree.nodes):
+            if node.type in _COLOUR_INPUTS:
+                _darken(shaded.node_tree, node.inputs[_COLOUR_INPUTS[node.type]], factor)
     return shaded
 
 
@@ -169,14 +281,20 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=No
     ``corner_normals`` ``(m, 3, 3)`` (world space, per triangle of ``obj``) become the
     fragments' custom normals, blended at each corner, so a smooth surface shades as
     its source did rather than as the welded fragments would average it."""
+    from types import SimpleNamespace
+
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
-    data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes),
-                                   validate=False)
+    # No face of no area reaches the file; the per-face and per-corner data follow.
+    clean, kept, (i, j, t) = mesh_write.clean_polygons(PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes))
+    weights = fmesh.weights[i] * (1.0 - t)[:, None] + fmesh.weights[j] * t[:, None]
+    fmesh = SimpleNamespace(vertices=clean.vertices, corners=clean.corners, sizes=clean.sizes, n_faces=clean.n_faces,
+                            face=fmesh.face[kept], lit=fmesh.lit[kept], weights=weights)
+    data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", clean, validate=False, clean=False)
     source = source_faces(obj, depsgraph)
     slots = [s.material for s in obj.material_slots] or [None]
     for m in slots:
-        data.materials.append(m)
+        data.materials.append(m or default_material())
     for m in slots:
         data.materials.append(shaded_material(m, factor))
     src_mat = source.material[fmesh.face] if source is not None else np.zeros(fmesh.n_faces, np.int32)
@@ -279,13 +397,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         # Sources are hidden only once all their fragments are written, so a failure
         # part way leaves none of them hidden.
         for obj in written:
-            obj.hide_render = True
-            # An instancer hidden in the viewport loses its instances from the viewport's
-            # depsgraph, where every method reads them: it stays shown there.
-            if not scene_read.places_instances(obj, depsgraph):
-                obj.hide_set(True)
+            hide_source(obj, depsgraph)
         hidden = [obj.name for obj in written]
-        coll["umbra_hidden"] = hidden
         n = len(faces)
         # The pruning's outcome, for the benchmark: pairs clipped against all n^2.
         coll["umbra_pairs"], coll["umbra_polygons"] = len(pairs.shadowers), n
