@@ -74,10 +74,12 @@ def clean_polygons(mesh, tol=None):
     local = np.arange(len(corners)) - starts[owner]
     nxt = starts[owner] + (local + 1) % sizes[owner]
     prv = starts[owner] + (local - 1) % sizes[owner]
-    p = vertices[corners]
-    a, b = vertices[corners[prv]] - p, vertices[corners[nxt]] - p
-    turn = np.linalg.norm(np.cross(a, b), axis=1)
-    straight = turn <= tol.straight * np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    # Judged on the positions as written (float32): corners a float32 step apart meet.
+    written = vertices.astype(np.float32).astype(np.float64)
+    floor = 8.0 * float(np.finfo(np.float32).eps) * max(float(np.abs(written).max()), 1e-30)
+    p = written[corners]
+    a, b = written[corners[prv]] - p, written[corners[nxt]] - p
+    straight = _flat(a, b, tol, floor)
     bad = np.bincount(owner, weights=straight, minlength=n) > 0
     rings = {}  # the faces cut here: [(vertex, i, j, t)] round each
     for f in np.flatnonzero(bad & (sizes > 3)):
@@ -87,9 +89,8 @@ def clean_polygons(mesh, tol=None):
         across = {(corners[c], corners[nxt[c]]): c for c in range(len(corners))}
         for f in slivers:
             ring = range(starts[f], starts[f] + 3)
-            # The middle corner: the one whose edges point apart.
-            mid = min(ring, key=lambda c: float(np.dot(a[c], b[c]) / max(np.linalg.norm(a[c]) * np.linalg.norm(b[c]),
-                                                                         1e-300)))
+            # The middle corner: the one across the longest edge.
+            mid = max(ring, key=lambda c: float(np.linalg.norm(a[c] - b[c])))
             va, vm, vb = corners[prv[mid]], corners[mid], corners[nxt[mid]]
             c = across.get((vb, va))
             g = owner[c] if c is not None else -1
@@ -109,7 +110,7 @@ def clean_polygons(mesh, tol=None):
     out_size.append(sizes[keep])
     for f, ring in rings.items():
         ids = np.array([r[0] for r in ring], dtype=np.int64)
-        for tri in _ear_clip(vertices[ids], tol):
+        for tri in _ear_clip(written[ids], tol, floor):
             out_face.append(np.array([f]))
             out_i.append(np.array([ring[k][1] for k in tri], dtype=np.int64))
             out_j.append(np.array([ring[k][2] for k in tri], dtype=np.int64))
@@ -128,7 +129,21 @@ def clean_polygons(mesh, tol=None):
     return PolygonMesh(vertices, vertex, size), face, (ci, cj, ct)
 
 
-def _ear_clip(points, tol):
+def _flat(a, b, tol, floor=0.0):
+    """``(k,) bool``: the triangles spanned by edge vectors ``a``, ``b`` ``(k, 3)`` (or
+    ``(k, 2)``) from one corner have no area: their height over the longest edge is at
+    most ``tol.straight`` times that edge, or ``floor`` (a straight corner, a needle, or
+    corners that meet)."""
+    a, b = np.atleast_2d(a), np.atleast_2d(b)
+    if a.shape[1] == 2:
+        twice = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    else:
+        twice = np.linalg.norm(np.cross(a, b), axis=1)
+    longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (a, b, a - b)], axis=0))
+    return twice <= longest * np.maximum(tol.straight * longest, floor)
+
+
+def _ear_clip(points, tol, floor=0.0):
     """Triangles ``[(3,) int64]`` of positive area (indices into ``points`` ``(k, 3)``)
     covering the simple polygon ``points``.  An ear with a straight corner is never cut,
     and ears beside a straight corner go first (they give it a diagonal, which no other
@@ -146,12 +161,13 @@ def _ear_clip(points, tol):
     def cross(o, u, v):
         return (u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0])
 
-    def turn(k):
+    def flat(k):
         i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
-        return cross(xy[i], xy[j], xy[l]) / max(np.linalg.norm(xy[j] - xy[i]) * np.linalg.norm(xy[l] - xy[j]), 1e-300)
+        return bool(_flat(xy[i] - xy[j], xy[l] - xy[j], tol, floor)[0])
 
     def is_ear(k):
-        if turn(k) <= tol.straight:
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        if flat(k) or cross(xy[i], xy[j], xy[l]) <= 0:
             return False
         i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
         a, b, c = xy[i], xy[j], xy[l]
@@ -159,7 +175,7 @@ def _ear_clip(points, tol):
                        for m in ring if m not in (i, j, l))
 
     while len(ring) > 3:
-        straight = [abs(turn(k)) <= tol.straight for k in range(len(ring))]
+        straight = [flat(k) for k in range(len(ring))]
         ears = [k for k in range(len(ring)) if is_ear(k)]
         if not ears:
             break  # only straight corners left: no area remains
@@ -167,7 +183,7 @@ def _ear_clip(points, tol):
         k = (beside or ears)[0]
         out.append(np.array([ring[k - 1], ring[k], ring[(k + 1) % len(ring)]]))
         ring.pop(k)
-    if len(ring) == 3 and turn(1) > tol.straight:
+    if len(ring) == 3 and not flat(1) and cross(xy[ring[0]], xy[ring[1]], xy[ring[2]]) > 0:
         out.append(np.array(ring))
     n = len(points)
     # Back to the input's numbering and winding.

@@ -1,6 +1,7 @@
 """The add-on's classes and the one Scene pointer that holds its settings."""
 import bpy
 
+from .operators.export_gltf import UMBRA_OT_export_gltf, menu_entry
 from .operators.bake_uv import UMBRA_OT_bake_uv, UMBRA_OT_texture_material
 from .operators.ground_penumbra import UMBRA_OT_ground_penumbra
 from .operators.ground_shadow import UMBRA_OT_ground_shadow
@@ -24,6 +25,7 @@ _classes = (
     UMBRA_OT_polygon_db,
     UMBRA_OT_bake_uv,
     UMBRA_OT_texture_material,
+    UMBRA_OT_export_gltf,
     UMBRA_PT_main,
     UMBRA_PT_ground_shadow,
     UMBRA_PT_shadow_volume,
@@ -39,8 +41,10 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_cla
 def register():
     _register_classes()
     bpy.types.Scene.umbra = bpy.props.PointerProperty(type=UmbraSettings)
+    bpy.types.TOPBAR_MT_file_export.append(menu_entry)
 
 
 def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(menu_entry)
     del bpy.types.Scene.umbra
     _unregister_classes()

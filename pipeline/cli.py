@@ -84,6 +84,12 @@ def _parser():
     u.add_argument("--bake-sizes", default="256,1024")
     u.add_argument("--quick", action="store_true")
 
+    x = sub.add_parser("export", help="build a scene's baked shadows, write scene.glb and viewer.html")
+    x.add_argument("scene", help="a .blend path or a built-in scene name")
+    x.add_argument("--out", required=True, help="folder for scene.glb and viewer.html")
+    x.add_argument("--method", choices=["polygon_db", "ground_plane"], default="polygon_db",
+                   help="polygon_db: every receiver's shadows (default); ground_plane: the ground's only")
+
     e = sub.add_parser("extension", help="build the installable extension zip")
     e.add_argument("--out", default="dist", help="folder for umbra-<version>.zip")
     return p
@@ -139,6 +145,9 @@ def main(argv=None):
                                   [int(n) for n in args.light_samples.split(",")], size, args.reference_samples,
                                   args.resolution)
             print(soft_table(result))
+        elif args.command == "export":
+            from .export import export
+            export(args.scene, args.out, args.method)
         elif args.command == "atlas-unit":
             from .atlas import run_unit
             run_unit(args.unit, args.out, args.resolution, tuple(int(b) for b in args.bake_sizes.split(",")),

@@ -102,6 +102,16 @@ def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=
     return Reference(visibility, domain, seconds, samples)
 
 
+def _sources_shown(hidden):
+    """With a polygon database among the ``hidden`` outputs, the sources it stands in for
+    are rendered again: a render of the user's scene shows them (a .blend saved after
+    Build Polygon Database holds them hidden from renders)."""
+    from addon.operators.polygon_db import DB_KIND, hidden_sources
+    if not any(o.get("umbra_kind") == DB_KIND for o in hidden):
+        return []
+    return [(o, "hide_render", False) for o in hidden_sources()]
+
+
 def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, warmup=False, timings=None,
                  hard=True):
     """Render twice with ``engine_settings``, the light's shadows on and off; the ratio.
@@ -133,6 +143,7 @@ def render_ratio(scene, light, size, engine_settings, hidden=(), toggle=None, wa
     settings += (no_size_settings(light) if hard else []) + only_light_settings(scene, light)
     for obj in hidden:
         settings.append((obj, "hide_render", True))
+    settings += _sources_shown(hidden)
     owner, name = toggle or (light.data, "use_shadow")
     warm = 0.0
     with tempfile.TemporaryDirectory(prefix="umbra_render_") as tmp, temporarily(settings):

@@ -31,6 +31,11 @@ def _hidden_by_database():
     return [o for o in bpy.data.objects if STOOD_IN in o.keys()]
 
 
+def hidden_sources():
+    """The sources a polygon database stands in for, hidden from renders and exports."""
+    return _hidden_by_database()
+
+
 def _receivers(context):
     from .. import scene_read
     selected = [o for o in context.selected_objects
@@ -99,8 +104,9 @@ def remove_database(scene):
 
 
 def default_material():
-    """The one real material of fragments whose source has none: Blender's default grey
-    as a double-sided, non-metallic Principled BSDF."""
+    """The one real material of fragments whose source has none: what Cycles renders
+    such a source with (a grey 0.8 diffuse, no specular), as a double-sided, non-metallic
+    Principled BSDF that any glTF viewer reads alike."""
     mat = bpy.data.materials.get(DEFAULT_MATERIAL)
     if mat is None or not mat.get("umbra_default"):
         mat = bpy.data.materials.new(DEFAULT_MATERIAL)
@@ -111,7 +117,8 @@ def default_material():
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
             bsdf.inputs["Metallic"].default_value = 0.0
-            bsdf.inputs["Roughness"].default_value = 0.5
+            bsdf.inputs["Roughness"].default_value = 1.0
+            bsdf.inputs["Specular IOR Level"].default_value = 0.0
     return mat
 
 
