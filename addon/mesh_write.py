@@ -81,26 +81,34 @@ def clean_polygons(mesh, tol=None):
     a, b = written[corners[prv]] - p, written[corners[nxt]] - p
     straight = _flat(a, b, tol, floor)
     bad = np.bincount(owner, weights=straight, minlength=n) > 0
+    # Corners of those faces a float32 step apart are one vertex (else the faces beside
+    # a needle, once it is dropped, would meet along two edges that do not match).
+    short = bad[owner] & (np.linalg.norm(b, axis=1) <= floor) & (corners != corners[nxt])
+    if short.any():
+        corners = _merged(len(vertices), corners[short], corners[nxt[short]])[corners]
+
+    def ring_of(f):
+        ring = [(corners[c], c, c, 0.0) for c in range(starts[f], starts[f] + sizes[f])]
+        return [r for k, r in enumerate(ring) if r[0] != ring[k - 1][0]] if len(ring) > 1 else ring
+
     rings = {}  # the faces cut here: [(vertex, i, j, t)] round each
-    for f in np.flatnonzero(bad & (sizes > 3)):
-        rings[f] = [(corners[c], c, c, 0.0) for c in range(starts[f], starts[f] + sizes[f])]
-    slivers = np.flatnonzero(bad & (sizes == 3))
-    if len(slivers):
-        across = {(corners[c], corners[nxt[c]]): c for c in range(len(corners))}
-        for f in slivers:
-            ring = range(starts[f], starts[f] + 3)
-            # The middle corner: the one across the longest edge.
-            mid = max(ring, key=lambda c: float(np.linalg.norm(a[c] - b[c])))
-            va, vm, vb = corners[prv[mid]], corners[mid], corners[nxt[mid]]
-            c = across.get((vb, va))
-            g = owner[c] if c is not None else -1
-            if g < 0 or va == vb or (sizes[g] == 3 and bad[g] and g not in rings):
-                continue  # a border sliver, or one beside another: dropping it opens no area
-            ring = rings.setdefault(g, [(corners[k], k, k, 0.0) for k in range(starts[g], starts[g] + sizes[g])])
-            length = np.linalg.norm(vertices[va] - vertices[vb])
-            t = float(np.linalg.norm(vertices[vm] - vertices[vb]) / length) if length > 0 else 0.0
-            at = next(k for k, corner in enumerate(ring) if corner[0] == vb and ring[(k + 1) % len(ring)][0] == va)
-            ring.insert(at + 1, (vm, c, nxt[c], t))
+    for f in np.flatnonzero(bad):
+        rings[f] = ring_of(f)
+    # The corners of faces with no area go into every edge they lie on, so that dropping
+    # those faces (and a chain of them along one line) opens no crack.
+    for c, vertex, t in _on_edges(written, corners, nxt, owner, np.unique(corners[bad[owner]]), tol, floor):
+        f = owner[c]
+        if f not in rings:
+            rings[f] = ring_of(f)
+        ring = rings[f]
+        at = next((k for k, r in enumerate(ring) if r[1] == c and r[3] == 0.0), None)
+        if at is None:
+            continue  # the edge's start merged into its neighbour: the edge is gone
+
+        # After the edge's start and any vertex already put in nearer to it.
+        while ring[(at + 1) % len(ring)][3] > 0.0 and ring[(at + 1) % len(ring)][3] < t:
+            at += 1
+        ring.insert(at + 1, (vertex, c, nxt[c], t))
     keep = ~bad
     keep[list(rings)] = False
     out_face, out_i, out_j, out_t, out_size = [np.flatnonzero(keep)], [np.flatnonzero(keep[owner])], [], [], []
@@ -127,6 +135,47 @@ def clean_polygons(mesh, tol=None):
     order = np.argsort(face, kind="stable")
     face, size = face[order], size[order]
     return PolygonMesh(vertices, vertex, size), face, (ci, cj, ct)
+
+
+def _merged(n, a, b):
+    """``(n,) int64``: each vertex's representative once the pairs ``a``, ``b`` are one."""
+    parent = np.arange(n)
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+    for u, v in zip(a, b):
+        ru, rv = find(u), find(v)
+        if ru != rv:
+            parent[max(ru, rv)] = min(ru, rv)
+    return np.array([find(x) for x in range(n)], dtype=np.int64)
+
+
+def _on_edges(points, corners, nxt, owner, candidates, tol, floor):
+    """``[(corner, vertex, t)]``: each candidate vertex that lies inside the edge from
+    ``corner`` to the next corner of its face, at ``t`` of the way along it (only edges
+    with an end among the candidates are looked at: a chain of faces of no area shares
+    its corners with the faces along it), sorted by corner and t."""
+    if not len(candidates):
+        return []
+    is_candidate = np.zeros(len(points), dtype=bool)
+    is_candidate[candidates] = True
+    edges = np.flatnonzero(is_candidate[corners] | is_candidate[corners[nxt]])
+    u, v = points[corners[edges]], points[corners[nxt[edges]]]
+    d = v - u
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    found = []
+    for vertex in candidates:
+        q = points[vertex]
+        t = np.einsum("ij,ij->i", q - u, d) / length2
+        off = np.linalg.norm(u + t[:, None] * d - q, axis=1)
+        length = np.sqrt(length2)
+        near = (off <= np.maximum(tol.straight * length, floor)) & (t * length > floor) & ((1 - t) * length > floor)
+        near &= (corners[edges] != vertex) & (corners[nxt[edges]] != vertex)
+        found += [(int(edges[k]), int(vertex), float(t[k])) for k in np.flatnonzero(near)]
+    return sorted(found, key=lambda x: (x[0], x[2]))
 
 
 def _flat(a, b, tol, floor=0.0):

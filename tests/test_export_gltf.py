@@ -4,6 +4,7 @@ with Cycles (shadows off) against the Cycles reference (shadows on), and the vie
 in headless Chromium.  The clients come from clients/package.json (``make clients``) and
 Debian's chromium; where they are missing the tests that need them skip and say so."""
 import json
+import re
 import os
 import shutil
 import struct
@@ -268,6 +269,7 @@ def test_the_default_export_re_imported_and_rendered_without_shadows_shows_cycle
     dark = ratio < 0.5 * (1.0 + shade)
     assert reference.shadow.sum() > 50
     iou = _iou(dark, reference.shadow, reference.domain)
+    print(f"IOU {name}: {iou:.4f}")
     assert iou >= 0.99, f"{name}: IoU {iou:.4f}"
 
 
@@ -282,9 +284,11 @@ def test_the_viewer_page_in_chromium_shows_the_cycles_shadows(bpy_module, tmp_pa
     scene = _load(bpy, name)
     size = (scene.render.resolution_x, scene.render.resolution_y)
     reference = render_visibility(scene, scene_read.chosen_light(scene), size)
+    shade = scene.umbra.polygon_db_shade
     _, html = export(name, str(tmp_path), "polygon_db", log=lambda line: None)
     page = open(html, encoding="utf-8").read()
-    assert "http://" not in page.split("<script>")[0] and "src=" not in page  # opens with no network
+    # Everything inline: no script, style or image the page would have to fetch.
+    assert not re.search(r"<(script|link|img)\b[^>]*\b(src|href)=", page)
     shot = tmp_path / "shot.png"
     subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -294,8 +298,9 @@ def test_the_viewer_page_in_chromium_shows_the_cycles_shadows(bpy_module, tmp_pa
     grey = imread(str(shot))[..., :3].mean(axis=2)
     assert grey.shape == (size[1], size[0])
     # Unlit: lit fragments show their base colour (0.8, sRGB 0.91), shaded ones Shade of it.
-    lit, dark = 0.8, 0.8 * scene.umbra.polygon_db_shade
+    lit, dark = 0.8, 0.8 * shade
     srgb = [1.055 * c ** (1 / 2.4) - 0.055 for c in (lit, dark)]
     shadow = grey < 0.5 * sum(srgb)
     iou = _iou(shadow, reference.shadow, reference.domain)
+    print(f"IOU {name}: {iou:.4f}")
     assert iou >= 0.99, f"{name}: IoU {iou:.4f}"
