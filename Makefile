@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.umbra-installed
 
-.PHONY: demo test scenes extension bench clean
+.PHONY: demo test scenes extension bench clean clients
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -18,8 +18,18 @@ scenes: $(STAMP)
 demo: scenes
 	$(PY) -m pipeline compare sphere_on_plane --out out/demo
 
-test: scenes
+test: scenes clients
 	$(PY) -m pytest -q
+
+# The real clients the glTF export is checked by and viewed with (clients/package.json,
+# pinned in its package-lock.json): npm ci, then three.js bundled for viewer.html.
+# Without node/npm this says so and goes on: the tests that need them skip.
+CLIENTS_STAMP := clients/node_modules/.umbra-installed
+clients: $(CLIENTS_STAMP)
+$(CLIENTS_STAMP): clients/package.json clients/package-lock.json clients/viewer.js
+	@if command -v npm >/dev/null 2>&1; then \
+		cd clients && npm ci --no-audit --no-fund --loglevel=error && npm run --silent bundle && touch node_modules/.umbra-installed; \
+	else echo "clients: npm not found; the glTF client tests will skip (CI installs node)"; fi
 
 extension: $(STAMP)
 	$(PY) -m pipeline extension --out dist

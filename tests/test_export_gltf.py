@@ -197,23 +197,13 @@ def _fragments_of_no_area(doc, path):
     return zero
 
 
-@pytest.mark.parametrize("name", BUILTIN)
-def test_every_exported_file_is_valid_and_has_no_triangle_of_no_area(bpy_module, tmp_path, name):
-    bpy = bpy_module
-    _need_validator()
-    from pipeline.export import export
-    for method in ("polygon_db", "ground_plane"):
-        glb, _ = export(name, str(tmp_path / method), method, log=lambda line: None)
-        report = validate(glb)
-        assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
-        assert _fragments_of_no_area(glb_json(glb), glb) == 0
-    # Blender's own export with its defaults, after the database, is valid too.
+def _load(bpy, name):
     from pipeline import scenes
-    scenes.load(name)
-    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    _default_export(bpy, tmp_path / "default.glb")
-    report = validate(tmp_path / "default.glb")
-    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+    if name == "textured_floor":
+        _textured_floor_scene(bpy)
+    else:
+        scenes.load(name)
+    return bpy.context.scene
 
 
 def _textured_floor_scene(bpy):
@@ -229,78 +219,122 @@ def _textured_floor_scene(bpy):
     floor.data.materials.append(image_material(bpy))
 
 
-def _load(bpy, name):
-    from pipeline import scenes
-    if name == "textured_floor":
-        _textured_floor_scene(bpy)
-    else:
-        scenes.load(name)
-    return bpy.context.scene
-
-
 def _iou(a, b, domain):
     from addon.core.metrics import compare_masks
     return compare_masks(a, b, domain)["iou"]
 
 
-@pytest.mark.parametrize("name", BUILTIN + ("textured_floor",))
-def test_the_default_export_re_imported_and_rendered_without_shadows_shows_cycles_shadows(bpy_module, tmp_path,
-                                                                                             name):
+@pytest.fixture(scope="module", params=BUILTIN + ("textured_floor",))
+def built(request, bpy_module, tmp_path_factory):
+    """One scene, its Cycles reference and its render without shadows, the database built
+    once, and its files: Blender's default export (``default.glb``), Umbra's export
+    (``scene.glb``) and the viewer page, for the tests below to read."""
     bpy = bpy_module
     from addon import scene_read
-    from pipeline.export import pose_view, render_unshadowed, view_of
+    from pipeline.export import build, render_unshadowed, view_of, viewer_html
     from pipeline.reference import render_visibility
+    name = request.param
+    out = tmp_path_factory.mktemp(name)
     scene = _load(bpy, name)
     light = scene_read.chosen_light(scene)
     size = (scene.render.resolution_x, scene.render.resolution_y)
     reference = render_visibility(scene, light, size)
     before = render_unshadowed(scene, light, size)
-    shade = scene.umbra.polygon_db_shade
-    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    view = view_of(scene)
-    _default_export(bpy, tmp_path / "scene.glb")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    _gltf(bpy)
-    assert bpy.ops.import_scene.gltf(filepath=str(tmp_path / "scene.glb")) == {'FINISHED'}
-    fresh = bpy.context.scene
-    light = pose_view(fresh, view)
-    after = render_unshadowed(fresh, light, size)
-    ratio = np.divide(after, before, out=np.ones_like(after), where=before > 1e-6)
-    dark = ratio < 0.5 * (1.0 + shade)
-    assert reference.shadow.sum() > 50
-    iou = _iou(dark, reference.shadow, reference.domain)
-    print(f"IOU {name}: {iou:.4f}")
-    assert iou >= 0.99, f"{name}: IoU {iou:.4f}"
+    assert build(bpy.context, "polygon_db") == {'FINISHED'}
+    _default_export(bpy, out / "default.glb")
+    assert bpy.ops.umbra.export_gltf(filepath=str(out / "scene.glb")) == {'FINISHED'}
+    (out / "viewer.html").write_text(viewer_html(str(out / "scene.glb")), encoding="utf-8")
+    return {"name": name, "out": out, "reference": reference, "before": before, "size": size,
+            "shade": scene.umbra.polygon_db_shade, "view": view_of(scene)}
 
 
-@pytest.mark.parametrize("name", BUILTIN)
-def test_the_viewer_page_in_chromium_shows_the_cycles_shadows(bpy_module, tmp_path, name):
-    bpy = bpy_module
+def test_every_exported_file_is_valid_and_has_no_triangle_of_no_area(built):
+    _need_validator()
+    for path in (built["out"] / "default.glb", built["out"] / "scene.glb"):
+        report = validate(path)
+        assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+        assert _fragments_of_no_area(glb_json(path), path) == 0
+
+
+def test_the_viewer_page_in_chromium_shows_the_cycles_shadows(built):
     chromium = _need_chromium()
-    from addon import scene_read
-    from pipeline.export import export
-    from pipeline.reference import render_visibility
     from matplotlib.image import imread
-    scene = _load(bpy, name)
-    size = (scene.render.resolution_x, scene.render.resolution_y)
-    reference = render_visibility(scene, scene_read.chosen_light(scene), size)
-    shade = scene.umbra.polygon_db_shade
-    _, html = export(name, str(tmp_path), "polygon_db", log=lambda line: None)
-    page = open(html, encoding="utf-8").read()
+    if built["name"] == "textured_floor":
+        pytest.skip("the page's dark region is read against one base colour; the textured floor is checked "
+                    "through Cycles")
+    html, size, reference = built["out"] / "viewer.html", built["size"], built["reference"]
+    page = html.read_text(encoding="utf-8")
     # Everything inline: no script, style or image the page would have to fetch.
     assert not re.search(r"<(script|link|img)\b[^>]*\b(src|href)=", page)
-    shot = tmp_path / "shot.png"
+    shot = built["out"] / "shot.png"
     subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", f"--user-data-dir={tmp_path / 'profile'}",
-                    "--virtual-time-budget=20000", f"--window-size={size[0]},{size[1]}", f"--screenshot={shot}",
-                    f"file://{html}"], capture_output=True, timeout=180, check=True)
+                    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                    f"--user-data-dir={built['out'] / 'profile'}", "--virtual-time-budget=20000",
+                    f"--window-size={size[0]},{size[1]}", f"--screenshot={shot}", f"file://{html}"],
+                   capture_output=True, timeout=180, check=True)
     grey = imread(str(shot))[..., :3].mean(axis=2)
     assert grey.shape == (size[1], size[0])
     # Unlit: lit fragments show their base colour (0.8, sRGB 0.91), shaded ones Shade of it.
-    lit, dark = 0.8, 0.8 * shade
-    srgb = [1.055 * c ** (1 / 2.4) - 0.055 for c in (lit, dark)]
+    srgb = [1.055 * c ** (1 / 2.4) - 0.055 for c in (0.8, 0.8 * built["shade"])]
     shadow = grey < 0.5 * sum(srgb)
     iou = _iou(shadow, reference.shadow, reference.domain)
-    print(f"IOU {name}: {iou:.4f}")
-    assert iou >= 0.99, f"{name}: IoU {iou:.4f}"
+    print(f"chromium {built['name']}: IoU {iou:.4f}")
+    assert iou >= 0.99, f"{built['name']}: IoU {iou:.4f}"
+
+
+def test_the_default_export_re_imported_and_rendered_without_shadows_shows_cycles_shadows(bpy_module, built):
+    bpy = bpy_module
+    from pipeline.export import pose_view, render_unshadowed
+    bpy.ops.wm.read_homefile(use_empty=True)
+    _gltf(bpy)
+    assert bpy.ops.import_scene.gltf(filepath=str(built["out"] / "default.glb")) == {'FINISHED'}
+    fresh = bpy.context.scene
+    light = pose_view(fresh, built["view"])
+    after = render_unshadowed(fresh, light, built["size"])
+    before, reference = built["before"], built["reference"]
+    ratio = np.divide(after, before, out=np.ones_like(after), where=before > 1e-6)
+    dark = ratio < 0.5 * (1.0 + built["shade"])
+    assert reference.shadow.sum() > 50
+    iou = _iou(dark, reference.shadow, reference.domain)
+    print(f"re-imported {built['name']}: IoU {iou:.4f}")
+    assert iou >= 0.99, f"{built['name']}: IoU {iou:.4f}"
+
+
+@pytest.mark.parametrize("name", ("occluders", "textured"))
+def test_ground_shadow_exports_are_valid_and_hold_the_grounds_shadows(bpy_module, tmp_path, name):
+    _need_validator()
+    from pipeline.export import export
+    glb, html = export(name, str(tmp_path), "ground_plane", log=lambda line: None)
+    report = validate(glb)
+    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+    doc = glb_json(glb)
+    names = [n["name"] for n in _mesh_nodes(doc)]
+    assert any(n.endswith(" Shadow") for n in names)
+    # The sources are the scene itself here: every one of them once, beside its shadow.
+    assert len(names) == len(set(names))
+    assert os.path.getsize(html) > os.path.getsize(glb)
+
+
+def test_default_export_after_ground_shadows_holds_each_object_once(bpy_module, tmp_path):
+    bpy = bpy_module
+    from pipeline import scenes
+    from pipeline.export import build
+    scenes.load("sphere_on_plane")
+    assert build(bpy.context, "ground_plane") == {'FINISHED'}
+    doc = _default_export(bpy, tmp_path / "ground.glb")
+    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere", "Sphere Shadow"]
+
+
+def test_the_export_command_writes_the_file_and_the_page(bpy_module, tmp_path):
+    from pipeline.cli import main
+    if not os.path.exists(os.path.join(CLIENTS, "viewer.bundle.js")):
+        pytest.skip("clients/viewer.bundle.js is missing: run `make clients`")
+    assert main(["export", "two_polygons", "--out", str(tmp_path)]) == 0
+    doc = glb_json(tmp_path / "scene.glb")
+    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Polygon A Polygon DB", "Polygon B Polygon DB"]
+    assert doc.get("cameras")  # the page opens from the scene camera
+    assert "umbra-glb" in (tmp_path / "viewer.html").read_text(encoding="utf-8")
+    with pytest.raises(SystemExit) as exit_:
+        main(["export", "two_polygons", "--out", str(tmp_path), "--method", "nope"])
+    assert exit_.value.code == 2  # an unknown method is refused before any work

@@ -53,6 +53,7 @@ def _not_exported_collection():
     if coll is None:
         coll = bpy.data.collections.new(GLTF_NOT_EXPORTED)
         coll.use_fake_user = True
+        coll["umbra_made"] = True
     return coll
 
 
@@ -98,7 +99,7 @@ def remove_database(scene):
         restore_source(obj)
     mesh_write.remove_outputs(None, DB_KIND)
     coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
-    if coll is not None and coll.use_fake_user and not coll.objects and not coll.children:
+    if coll is not None and coll.get("umbra_made") and not coll.objects and not coll.children:
         bpy.data.collections.remove(coll)
     bpy.context.view_layer.update()
 
