@@ -13,27 +13,246 @@ def output_collection(scene, name):
     return coll
 
 
-def remove_outputs(collection, kind, sources=None):
-    """Delete the objects of ``kind`` in ``collection`` (for the given source names, or all),
-    and those whose source object no longer exists; their meshes go with them."""
+def outputs_of(kind, sources=None):
+    """Umbra's objects of ``kind`` wherever they are (in any collection, or in none after
+    their collection was deleted): the bookkeeping is on the objects themselves.  Only
+    those of the ``sources`` names when given, and always those whose source is gone."""
     import bpy
-    for obj in list(collection.objects):
+    found = []
+    for obj in bpy.data.objects:
         if obj.get("umbra_kind") != kind:
             continue
         source = obj.get("umbra_source", "")
         if sources is None or source in sources or source not in bpy.data.objects:
-            mesh = obj.data
-            bpy.data.objects.remove(obj)
-            if mesh is not None and mesh.users == 0:
-                bpy.data.meshes.remove(mesh)
+            found.append(obj)
+    return found
 
 
-def polygon_mesh(name, mesh, validate=True):
+def remove_outputs(collection, kind, sources=None):
+    """Delete Umbra's objects of ``kind`` (see :func:`outputs_of`; ``collection`` is where
+    new ones go and no longer limits the search), their meshes with them when nothing else
+    uses those.  One ``bpy.data.batch_remove`` for all of them: removing ID blocks one by
+    one costs time in the number of ID blocks in the file each, so replacing outputs would
+    grow with the scene's history."""
+    import bpy
+    objects = outputs_of(kind, sources)
+    if not objects:
+        return
+    from collections import Counter
+    used = Counter(obj.data for obj in objects if isinstance(obj.data, bpy.types.Mesh))
+    # A mesh another object (or a fake user) still holds stays.
+    orphans = [mesh for mesh, n in used.items() if mesh.users <= n]
+    bpy.data.batch_remove(list(objects) + orphans)
+
+
+def clean_polygons(mesh, tol=None):
+    """``mesh`` (a ``PolygonMesh``) without faces of no area.  A triangle with a straight
+    corner (a sliver of no area between a T-junction vertex and the edge across) is
+    dropped, and its straight vertex put into the face across that edge, so no crack
+    opens; an n-gon with a straight corner (a T-junction vertex on its edge, which keeps
+    the mesh crack-free) is cut here into triangles of positive area, since a viewer's own
+    triangulation of it would give triangles of no area.  Every other face is kept as it
+    is; vertices are unchanged.
+
+    Returns ``(PolygonMesh, face (f',) int64, (i, j, t))``: for each face written the input
+    face it came from, and for each corner written the input corners ``i``, ``j``
+    ``(c',) int64`` and ``t`` ``(c',) float64`` whose data it takes, ``(1 - t) d[i] + t d[j]``
+    (``t`` is 0 but for a vertex put into an edge), so per-face and per-corner data follow.
+    """
+    from .core.ground_shadow import PolygonMesh
+    from .core.tolerance import TOL
+    tol = tol or TOL
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    corners = np.asarray(mesh.corners, dtype=np.int64)
+    sizes = np.asarray(mesh.sizes, dtype=np.int64)
+    n = len(sizes)
+    if not n:
+        empty = np.zeros(0, np.int64)
+        return mesh, empty, (empty, empty, np.zeros(0))
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(n), sizes)
+    local = np.arange(len(corners)) - starts[owner]
+    nxt = starts[owner] + (local + 1) % sizes[owner]
+    prv = starts[owner] + (local - 1) % sizes[owner]
+    # Judged on the positions as written (float32): corners a float32 step apart meet.
+    written = vertices.astype(np.float32).astype(np.float64)
+    floor = 8.0 * float(np.finfo(np.float32).eps) * max(float(np.abs(written).max()), 1e-30)
+    p = written[corners]
+    a, b = written[corners[prv]] - p, written[corners[nxt]] - p
+    straight = _flat(a, b, tol, floor)
+    bad = np.bincount(owner, weights=straight, minlength=n) > 0
+    # Corners of those faces a float32 step apart are one vertex (else the faces beside
+    # a needle, once it is dropped, would meet along two edges that do not match).
+    short = bad[owner] & (np.linalg.norm(b, axis=1) <= floor) & (corners != corners[nxt])
+    if short.any():
+        corners = _merged(len(vertices), corners[short], corners[nxt[short]])[corners]
+
+    def ring_of(f):
+        ring = [(corners[c], c, c, 0.0) for c in range(starts[f], starts[f] + sizes[f])]
+        return [r for k, r in enumerate(ring) if r[0] != ring[k - 1][0]] if len(ring) > 1 else ring
+
+    rings = {}  # the faces cut here: [(vertex, i, j, t)] round each
+    for f in np.flatnonzero(bad):
+        rings[f] = ring_of(f)
+    # The corners of faces with no area go into every edge they lie on, so that dropping
+    # those faces (and a chain of them along one line) opens no crack.
+    for c, vertex, t in _on_edges(written, corners, nxt, owner, np.unique(corners[bad[owner]]), tol, floor):
+        f = owner[c]
+        if f not in rings:
+            rings[f] = ring_of(f)
+        ring = rings[f]
+        at = next((k for k, r in enumerate(ring) if r[1] == c and r[3] == 0.0), None)
+        if at is None:
+            continue  # the edge's start merged into its neighbour: the edge is gone
+
+        # After the edge's start and any vertex already put in nearer to it.
+        while ring[(at + 1) % len(ring)][3] > 0.0 and ring[(at + 1) % len(ring)][3] < t:
+            at += 1
+        ring.insert(at + 1, (vertex, c, nxt[c], t))
+    keep = ~bad
+    keep[list(rings)] = False
+    out_face, out_i, out_j, out_t, out_size = [np.flatnonzero(keep)], [np.flatnonzero(keep[owner])], [], [], []
+    out_j.append(out_i[0])
+    out_t.append(np.zeros(len(out_i[0])))
+    out_v = [corners[out_i[0]]]
+    out_size.append(sizes[keep])
+    for f, ring in rings.items():
+        ids = np.array([r[0] for r in ring], dtype=np.int64)
+        for tri in _ear_clip(written[ids], tol, floor):
+            out_face.append(np.array([f]))
+            out_i.append(np.array([ring[k][1] for k in tri], dtype=np.int64))
+            out_j.append(np.array([ring[k][2] for k in tri], dtype=np.int64))
+            out_t.append(np.array([ring[k][3] for k in tri]))
+            out_v.append(ids[tri])
+            out_size.append(np.array([3]))
+    face, size = np.concatenate(out_face), np.concatenate(out_size).astype(np.int64)
+    ci, cj, ct, vertex = (np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_t),
+                          np.concatenate(out_v).astype(np.int64))
+    # Faces in their input order, so a mesh's face order follows what was asked (a
+    # stable sort keeps each face's corners, and an n-gon's triangles, in their order).
+    by_face = np.argsort(np.repeat(face, size), kind="stable")
+    ci, cj, ct, vertex = ci[by_face], cj[by_face], ct[by_face], vertex[by_face]
+    order = np.argsort(face, kind="stable")
+    face, size = face[order], size[order]
+    return PolygonMesh(vertices, vertex, size), face, (ci, cj, ct)
+
+
+def _merged(n, a, b):
+    """``(n,) int64``: each vertex's representative once the pairs ``a``, ``b`` are one."""
+    parent = np.arange(n)
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+    for u, v in zip(a, b):
+        ru, rv = find(u), find(v)
+        if ru != rv:
+            parent[max(ru, rv)] = min(ru, rv)
+    return np.array([find(x) for x in range(n)], dtype=np.int64)
+
+
+def _on_edges(points, corners, nxt, owner, candidates, tol, floor):
+    """``[(corner, vertex, t)]``: each candidate vertex that lies inside the edge from
+    ``corner`` to the next corner of its face, at ``t`` of the way along it (only edges
+    with an end among the candidates are looked at: a chain of faces of no area shares
+    its corners with the faces along it), sorted by corner and t."""
+    if not len(candidates):
+        return []
+    is_candidate = np.zeros(len(points), dtype=bool)
+    is_candidate[candidates] = True
+    edges = np.flatnonzero(is_candidate[corners] | is_candidate[corners[nxt]])
+    u, v = points[corners[edges]], points[corners[nxt[edges]]]
+    d = v - u
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    found = []
+    for vertex in candidates:
+        q = points[vertex]
+        t = np.einsum("ij,ij->i", q - u, d) / length2
+        off = np.linalg.norm(u + t[:, None] * d - q, axis=1)
+        length = np.sqrt(length2)
+        near = (off <= np.maximum(tol.straight * length, floor)) & (t * length > floor) & ((1 - t) * length > floor)
+        near &= (corners[edges] != vertex) & (corners[nxt[edges]] != vertex)
+        found += [(int(edges[k]), int(vertex), float(t[k])) for k in np.flatnonzero(near)]
+    return sorted(found, key=lambda x: (x[0], x[2]))
+
+
+def _flat(a, b, tol, floor=0.0):
+    """``(k,) bool``: the triangles spanned by edge vectors ``a``, ``b`` ``(k, 3)`` (or
+    ``(k, 2)``) from one corner have no area: their height over the longest edge is at
+    most ``tol.straight`` times that edge, or ``floor`` (a straight corner, a needle, or
+    corners that meet)."""
+    a, b = np.atleast_2d(a), np.atleast_2d(b)
+    if a.shape[1] == 2:
+        twice = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    else:
+        twice = np.linalg.norm(np.cross(a, b), axis=1)
+    longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (a, b, a - b)], axis=0))
+    return twice <= longest * np.maximum(tol.straight * longest, floor)
+
+
+def _ear_clip(points, tol, floor=0.0):
+    """Triangles ``[(3,) int64]`` of positive area (indices into ``points`` ``(k, 3)``)
+    covering the simple polygon ``points``.  An ear with a straight corner is never cut,
+    and ears beside a straight corner go first (they give it a diagonal, which no other
+    ear can); what is left when only straight corners remain has no area."""
+    normal = np.cross(points - points.mean(axis=0), np.roll(points, -1, axis=0) - points.mean(axis=0)).sum(axis=0)
+    axis = int(np.argmax(np.abs(normal)))
+    xy = np.delete(points, axis, axis=1)
+    if _signed_area(xy) < 0:
+        xy = xy[::-1].copy()
+        flip = True
+    else:
+        flip = False
+    ring, out = list(range(len(points))), []
+
+    def cross(o, u, v):
+        return (u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0])
+
+    def flat(k):
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        return bool(_flat(xy[i] - xy[j], xy[l] - xy[j], tol, floor)[0])
+
+    def is_ear(k):
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        if flat(k) or cross(xy[i], xy[j], xy[l]) <= 0:
+            return False
+        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
+        a, b, c = xy[i], xy[j], xy[l]
+        return not any(cross(a, b, xy[m]) >= 0 and cross(b, c, xy[m]) >= 0 and cross(c, a, xy[m]) >= 0
+                       for m in ring if m not in (i, j, l))
+
+    while len(ring) > 3:
+        straight = [flat(k) for k in range(len(ring))]
+        ears = [k for k in range(len(ring)) if is_ear(k)]
+        if not ears:
+            break  # only straight corners left: no area remains
+        beside = [k for k in ears if straight[k - 1] or straight[(k + 1) % len(ring)]]
+        k = (beside or ears)[0]
+        out.append(np.array([ring[k - 1], ring[k], ring[(k + 1) % len(ring)]]))
+        ring.pop(k)
+    if len(ring) == 3 and not flat(1) and cross(xy[ring[0]], xy[ring[1]], xy[ring[2]]) > 0:
+        out.append(np.array(ring))
+    n = len(points)
+    # Back to the input's numbering and winding.
+    return [n - 1 - t[::-1] for t in out] if flip else out
+
+
+def _signed_area(xy):
+    return 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
+
+
+def polygon_mesh(name, mesh, validate=True, clean=None):
     """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``.
 
     ``validate=False`` keeps repeated faces, which a shadow volume's count needs.
+    ``clean`` (default: as ``validate``) writes it through :func:`clean_polygons`, so it
+    holds no face of no area; a caller with per-face data cleans it first itself.
     """
     import bpy
+    if validate if clean is None else clean:
+        mesh = clean_polygons(mesh)[0]
     data = bpy.data.meshes.new(name)
     data.vertices.add(len(mesh.vertices))
     data.loops.add(len(mesh.corners))

@@ -40,6 +40,11 @@ class Tolerance:
     #: sphere's pole about 1e-8 off the axis once they are centred, far more than a
     #: relative 1e-9 (the squared 1e-18 of the old test) allows.
     axis: float = 1e-5
+    #: A written mesh's corner whose two edges turn by less than this (the sine of the
+    #: angle) is straight: a triangle with one has no area, and an n-gon with one is
+    #: triangulated by Umbra, since a viewer's own triangulation would give it triangles
+    #: of no area (addon.mesh_write.clean_polygons).
+    straight: float = 1e-6
 
 
 TOL = Tolerance()
