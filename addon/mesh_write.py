@@ -2,6 +2,24 @@
 import numpy as np
 
 
+#: The glTF exporter leaves out every object in a collection of this name, whatever its
+#: options (io_scene_gltf2, blender/com/blender_default.py).
+GLTF_NOT_EXPORTED = "glTF_not_exported"
+
+
+def not_exported_collection():
+    """The exporter's "not exported" collection, kept in the file (a fake user: it is
+    linked to no scene) so that no render or view layer sees it.  What Umbra links there
+    (a database's hidden sources, shadow volumes) stays out of a default glTF export."""
+    import bpy
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
+    if coll is None:
+        coll = bpy.data.collections.new(GLTF_NOT_EXPORTED)
+        coll.use_fake_user = True
+        coll["umbra_made"] = True
+    return coll
+
+
 def output_collection(scene, name):
     """The collection ``name`` linked under the scene's master collection (created if missing)."""
     import bpy

@@ -326,6 +326,18 @@ def test_default_export_after_ground_shadows_holds_each_object_once(bpy_module, 
     assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere", "Sphere Shadow"]
 
 
+def test_default_export_after_shadow_volumes_leaves_the_volumes_out(bpy_module, tmp_path):
+    # A volume is a closed wire mesh hidden from renders; exported as a solid it would hide
+    # the scene in any viewer.
+    bpy = bpy_module
+    from pipeline import scenes
+    scenes.load("sphere_on_plane")
+    assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
+    assert any(o.name.endswith(" Volume") for o in bpy.data.objects)
+    doc = _default_export(bpy, tmp_path / "volumes.glb")
+    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere"]
+
+
 def test_the_export_command_writes_the_file_and_the_page(bpy_module, tmp_path):
     from pipeline.cli import main
     if not os.path.exists(os.path.join(CLIENTS, "viewer.bundle.js")):

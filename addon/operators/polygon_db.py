@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from .. import mesh_write
 from ..scene_read import DATABASE_COLLECTION
 from .common import NO_LIGHT, InputsPollMixin, as_rendered
 
@@ -15,10 +16,9 @@ SHADED_SUFFIX = " (Umbra shaded)"
 #: The lit material of fragments whose source has none (glTF's default would be a
 #: white metal, single-sided): one real material, and its shaded copy.
 DEFAULT_MATERIAL = "Umbra Default"
-#: The glTF exporter leaves out every object in a collection of this name, whatever its
-#: options (io_scene_gltf2, blender/com/blender_default.py): a hidden source in it stays
-#: out of a default export, where its fragments stand in for it.
-GLTF_NOT_EXPORTED = "glTF_not_exported"
+#: A hidden source in the exporter's "not exported" collection stays out of a default
+#: glTF export, where its fragments stand in for it.
+GLTF_NOT_EXPORTED = mesh_write.GLTF_NOT_EXPORTED
 #: On each source the database hid: what it changed, so that removing the database puts
 #: back exactly that (``{"hide_render": 1, "hide_viewport": 1, "not_exported": 1}``, each
 #: there only when the database changed it).  On the object itself, so deleting or moving
@@ -46,17 +46,6 @@ def _receivers(context):
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
-def _not_exported_collection():
-    """The exporter's "not exported" collection, kept in the file (a fake user: it is
-    linked to no scene) so that no render or view layer sees it."""
-    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
-    if coll is None:
-        coll = bpy.data.collections.new(GLTF_NOT_EXPORTED)
-        coll.use_fake_user = True
-        coll["umbra_made"] = True
-    return coll
-
-
 def hide_source(obj, depsgraph):
     """Hide a source whose fragments now stand in for it, from renders, from the viewport
     (unless it places instances: hidden there, it would lose them from the viewport's
@@ -71,7 +60,7 @@ def hide_source(obj, depsgraph):
             and not scene_read.places_instances(obj, depsgraph):
         obj.hide_set(True)
         changed["hide_viewport"] = 1
-    coll = _not_exported_collection()
+    coll = mesh_write.not_exported_collection()
     if obj.name not in coll.objects:
         coll.objects.link(obj)
         changed["not_exported"] = 1
@@ -94,7 +83,6 @@ def restore_source(obj):
 def remove_database(scene):
     """Show again the sources an earlier database hid (as they were before it), and remove
     that database's fragments, wherever they now are."""
-    from .. import mesh_write
     for obj in _hidden_by_database():
         restore_source(obj)
     mesh_write.remove_outputs(None, DB_KIND)

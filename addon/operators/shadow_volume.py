@@ -87,6 +87,9 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             obj = write_volume(collection, caster.name, volume, reach)
             obj.display_type = 'WIRE'
             obj.hide_render = True
+            # A volume is a tool, not a surface: a default glTF export must not carry it
+            # as a solid that hides the scene.
+            mesh_write.not_exported_collection().objects.link(obj)
             paths.append(f"{caster.name}: {volume.path} ({volume.silhouette_edges} silhouette edges, "
                          f"{len(volume.faces)} faces)")
         self.report({'INFO'}, f"Shadow volumes of {len(casters)} mesh(es) from '{light_obj.name}'"
