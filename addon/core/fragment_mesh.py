@@ -65,11 +65,11 @@ def fragment_mesh(fragments, vertices, faces, tol: Tolerance = TOL, repair=True)
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    sizes = np.array([len(p) for p in fragments.polygons], dtype=np.int64)
+    sizes = np.asarray(fragments.sizes, dtype=np.int64)
     if not len(sizes):
         return FragmentMesh(np.zeros((0, 3)), np.zeros(0, np.int64), sizes, fragments.face,
                             fragments.lit, np.zeros((0, 3)))
-    points = np.concatenate(fragments.polygons)
+    points = np.asarray(fragments.points, dtype=np.float64)
     corner_face = np.repeat(fragments.face, sizes)
     weights = barycentric(points, vertices[faces[corner_face]], tol)
     scale = max(float(np.abs(points).max()), 1.0)

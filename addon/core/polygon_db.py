@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import batch_clip as bc
 from .angular import ShadowPairs
+from .closed_objects import closed_objects
 from .geometry import Light, Plane
 from .polygon2d import (clip_half_plane, clip_to_convex, drop_repeated_corners, is_simple, signed_area,
                         split_by_linear, triangulate)
@@ -21,17 +23,27 @@ from .tolerance import TOL, Tolerance
 
 @dataclass
 class Fragments:
-    """Convex fragments of the receivers: ``polygons``, a list of ``(k, 3) float64`` corner
-    arrays in world space, ``face`` ``(f,) int64`` the receiver each came from, and
-    ``lit`` ``(f,) bool``."""
+    """Convex fragments of the receivers: ``points`` ``(c, 3) float64`` their corners in
+    world space, fragment after fragment, ``sizes`` ``(f,) int64`` how many each has,
+    ``face`` ``(f,) int64`` the receiver each came from, and ``lit`` ``(f,) bool``."""
 
-    polygons: list
+    points: np.ndarray
+    sizes: np.ndarray
     face: np.ndarray
     lit: np.ndarray
 
+    @property
+    def polygons(self):
+        """The fragments as a list of ``(k, 3) float64`` corner arrays."""
+        return np.split(self.points, np.cumsum(self.sizes)[:-1]) if len(self.sizes) else []
+
     def select(self, indices):
         """The fragments at ``indices`` ``(k,) int64``."""
-        return Fragments([self.polygons[k] for k in indices], self.face[indices], self.lit[indices])
+        indices = np.asarray(indices, dtype=np.int64)
+        starts = np.cumsum(self.sizes) - self.sizes
+        sizes = self.sizes[indices]
+        corner = np.repeat(starts[indices] - np.cumsum(sizes) + sizes, sizes) + np.arange(int(sizes.sum()))
+        return Fragments(self.points[corner], sizes, self.face[indices], self.lit[indices])
 
 
 def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
@@ -206,100 +218,291 @@ def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
     return out
 
 
+#: A receiver with at least this many shadow triangles has them merged into their
+#: outline first (fewer, larger shadows cut it into fewer fragments); below it, the
+#: merge would cost more than it saves.
+MERGE_SHADOWS = 32
+
+
+def _frames(toward, points):
+    """Each receiver's plane frame, as ``geometry.Plane`` builds it, for all at once:
+    ``(origin (r, 3), u (r, 3), v (r, 3))`` from normals ``toward`` ``(r, 3)`` and a point
+    of each plane ``points`` ``(r, 3)``."""
+    n = toward / np.linalg.norm(toward, axis=1, keepdims=True)
+    offset = np.einsum("ij,ij->i", n, points)
+    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    zero = np.zeros_like(nx)
+    u = np.where((np.abs(nx) < 0.9)[:, None], np.stack([zero, -nz, ny], 1), np.stack([nz, zero, -nx], 1))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.stack([ny * u[:, 2] - nz * u[:, 1], nz * u[:, 0] - nx * u[:, 2], nx * u[:, 1] - ny * u[:, 0]], 1)
+    return n * offset[:, None], u, v
+
+
+def _to_2d(frames, which, points):
+    """``points`` ``(t, j, 3)`` in the frames ``which`` ``(t,)``: ``(t, j, 2)``."""
+    origin, u, v = (f[which][:, None, :] for f in frames)
+    d = points - origin
+    return np.stack([np.einsum("tjk,tjk->tj", d, np.broadcast_to(u, d.shape)),
+                     np.einsum("tjk,tjk->tj", d, np.broadcast_to(v, d.shape))], axis=2)
+
+
+def _receiver_shadows(flat, unit, base, base_count, tol):
+    """The shadow triangles ``flat`` ``(t, 3, 2)`` on receivers ``unit`` ``(t,)``, as
+    :func:`bounded_shadows` leaves them, for all receivers: those of enormous extent cut
+    to a box round their receiver, the others merged into outlines where a receiver has
+    many.  Returns ``(triangles (t', 3, 2), unit (t',))`` in each receiver's order."""
+    valid = np.arange(base.shape[1])[None, :] < base_count[:, None]
+    lo = np.where(valid[:, :, None], base, np.inf).min(axis=1)
+    hi = np.where(valid[:, :, None], base, -np.inf).max(axis=1)
+    size = (hi - lo).max(axis=1)
+    size = np.where(size > 0, size, 1.0)
+    huge = np.ptp(flat, axis=1).max(axis=1) > 4.0 * size[unit]
+    parts, part_unit, part_phase = [], [], []
+    small = np.flatnonzero(~huge)
+    order = small[np.argsort(unit[small], kind="stable")]
+    counts = np.bincount(unit[order], minlength=len(base_count))
+    many = counts[unit[order]] >= MERGE_SHADOWS
+    parts.append(flat[order[~many]])
+    part_unit.append(unit[order[~many]])
+    part_phase.append(np.zeros(int((~many).sum()), dtype=np.int64))
+    merging = order[many]
+    for r in np.unique(unit[merging]):
+        merged = merge_shadows(flat[merging[unit[merging] == r]], tol, float(size[r]))
+        if merged:
+            parts.append(np.array(merged, dtype=np.float64).reshape(-1, 3, 2))
+            part_unit.append(np.full(len(merged), r, dtype=np.int64))
+            part_phase.append(np.zeros(len(merged), dtype=np.int64))
+    big = np.flatnonzero(huge)
+    if len(big):
+        r = unit[big]
+        t = flat[big]
+        t = np.where((bc.triangle_areas(t) < 0)[:, None, None], t[:, ::-1], t)
+        blo, bhi = lo[r] - size[r, None], hi[r] + size[r, None]
+        box = np.stack([blo, np.stack([bhi[:, 0], blo[:, 1]], 1), bhi, np.stack([blo[:, 0], bhi[:, 1]], 1)], 1)
+        piece, count = bc.to_convex(t, np.full(len(t), 3, dtype=np.int64), box)
+        piece, count = bc.drop_repeated(piece, count, tol.clip * size[r])
+        for i in range(1, piece.shape[1] - 1):
+            fan = count > i + 1
+            parts.append(np.stack([piece[fan, 0], piece[fan, i], piece[fan, i + 1]], axis=1))
+            part_unit.append(r[fan])
+            part_phase.append(np.ones(int(fan.sum()), dtype=np.int64))
+    triangles = np.concatenate(parts).reshape(-1, 3, 2)
+    units, phase = np.concatenate(part_unit), np.concatenate(part_phase)
+    order = np.lexsort((phase, units))
+    return triangles[order], units[order]
+
+
+#: How often a cell under too many shadows is split in four, at most.
+CELL_DEPTH = 7
+
+
+def _cells(base, base_count, shadows, shadow_unit, tol):
+    """Units for the batch split: each receiver with more than :data:`CELL_SHADOWS`
+    shadows cut into convex cells of a quadtree over its box, split where more than
+    that many shadows' boxes meet a cell (up to :data:`CELL_DEPTH` times), each cell
+    meeting only the shadows over it, so a piece is cut by a few dozen shadows rather
+    than by every shadow of a ground (see :func:`split_in_cells`; the grid's cuts are
+    closed again by the mesh's T-junction repair).
+
+    Returns ``(points, count, receiver of each unit, shadows, unit of each shadow)``.
+    """
+    counts = np.bincount(shadow_unit, minlength=len(base_count))
+    heavy = counts > CELL_SHADOWS
+    keep = ~heavy[shadow_unit]
+    ids = np.flatnonzero(~heavy)
+    renumber = np.full(len(base_count), -1, dtype=np.int64)
+    renumber[ids] = np.arange(len(ids))
+    units, unit_receiver = [(base[ids], base_count[ids])], [ids]
+    out_shadows, out_unit = [shadows[keep]], [renumber[shadow_unit[keep]]]
+    cells_of = np.flatnonzero(heavy)
+    if len(cells_of):
+        lo, hi = bc._boxes(base[cells_of], base_count[cells_of])
+        receiver = cells_of
+        slot = np.full(len(base_count), -1, dtype=np.int64)
+        slot[cells_of] = np.arange(len(cells_of))
+        pair_shadow = np.flatnonzero(~keep)
+        pair_cell = slot[shadow_unit[pair_shadow]]
+        s_lo, s_hi = shadows.min(axis=1), shadows.max(axis=1)
+        for _ in range(CELL_DEPTH):
+            split = np.bincount(pair_cell, minlength=len(lo)) > CELL_SHADOWS
+            if not split.any():
+                break
+            stay = np.flatnonzero(~split)
+            parent = np.flatnonzero(split)
+            mid = 0.5 * (lo[parent] + hi[parent])
+            new_lo, new_hi, new_receiver = [lo[stay]], [hi[stay]], [receiver[stay]]
+            index = np.full(len(lo), -1, dtype=np.int64)
+            index[stay] = np.arange(len(stay))
+            moved_shadow, moved_cell = [pair_shadow[~split[pair_cell]]], [index[pair_cell[~split[pair_cell]]]]
+            child_index = np.full(len(lo), -1, dtype=np.int64)
+            child_index[parent] = np.arange(len(parent))
+            inner = split[pair_cell]
+            p_shadow, p_parent = pair_shadow[inner], child_index[pair_cell[inner]]
+            first = len(stay)
+            for q in range(4):
+                right, top = q & 1, q >> 1
+                c_lo = np.stack([np.where(right, mid[:, 0], lo[parent, 0]),
+                                 np.where(top, mid[:, 1], lo[parent, 1])], axis=1)
+                c_hi = np.stack([np.where(right, hi[parent, 0], mid[:, 0]),
+                                 np.where(top, hi[parent, 1], mid[:, 1])], axis=1)
+                new_lo.append(c_lo)
+                new_hi.append(c_hi)
+                new_receiver.append(receiver[parent])
+                meets = np.all(s_lo[p_shadow] < c_hi[p_parent], axis=1) & np.all(s_hi[p_shadow] > c_lo[p_parent],
+                                                                                   axis=1)
+                moved_shadow.append(p_shadow[meets])
+                moved_cell.append(first + q * len(parent) + p_parent[meets])
+            lo, hi, receiver = np.concatenate(new_lo), np.concatenate(new_hi), np.concatenate(new_receiver)
+            pair_shadow, pair_cell = np.concatenate(moved_shadow), np.concatenate(moved_cell)
+        rect = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+        piece, count = bc.to_convex(base[receiver], base_count[receiver], rect)
+        limits = tol.fragment_area * np.abs(bc.areas(base[receiver], base_count[receiver]))
+        good = (count >= 3) & (bc.areas(piece, count) > limits)
+        number = np.full(len(good), -1, dtype=np.int64)
+        number[good] = len(ids) + np.arange(int(good.sum()))
+        units.append((piece[good], count[good]))
+        unit_receiver.append(receiver[good])
+        order = np.lexsort((pair_shadow, pair_cell))
+        pair_shadow, pair_cell = pair_shadow[order], pair_cell[order]
+        live = good[pair_cell]
+        out_shadows.append(shadows[pair_shadow[live]])
+        out_unit.append(number[pair_cell[live]])
+    points, count = bc.concat(units)
+    return (points, count, np.concatenate(unit_receiver), np.concatenate(out_shadows).reshape(-1, 3, 2),
+            np.concatenate(out_unit))
+
+
 def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receivers=None, owners=None,
-                     corner_normals=None, tol: Tolerance = TOL):
+                     corner_normals=None, tol: Tolerance = TOL, progress=None):
     """Lit and shadowed fragments of ``receivers`` (face indices; default all faces).
 
     Faces are two-sided: each is cut on the side the light is on, by the shadows of its
     candidate shadowers (``pairs``) on its plane.  With ``owners`` (the object of each
-    face), a closed object shadows with its light-facing faces alone (its back faces'
-    shadows lie under the front faces'), which keeps its shadow one layer deep and lets
-    the shadows merge into an outline, and its faces turned wholly from the light are
-    wholly shadowed without any clipping (a ray from them toward the light runs into the
-    object and must leave it through a light-facing face).
+    face), a closed object the light is outside of shadows with the faces turned to the
+    light alone (its back faces' shadows lie under the front faces'), which keeps its
+    shadow one layer deep and lets the shadows merge into an outline, and its faces
+    turned wholly from the light are wholly shadowed without any clipping (a ray from
+    them toward the light runs into the object and must leave it through a light-facing
+    face).  Turned to or from the light means out of the object, whatever the winding
+    (:mod:`addon.core.closed_objects`); a light inside a closed object, or on its
+    surface, takes the open path, where both sides of every face block.
 
     ``corner_normals`` ``(m, 3, 3)`` (the shading normals at each face's corners) model a
     smooth surface's terminator as a renderer shades it: where the shading normal turns
     from the light the fragment is shadowed, and where it still faces the light on a face
     near the terminator, the object's own nearby faces do not shadow it (Cycles lifts such
     points off the facets to the smooth surface for the shadow ray).
-    Returns :class:`Fragments`.
+
+    The cutting runs for every receiver at once (:func:`batch_clip.split_units`); a
+    receiver under many shadows is cut in cells.  ``progress(stage, fraction)``, when
+    given, hears how far the build is.  Returns :class:`Fragments`.
     """
+    report = progress or (lambda stage, fraction: None)
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     receivers = np.arange(len(faces)) if receivers is None else np.asarray(receivers, dtype=np.int64)
     tri = vertices[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    facing = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
-    toward = normals * np.where(facing >= 0, 1.0, -1.0)[:, None]
+    winding = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
+    toward = normals * np.where(winding >= 0, 1.0, -1.0)[:, None]
     corner_to_light = light.directions_to_light(tri.reshape(-1, 3)).reshape(-1, 3, 3)
-    whole_shadow = np.zeros(len(faces), dtype=bool)
+    closed_face = np.zeros(len(faces), dtype=bool)
+    outward = np.ones(len(faces))
     if owners is not None and len(faces):
-        from .silhouette import is_closed
-        closed = np.array([is_closed(faces[owners == o], len(vertices)) for o in range(int(owners.max()) + 1)])
-        corner_facing = np.einsum("ij,ikj->ik", normals, corner_to_light)
-        scale = np.linalg.norm(normals, axis=1)[:, None]
-        whole_shadow = closed[owners] & np.all(corner_facing < -tol.facing * scale, axis=1)
+        owners = np.asarray(owners, dtype=np.int64)
+        closed, out = closed_objects(vertices, faces, owners, light, tol)
+        closed_face, outward = closed[owners], out[owners]
+    # Facing the light means facing it out of the object, for a closed one.
+    facing = winding * outward
+    corner_facing = np.einsum("ij,ikj->ik", normals, corner_to_light) * outward[:, None]
+    scale = np.linalg.norm(normals, axis=1)[:, None]
+    whole_shadow = closed_face & np.all(corner_facing < -tol.facing * scale, axis=1)
     shading = None
     near_terminator = np.zeros(len(faces), dtype=bool)
     if corner_normals is not None and len(faces):
         shading = np.einsum("ikj,ikj->ik", np.asarray(corner_normals, dtype=np.float64), corner_to_light)
+        shading = shading * outward[:, None]
         near_terminator = np.any(shading > 0, axis=1) & (np.any(shading <= 0, axis=1) | (facing <= 0))
         whole_shadow &= ~near_terminator
-        if owners is not None:
-            whole_shadow |= closed[owners] & np.all(shading <= 0, axis=1) & (facing <= 0)
+        whole_shadow |= closed_face & np.all(shading <= 0, axis=1) & (facing <= 0)
+    receivers = receivers[np.linalg.norm(toward[receivers], axis=1) > tol.zero]
+    dark_faces = receivers[whole_shadow[receivers]]
     cut = receivers[~whole_shadow[receivers]]
     a, b = pairs.pairs_of(cut)
     if owners is not None and len(a):
-        keep = ~closed[owners[a]] | (facing[a] > 0)
+        keep = ~closed_face[a] | (facing[a] > 0)
         if shading is not None:
             # Near a smooth terminator, the own object's faces that touch it stand
             # for the facets Cycles' lifted shadow ray passes over.
             close = np.any(faces[a][:, :, None] == faces[b][:, None, :], axis=(1, 2))
             keep &= ~(near_terminator[b] & (owners[a] == owners[b]) & close)
         a, b = a[keep], b[keep]
+    report("shadows", 0.1)
     on_plane, pair = shadows_on_receiver_planes(vertices, faces, a, b, toward, light, tol)
-    by_receiver = {}
-    for k, p in enumerate(pair):
-        by_receiver.setdefault(int(b[p]), []).append(k)
-    polygons, owner, lit_flags = [], [], []
-    for r in receivers:
-        n = np.linalg.norm(toward[r])
-        if n <= tol.zero:
+    report("shadows", 0.3)
+    frames = _frames(toward[cut], tri[cut, 0])
+    base = _to_2d(frames, np.arange(len(cut)), tri[cut])
+    values = shading[cut] if shading is not None else np.zeros((len(cut), 3))
+    turned = bc.triangle_areas(base) < 0
+    base = np.where(turned[:, None, None], base[:, ::-1], base)
+    values = np.where(turned[:, None], values[:, ::-1], values)
+    base_count = np.full(len(cut), 3, dtype=np.int64)
+    position = np.full(len(faces), -1, dtype=np.int64)
+    position[cut] = np.arange(len(cut))
+    unit = position[b[pair]]
+    flat = _to_2d(frames, unit, on_plane) if len(unit) else np.zeros((0, 3, 2))
+    # A smooth face near the terminator: what its shading normals turn from the light is
+    # shadowed before any shadow is cut.
+    dark_pts, dark_cnt, dark_unit = [np.zeros((0, 3, 2))], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    term = np.flatnonzero(near_terminator[cut])
+    if len(term):
+        (pos, pos_cnt), (rest, rest_cnt) = bc.split_linear(base[term], base_count[term], values[term])
+        limit = tol.fragment_area * np.abs(bc.triangle_areas(base[term]))
+        no_rest = (rest_cnt < 3) | (np.abs(bc.areas(rest, rest_cnt)) <= limit)
+        no_pos = ~no_rest & ((pos_cnt < 3) | (np.abs(bc.areas(pos, pos_cnt)) <= limit))
+        split = ~no_rest & ~no_pos
+        dark_pts += [base[term[no_pos]], rest[split]]
+        dark_cnt += [base_count[term[no_pos]], rest_cnt[split]]
+        dark_unit += [term[no_pos], term[split]]
+        k = max(3, pos.shape[1])
+        base = bc.pad(base, k)
+        base[term[split]] = bc.pad(pos[split], k)
+        base_count = base_count.copy()
+        base_count[term[split]] = pos_cnt[split]
+        base_count[term[no_pos]] = 0
+    alive = base_count >= 3
+    flat, unit = flat[alive[unit]], unit[alive[unit]]
+    if len(flat):
+        shadows, shadow_receiver = _receiver_shadows(flat, unit, base, base_count, tol)
+    else:
+        shadows, shadow_receiver = np.zeros((0, 3, 2)), np.zeros(0, np.int64)
+    report("cut", 0.4)
+    u_pts, u_cnt, u_receiver, u_shadows, u_shadow_unit = _cells(base, np.where(alive, base_count, 0), shadows,
+                                                                shadow_receiver, tol)
+    (lit_pts, lit_cnt, lit_unit), (sh_pts, sh_cnt, sh_unit) = bc.split_units(
+        u_pts, u_cnt, u_shadows, u_shadow_unit, tol.fragment_area)
+    report("fragments", 0.9)
+    groups = [(lit_pts, lit_cnt, u_receiver[lit_unit], True), (sh_pts, sh_cnt, u_receiver[sh_unit], False)]
+    groups += [(p, c, u, False) for p, c, u in zip(dark_pts, dark_cnt, dark_unit)]
+    points, sizes, face, lit = [], [], [], []
+    for pts, cnt, where, flag in groups:
+        if not len(cnt):
             continue
-        if whole_shadow[r]:
-            polygons.append(tri[r].copy())
-            owner.append(r)
-            lit_flags.append(False)
-            continue
-        plane = Plane.from_point_normal(tri[r, 0], toward[r])
-        base = plane.to_2d(tri[r])
-        values = shading[r] if shading is not None else None
-        if signed_area(base) < 0:
-            base = base[::-1]
-            values = values[::-1] if values is not None else None
-        mine = by_receiver.get(int(r), [])
-        shadows = bounded_shadows(plane.to_2d(on_plane[mine].reshape(-1, 3)).reshape(-1, 3, 2), base, tol)
-        dark = []
-        if near_terminator[r]:
-            whole = base
-            base, rest = split_by_linear(base, values)
-            limit = tol.fragment_area * abs(signed_area(whole))
-            if len(rest) < 3 or abs(signed_area(rest)) <= limit:
-                base = whole  # a sliver beyond the terminator stays lit
-            elif len(base) < 3 or abs(signed_area(base)) <= limit:
-                base, dark = np.zeros((0, 2)), [whole]  # and a sliver before it shadowed
-            else:
-                dark = [rest]
-        lit, shadowed = split_in_cells(base, shadows, tol) if len(base) >= 3 else ([], [])
-        shadowed = shadowed + dark
         # Pieces run counter-clockwise seen from the light's side; turned round where the
         # face looks away from the light, each keeps its source face's winding (and so
         # its normal, and its front in a viewer that culls back faces).
-        turn = slice(None, None, -1 if facing[r] < 0 else 1)
-        for piece_list, flag in ((lit, True), (shadowed, False)):
-            for piece in piece_list:
-                polygons.append(plane.from_2d(piece[turn]))
-                owner.append(r)
-                lit_flags.append(flag)
-    return Fragments(polygons, np.array(owner, dtype=np.int64), np.array(lit_flags, dtype=bool))
+        back = winding[cut[where]] < 0
+        pts = np.where(back[:, None, None], bc.reverse(pts, cnt), pts)
+        origin, u, v = (f[where] for f in frames)
+        world = origin[:, None, :] + pts[:, :, :1] * u[:, None, :] + pts[:, :, 1:2] * v[:, None, :]
+        valid = np.arange(pts.shape[1])[None, :] < cnt[:, None]
+        points.append(world[valid])
+        sizes.append(cnt)
+        face.append(cut[where])
+        lit.append(np.full(len(cnt), flag))
+    points.append(tri[dark_faces].reshape(-1, 3))
+    sizes.append(np.full(len(dark_faces), 3, dtype=np.int64))
+    face.append(dark_faces)
+    lit.append(np.zeros(len(dark_faces), dtype=bool))
+    return Fragments(np.concatenate(points).reshape(-1, 3), np.concatenate(sizes).astype(np.int64),
+                     np.concatenate(face).astype(np.int64), np.concatenate(lit).astype(bool))

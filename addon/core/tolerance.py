@@ -35,6 +35,10 @@ class Tolerance:
     #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
     #: shadows float over its casters.
     lift: float = 1e-3
+    #: A light whose winding number about a closed object is above this is inside it or
+    #: on its surface (outside it is 0 up to rounding, on a face 1/2, at a vertex its
+    #: solid angle over 4 pi).
+    winding: float = 1e-6
 
 
 TOL = Tolerance()
