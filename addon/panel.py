@@ -54,7 +54,7 @@ class UMBRA_PT_polygon_db(_UmbraPanel, bpy.types.Panel):
     bl_parent_id = "UMBRA_PT_main"
 
     def draw(self, context):
-        self.draw_settings(context, ("polygon_db_shade",))
+        self.draw_settings(context, ("polygon_db_shade", "polygon_db_memory_gb"))
         self.layout.operator("umbra.polygon_db", icon='MOD_EDGESPLIT')
         self.layout.label(text="Hides the receivers; builds \"Umbra Polygon DB\"")
 

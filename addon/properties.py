@@ -69,6 +69,10 @@ class UmbraSettings(bpy.types.PropertyGroup):
     polygon_db_shade: FloatProperty(
         name="Shade", default=0.25, min=0.0, max=1.0, subtype='FACTOR',
         description="The shadowed fragments' material is the lit one with its colour multiplied by this")
+    polygon_db_memory_gb: FloatProperty(
+        name="Memory Budget (GB)", default=4.0, min=0.1, max=1024.0,
+        description="Build Polygon Database refuses, before cutting, a scene it estimates would need more "
+                    "memory than this")
     auto_target_iou: FloatProperty(
         name="Auto Target IoU", default=0.99, min=0.5, max=1.0,
         description="The accuracy Auto Mask aims for: a shadow map it picks is no larger than this asks")

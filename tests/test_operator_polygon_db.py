@@ -233,3 +233,51 @@ def test_other_methods_still_see_the_sources_a_database_hides(bpy_module, scene)
     after = masks()
     for method in before:
         assert before[method].sum() > 20 and np.array_equal(before[method], after[method]), method
+
+
+def test_a_scene_over_the_memory_budget_is_refused_before_any_cut(bpy_module, scene):
+    bpy = bpy_module
+    ground = sb.plane(scene, "Ground", 8.0)
+    ball = sb.uv_sphere(scene, "Ball", 24, 12, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 60.0, 10.0)
+    scene.umbra.polygon_db_memory_gb = 0.1
+    # A budget a tenth of a gigabyte is still enough here; a hundred-thousandth is not.
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    bpy.ops.object.select_all(action='DESELECT')
+    scene.umbra.polygon_db_memory_gb = 0.1
+    from addon.core import polygon_db
+    old = polygon_db.BYTES_PER_TRIANGLE
+    try:
+        polygon_db.BYTES_PER_TRIANGLE = 10 ** 9
+        with pytest.raises(RuntimeError, match="memory budget"):
+            bpy.ops.umbra.polygon_db()
+    finally:
+        polygon_db.BYTES_PER_TRIANGLE = old
+    # Refused before any cut: no source is left hidden behind a database that was not built.
+    assert not ball.hide_render and not ground.hide_render
+
+
+def test_fragment_meshes_hold_no_zero_area_triangles(bpy_module, scene):
+    # Overlapping shadows put T-junction corners in the middle of fragments' edges: an
+    # n-gon fanned through them (as Blender and the glTF exporter triangulate) made
+    # triangles of no area (issue 15 defect 4).
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 4.0)
+    sb.mesh_object(scene, "Leaves", [[-0.5, -0.5, 1.0], [0.8, -0.3, 1.2], [0.0, 0.9, 1.1],
+                                     [0.3, 0.2, 0.6], [1.4, 0.5, 0.7], [0.6, 1.5, 0.65],
+                                     [-1.2, 0.1, 0.5], [-0.2, 0.4, 0.55], [-0.9, 1.3, 0.6]],
+                   [[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    sb.point_light(scene, "Lamp", (0.3, 0.2, 4.0))
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    total = 0.0
+    for obj in bpy.data.collections["Umbra Polygon DB"].objects:
+        mesh = obj.data
+        mesh.calc_loop_triangles()
+        co = np.array([v.co[:] for v in mesh.vertices])
+        tris = np.array([t.vertices[:] for t in mesh.loop_triangles])
+        p = co[tris]
+        areas = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+        assert areas.min() > 1e-9, (obj.name, int(np.sum(areas <= 1e-9)))
+        if obj.name.startswith("Ground"):
+            total += areas.sum()
+    assert total == pytest.approx(16.0, rel=1e-6)

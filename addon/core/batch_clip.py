@@ -173,6 +173,7 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     Returns
     -------
     (lit points, lit count, lit unit), (shadowed points, shadowed count, shadowed unit)
+        The points ``(c, 2)`` flat, polygon after polygon (see :func:`flatten`).
         Disjoint pieces covering each unit.  Round r applies every unit's r-th shadow to
         all of that unit's current lit pieces in one set of array steps, so the work in
         Python is one round per shadow of the unit with the most, not one per pair.
@@ -202,8 +203,10 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
         # Pieces of units with no shadow left are final: out of the rounds' arrays.
         over = shadow_count[unit] <= r
         if over.any():
-            done.append((pts[over], cnt[over], unit[over]))
+            done.append((flatten(pts[over], cnt[over]), cnt[over], unit[over]))
             pts, cnt, unit, lo, hi = pts[~over], cnt[~over], unit[~over], lo[~over], hi[~over]
+            # One piece of many corners must not widen every later round's arrays.
+            pts = pts[:, :max(3, int(cnt.max(initial=0)))]
         now = by_rank[rank_start[r]:rank_start[r + 1]]
         s_of_unit[shadow_unit[now]] = now
         s_idx = s_of_unit[unit]
@@ -243,7 +246,7 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
             k = max(rest.shape[1], inner.shape[1])
             rest = np.where(good[:, None, None], pad(inner, k), pad(rest, k))
             rest_cnt = np.where(good, inner_cnt, rest_cnt)
-        dark.append((rest, rest_cnt))
+        dark.append((flatten(rest, rest_cnt), rest_cnt))
         dark_unit.append(rest_unit)
         kept = np.ones(len(cnt), dtype=bool)
         kept[cand] = False
@@ -252,19 +255,28 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
         pts, cnt = concat([(pts[kept], cnt[kept]), (add_pts, add_cnt)])
         unit = np.concatenate([unit[kept]] + [u for _, _, u in added])
         lo, hi = np.concatenate([lo[kept], add_lo]), np.concatenate([hi[kept], add_hi])
-    pts, cnt = concat(done + [(pts, cnt)])
-    unit = np.concatenate([u for _, _, u in done] + [unit])
-    dark_pts, dark_cnt = concat(dark)
-    dark_unit = np.concatenate(dark_unit) if dark_unit else np.zeros(0, dtype=np.int64)
+    done.append((flatten(pts, cnt), cnt, unit))
+    pts = np.concatenate([p for p, _, _ in done]).reshape(-1, 2)
+    cnt = np.concatenate([c for _, c, _ in done]).astype(np.int64)
+    unit = np.concatenate([u for _, _, u in done]).astype(np.int64)
+    dark_pts = np.concatenate([p for p, _ in dark]).reshape(-1, 2) if dark else np.zeros((0, 2))
+    dark_cnt = np.concatenate([c for _, c in dark]).astype(np.int64) if dark else np.zeros(0, np.int64)
+    dark_unit = np.concatenate(dark_unit).astype(np.int64) if dark_unit else np.zeros(0, dtype=np.int64)
     # Wholly shadowed, though cut along the shadows' own edges: one piece, not dozens.
     whole = np.zeros(n_units, dtype=bool)
     whole[dark_unit] = True
     whole[unit] = False
     if whole.any():
         drop = whole[dark_unit]
-        dark_pts, dark_cnt = concat([(dark_pts[~drop], dark_cnt[~drop]), (base[whole], base_count[whole])])
+        dark_pts = np.concatenate([dark_pts[~np.repeat(drop, dark_cnt)], flatten(base[whole], base_count[whole])])
+        dark_cnt = np.concatenate([dark_cnt[~drop], base_count[whole]])
         dark_unit = np.concatenate([dark_unit[~drop], np.flatnonzero(whole)])
     return (pts, cnt, unit), (dark_pts, dark_cnt, dark_unit)
+
+
+def flatten(points, count):
+    """The corners ``(c, 2)`` of a batch, polygon after polygon (no padding)."""
+    return points[_valid(count, points)]
 
 
 def _valid(count, points):

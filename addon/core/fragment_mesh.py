@@ -325,3 +325,53 @@ def planar_regions(vertices, faces, groups, tol: Tolerance = TOL, loops_allowed=
     if not covers:
         return np.zeros((0, 3), np.int64), np.zeros(0, np.int64), covered
     return np.concatenate(covers), np.concatenate(cover_groups), covered
+
+
+def triangulated(mesh: FragmentMesh, tol: Tolerance = TOL):
+    """``mesh`` with every fragment as triangles none of which has zero area.
+
+    A fragment is convex, but the T-junction repair puts corners in the middle of its
+    edges, where a fan from one corner (what Blender and glTF exporters do with an
+    n-gon) makes triangles of no area.  A fragment without such flat corners is fanned
+    from its first corner; one with them from a new vertex at its centroid, which lies
+    inside it, off every edge's line.  The edges stay as they were, so the mesh keeps
+    no T-junctions, and every triangle keeps its fragment's winding.
+    """
+    if not len(mesh.corners):
+        return mesh
+    nxt = _next_corner(mesh.sizes)
+    starts = np.cumsum(mesh.sizes) - mesh.sizes
+    prev = np.empty_like(nxt)
+    prev[nxt] = np.arange(len(nxt))
+    p = mesh.vertices[mesh.corners]
+    e1, e2 = p - p[prev], p[nxt] - p
+    cross = np.linalg.norm(np.cross(e1, e2), axis=1)
+    flat = cross <= tol.flat_corner * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    face_of = np.repeat(np.arange(mesh.n_faces), mesh.sizes)
+    has_flat = np.bincount(face_of[flat], minlength=mesh.n_faces) > 0
+    has_flat &= mesh.sizes > 3
+    # Fans from the first corner: corners 1 .. k-2 of each plain fragment start one.
+    within = np.arange(len(mesh.corners)) - starts[face_of]
+    plain = ~has_flat[face_of] & (within >= 1) & (within <= mesh.sizes[face_of] - 2)
+    i = np.flatnonzero(plain)
+    fan = np.stack([mesh.corners[starts[face_of[i]]], mesh.corners[i], mesh.corners[nxt[i]]], axis=1)
+    fan_weights = np.stack([mesh.weights[starts[face_of[i]]], mesh.weights[i], mesh.weights[nxt[i]]], axis=1)
+    # Centroid fans: every edge of the fragment with the new vertex.
+    j = np.flatnonzero(has_flat[face_of])
+    centred = np.flatnonzero(has_flat)
+    counts = mesh.sizes[centred]
+    centre = np.add.reduceat(p[j], np.cumsum(counts) - counts, axis=0) / counts[:, None] if len(j) else np.zeros((0, 3))
+    centre_w = np.add.reduceat(mesh.weights[j], np.cumsum(counts) - counts, axis=0) / counts[:, None] \
+        if len(j) else np.zeros((0, 3))
+    centre_id = np.full(mesh.n_faces, -1, dtype=np.int64)
+    centre_id[centred] = len(mesh.vertices) + np.arange(len(centred))
+    star = np.stack([centre_id[face_of[j]], mesh.corners[j], mesh.corners[nxt[j]]], axis=1)
+    star_weights = np.stack([centre_w[np.searchsorted(centred, face_of[j])], mesh.weights[j], mesh.weights[nxt[j]]],
+                            axis=1)
+    tri = np.concatenate([fan, star]).astype(np.int64)
+    weights = np.concatenate([fan_weights, star_weights]).reshape(-1, 3)
+    face = np.concatenate([mesh.face[face_of[i]], mesh.face[face_of[j]]])
+    lit = np.concatenate([mesh.lit[face_of[i]], mesh.lit[face_of[j]]])
+    # Triangles of a plain fragment come out in its own order, then the centred ones.
+    vertices = np.concatenate([mesh.vertices, centre])
+    return FragmentMesh(vertices, tri.reshape(-1), np.full(len(tri), 3, dtype=np.int64), face, lit, weights)

@@ -185,10 +185,27 @@ def merge_shadows(triangles, tol: Tolerance = TOL, scale=None):
         poly = drop_repeated_corners(points[loop], tol.clip * scale)
         if len(poly) < 3:
             continue
-        if signed_area(poly) < 0 or not is_simple(poly, tol):
+        if signed_area(poly) < 0:
+            return list(triangles)
+        if _convex(poly):
+            # A convex outline (a ball's shadow) is its own fan; no ears to search for.
+            merged.extend(np.stack([np.repeat(poly[:1], len(poly) - 2, axis=0), poly[1:-1], poly[2:]], axis=1))
+            continue
+        if not is_simple(poly, tol):
             return list(triangles)
         merged.extend(poly[t] for t in triangulate(poly, tol))
     return merged
+
+
+def _convex(poly):
+    """True when the closed polyline ``poly`` ``(k, 2)`` turns left (or goes straight) at
+    every corner and once round in all: a convex, simple polygon."""
+    edge = np.roll(poly, -1, axis=0) - poly
+    following = np.roll(edge, -1, axis=0)
+    cross = edge[:, 0] * following[:, 1] - edge[:, 1] * following[:, 0]
+    dot = np.einsum("ij,ij->i", edge, following)
+    turn = np.arctan2(cross, dot)
+    return bool(np.all(turn >= 0.0) and abs(turn.sum() - 2.0 * np.pi) < 1e-6)
 
 
 def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
@@ -216,6 +233,18 @@ def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
         piece = drop_repeated_corners(clip_to_convex(t, box), tol.clip * size)
         out.extend(np.array([piece[0], piece[i], piece[i + 1]]) for i in range(1, len(piece) - 1))
     return out
+
+
+#: Bytes the build holds at its peak per candidate pair and per triangle (measured on
+#: the scale grid and the scans with tracemalloc; see docs/polygon-database.md).
+BYTES_PER_PAIR = 1200
+BYTES_PER_TRIANGLE = 6000
+
+
+def estimated_bytes(n_triangles, n_pairs):
+    """The build's peak memory, estimated before it starts, from the scene's triangles
+    and the light-space index's candidate pairs."""
+    return BYTES_PER_PAIR * int(n_pairs) + BYTES_PER_TRIANGLE * int(n_triangles)
 
 
 #: A receiver with at least this many shadow triangles has them merged into their
@@ -483,20 +512,21 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
         u_pts, u_cnt, u_shadows, u_shadow_unit, tol.fragment_area)
     report("fragments", 0.9)
     groups = [(lit_pts, lit_cnt, u_receiver[lit_unit], True), (sh_pts, sh_cnt, u_receiver[sh_unit], False)]
-    groups += [(p, c, u, False) for p, c, u in zip(dark_pts, dark_cnt, dark_unit)]
+    groups += [(bc.flatten(p, c), c, u, False) for p, c, u in zip(dark_pts, dark_cnt, dark_unit)]
     points, sizes, face, lit = [], [], [], []
-    for pts, cnt, where, flag in groups:
+    for flat_pts, cnt, where, flag in groups:
         if not len(cnt):
             continue
         # Pieces run counter-clockwise seen from the light's side; turned round where the
         # face looks away from the light, each keeps its source face's winding (and so
         # its normal, and its front in a viewer that culls back faces).
+        piece = np.repeat(np.arange(len(cnt)), cnt)
+        starts = np.cumsum(cnt) - cnt
+        j = np.arange(len(piece)) - starts[piece]
         back = winding[cut[where]] < 0
-        pts = np.where(back[:, None, None], bc.reverse(pts, cnt), pts)
-        origin, u, v = (f[where] for f in frames)
-        world = origin[:, None, :] + pts[:, :, :1] * u[:, None, :] + pts[:, :, 1:2] * v[:, None, :]
-        valid = np.arange(pts.shape[1])[None, :] < cnt[:, None]
-        points.append(world[valid])
+        flat_pts = flat_pts[starts[piece] + np.where(back[piece], cnt[piece] - 1 - j, j)]
+        origin, u, v = (f[where[piece]] for f in frames)
+        points.append(origin + flat_pts[:, :1] * u + flat_pts[:, 1:2] * v)
         sizes.append(cnt)
         face.append(cut[where])
         lit.append(np.full(len(cnt), flag))

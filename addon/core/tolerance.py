@@ -39,6 +39,9 @@ class Tolerance:
     #: on its surface (outside it is 0 up to rounding, on a face 1/2, at a vertex its
     #: solid angle over 4 pi).
     winding: float = 1e-6
+    #: A polygon corner whose edges' directions differ by less than this (their cross
+    #: product over their lengths) is flat: a triangle on it would have no area.
+    flat_corner: float = 1e-6
 
 
 TOL = Tolerance()

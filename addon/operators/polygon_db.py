@@ -211,6 +211,26 @@ _RENDER_FLAGS = ("visible_camera", "visible_diffuse", "visible_glossy", "visible
                  "shadow_terminator_offset")
 
 
+class BuildProgress:
+    """The build's progress on the window manager's progress bar, and for a build over a
+    second, a line per stage on the console (the pipeline's log, where bpy runs headless)."""
+
+    def __init__(self, wm, start):
+        self.wm, self.start, self.stage = wm, start, None
+        wm.progress_begin(0, 100)
+
+    def __call__(self, stage, fraction):
+        import time
+        self.wm.progress_update(int(round(100 * fraction)))
+        elapsed = time.perf_counter() - self.start
+        if stage != self.stage and elapsed > 1.0:
+            print(f"umbra: polygon database: {stage} ({100 * fraction:.0f}%, {elapsed:.1f} s)", flush=True)
+        self.stage = stage
+
+    def end(self):
+        self.wm.progress_end()
+
+
 class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
     """Cut the receivers (selected meshes, or all) into lit and shadowed fragments: new
     meshes in "Umbra Polygon DB" that show the shadows in any render or export"""
@@ -233,19 +253,28 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         import time
         from .. import masks, mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.fragment_mesh import fragment_mesh
-        from ..core.polygon_db import polygon_database
+        from ..core.fragment_mesh import fragment_mesh, triangulated
+        from ..core.polygon_db import estimated_bytes, polygon_database
+        from ..core.closed_objects import closed_objects
         from ..core.silhouette import is_closed
         scene = context.scene
         receivers = _receivers(context)
         remove_database(scene)
         depsgraph = context.evaluated_depsgraph_get()
         wm = context.window_manager
-        wm.progress_begin(0, 2)
         start = time.perf_counter()
+        progress = BuildProgress(wm, start)
         try:
             light, vertices, faces, owners, pairs = masks.scanline_preprocess(scene, depsgraph)
-            wm.progress_update(1)
+            progress("light-space index", 0.05)
+            need = estimated_bytes(len(faces), pairs.size)
+            budget = scene.umbra.polygon_db_memory_gb * 1e9
+            if need > budget:
+                self.report({'ERROR'}, f"The polygon database of {len(faces)} triangles ({pairs.size} candidate "
+                                       f"shadow pairs) would need about {need / 1e9:.1f} GB, over the memory "
+                                       f"budget of {budget / 1e9:.1f} GB: raise Memory Budget in the Shadow "
+                                       "Polygon Database panel, or select fewer receivers")
+                return {'CANCELLED'}
             meshes = scene_read.render_meshes(scene)
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
@@ -253,26 +282,28 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             normals = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(owners == i)))
                                       for i, o in enumerate(meshes)]) if meshes else None
             fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners,
-                                         corner_normals=normals)
+                                         corner_normals=normals, progress=progress)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
         finally:
-            wm.progress_end()
+            progress.end()
         coll = mesh_write.output_collection(scene, DB_COLLECTION)
         first_face = np.searchsorted(owners, np.arange(len(meshes)))
+        outward = closed_objects(vertices, faces, owners, light)[1] if len(faces) else np.ones(len(meshes))
         written, n_lit, n_shadowed = [], 0, 0
         for i in wanted:
             obj = meshes[i]
             part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
             if len(part.lit) == 0:
                 continue  # no surface to cut (a mesh of loose edges or points): nothing replaces it
-            fmesh = fragment_mesh(part, vertices, faces)
+            fmesh = triangulated(fragment_mesh(part, vertices, faces))
             fmesh.face = fmesh.face - first_face[i]
             out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
                                   normals[first_face[i]:first_face[i] + np.sum(owners == i)])
             # A closed source's fragments close up too: views need not draw their backs.
-            out["umbra_closed"] = bool(is_closed(faces[owners == i], len(vertices)))
+            # (Wound outwards: a view culls the faces turned from it as its backs.)
+            out["umbra_closed"] = bool(is_closed(faces[owners == i], len(vertices)) and outward[i] > 0)
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             written.append(obj)
