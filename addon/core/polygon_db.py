@@ -175,8 +175,9 @@ def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
     return out
 
 
-#: Bytes the build holds at its peak per candidate pair and per triangle (measured on
-#: the scale grid and the scans with tracemalloc; see docs/polygon-database.md).
+#: Bytes the build holds at its peak per candidate pair and per triangle: a deliberately
+#: high first estimate (Spot, traced with tracemalloc: 99 MB at its peak, estimated
+#: 189 MB; see docs/polygon-database.md).
 BYTES_PER_PAIR = 1200
 BYTES_PER_TRIANGLE = 6000
 
