@@ -42,7 +42,7 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
         scene, ball, sun = bench_scene(n, size)
         n_tris = len(ball.data.polygons)
         reference = render_visibility(scene, sun, size)
-        for method in (m for m in methods if m != "database"):
+        for method in methods:
             run = METHODS[method](bpy.context, size)
             row = {"method": method, "triangles": n_tris, "resolution": list(size),
                    "cycles_seconds": round(reference.seconds, 4), "status": run.status}
@@ -56,9 +56,7 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
             else:
                 row["reason"] = run.reason
             rows.append(row)
-    rows += __import__("pipeline.bench_database").bench_database.bench_database(triangle_counts, size, log=log) \
-        if "database" in methods else []
-    return _report(rows, format_table([r for r in rows if "scene" not in r]), out, log)
+    return _report(rows, format_table(rows), out, log)
 
 
 def database_scene(receivers, size):

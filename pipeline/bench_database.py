@@ -1,7 +1,8 @@
 """The polygon database at real-model scale (issue 14): its build and first mask against
 one Cycles render of the same scene in the same process, on the scale grid (a sphere
 over a plane at growing triangle counts), a scene of many small objects, and a scanned
-model from ../shared/models/.  ``pipeline bench --methods database`` prints the table."""
+model from ../shared/models/.  ``pipeline bench --methods database`` prints the table
+(through the one-line hook in pipeline/bench.py)."""
 import math
 import os
 import resource
@@ -61,15 +62,21 @@ def _row(name, scene, size):
         if obj.type == 'MESH':
             obj.data.calc_loop_triangles()
             triangles += len(obj.data.loop_triangles)
-    reference = render_visibility(scene, light, size)
+    timings = []
+    try:
+        # One render with shadows on, as bench.py times it where render_visibility reports it.
+        reference = render_visibility(scene, light, size, timings=timings)
+    except TypeError:
+        reference = render_visibility(scene, light, size)
+    one = timings[0] if timings else reference.seconds
     run = METHODS["polygon_db"](bpy.context, size)
     row = {"method": "polygon_db", "scene": name, "triangles": triangles, "resolution": list(size),
-           "cycles_seconds": round(reference.seconds, 4), "status": run.status,
+           "cycles_seconds": round(one, 4), "cycles_renders": 1 if timings else 2, "status": run.status,
            "peak_rss_gb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6, 3)}
     if run.status == "ok":
         row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
-                   ratio_build=round(run.seconds_build / reference.seconds, 3),
-                   ratio_mask=round(run.seconds_mask / reference.seconds, 3),
+                   ratio_build=round(run.seconds_build / one, 3),
+                   ratio_mask=round(run.seconds_mask / one, 3),
                    iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
     else:
         row["reason"] = run.reason
@@ -79,8 +86,10 @@ def _row(name, scene, size):
 def bench_database(triangle_counts, size=(512, 512), objects=(2000,), scans=("spot", "bunny"), log=print):
     """Rows ``[dict]`` of the database on the scale grid, on scenes of ``objects`` small
     objects and on the ``scans``, each beside one Cycles reference in the same process
-    (``cycles_seconds``: the reference's render time; ``peak_rss_gb``: the process's
-    peak so far).  Prints the table through ``log``."""
+    (``cycles_seconds``: one render with shadows on where the reference reports it,
+    else its two renders, as ``cycles_renders`` says; ``peak_rss_gb``: the process's
+    peak so far).  bench.py's hook: ``rows += bench_database(triangle_counts, size,
+    log=log)`` when ``--methods`` names ``database``.  Prints the table through ``log``."""
     from .bench import bench_scene
     rows = []
     for n in triangle_counts:

@@ -31,10 +31,6 @@ class Tolerance:
     #: Corners of cut fragments closer than this (relative to the scene's extent) are
     #: one vertex, so the fragments' mesh shares vertices along its cuts.
     weld: float = 1e-9
-    #: A ground shadow floats at most this far above its ground (relative to the scene's
-    #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
-    #: shadows float over its casters.
-    lift: float = 1e-3
     #: A light whose winding number about a closed object is above this is inside it or
     #: on its surface (outside it is 0 up to rounding, on a face 1/2, at a vertex its
     #: solid angle over 4 pi).
@@ -42,6 +38,10 @@ class Tolerance:
     #: A polygon corner whose edges' directions differ by less than this (their cross
     #: product over their lengths) is flat: a triangle on it would have no area.
     flat_corner: float = 1e-6
+    #: A ground shadow floats at most this far above its ground (relative to the scene's
+    #: extent), whatever offset is asked: a scene modelled in millimetres must not see its
+    #: shadows float over its casters.
+    lift: float = 1e-3
 
 
 TOL = Tolerance()
