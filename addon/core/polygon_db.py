@@ -10,28 +10,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import batch_clip as bc
 from .angular import ShadowPairs
-from .geometry import Light, Plane
-from .polygon2d import (clip_half_plane, clip_to_convex, drop_repeated_corners, is_simple, signed_area,
-                        split_by_linear, triangulate)
-from .silhouette import boundary_edges, chain_loops
+from .closed_objects import closed_objects
+from .shadow_units import CELL_SHADOWS, cell_units, in_frames, merge_shadows, plane_frames, receiver_shadows
+from .geometry import Light
+from .polygon2d import clip_half_plane, clip_to_convex, drop_repeated_corners, signed_area
 from .scanline import shadows_on_receiver_planes
 from .tolerance import TOL, Tolerance
 
 
 @dataclass
 class Fragments:
-    """Convex fragments of the receivers: ``polygons``, a list of ``(k, 3) float64`` corner
-    arrays in world space, ``face`` ``(f,) int64`` the receiver each came from, and
-    ``lit`` ``(f,) bool``."""
+    """Convex fragments of the receivers: ``points`` ``(c, 3) float64`` their corners in
+    world space, fragment after fragment, ``sizes`` ``(f,) int64`` how many each has,
+    ``face`` ``(f,) int64`` the receiver each came from, and ``lit`` ``(f,) bool``."""
 
-    polygons: list
+    points: np.ndarray
+    sizes: np.ndarray
     face: np.ndarray
     lit: np.ndarray
 
+    @property
+    def polygons(self):
+        """The fragments as a list of ``(k, 3) float64`` corner arrays."""
+        return np.split(self.points, np.cumsum(self.sizes)[:-1]) if len(self.sizes) else []
+
     def select(self, indices):
         """The fragments at ``indices`` ``(k,) int64``."""
-        return Fragments([self.polygons[k] for k in indices], self.face[indices], self.lit[indices])
+        indices = np.asarray(indices, dtype=np.int64)
+        starts = np.cumsum(self.sizes) - self.sizes
+        sizes = self.sizes[indices]
+        corner = np.repeat(starts[indices] - np.cumsum(sizes) + sizes, sizes) + np.arange(int(sizes.sum()))
+        return Fragments(self.points[corner], sizes, self.face[indices], self.lit[indices])
 
 
 def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
@@ -105,10 +116,6 @@ def split_by_shadows(receiver, shadows, tol: Tolerance = TOL):
     return lit, shadowed
 
 
-#: A receiver with more shadow triangles than this is cut cell by cell (see split_in_cells).
-CELL_SHADOWS = 48
-
-
 def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
     """:func:`split_by_shadows`, in a grid of cells when the shadows are many.
 
@@ -141,44 +148,6 @@ def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
     return lit, shadowed
 
 
-def merge_shadows(triangles, tol: Tolerance = TOL, scale=None):
-    """Shadow triangles ``(k, 3, 2)`` on one plane merged into fewer triangles covering the
-    same union: the boundary of the counter-clockwise triangles taken as a 2-chain, chained
-    into loops (as the ground-plane method does), each simple loop triangulated.  Where the
-    outline is not a set of simple counter-clockwise loops the triangles stay as they are.
-
-    ``scale`` is the size of the receiver: corners closer than its clip tolerance are one.
-    (Not the shadows' own size: a shadower almost level with a point light throws a shadow
-    of enormous extent, which must not make the receiver's corners merge.)
-
-    Returns a list of ``(3, 2)`` triangles.
-    """
-    if len(triangles) < 3:
-        return list(triangles)
-    area = (triangles[:, 1, 0] - triangles[:, 0, 0]) * (triangles[:, 2, 1] - triangles[:, 0, 1]) \
-        - (triangles[:, 2, 0] - triangles[:, 0, 0]) * (triangles[:, 1, 1] - triangles[:, 0, 1])
-    triangles = np.where((area < 0)[:, None, None], triangles[:, ::-1], triangles)
-    if scale is None:
-        scale = float(np.ptp(triangles.reshape(-1, 2), axis=0).max())
-    scale = scale or 1.0
-    # Corners computed from the same caster vertex coincide bit for bit; weld them.
-    points, inverse = np.unique(triangles.reshape(-1, 2), axis=0, return_inverse=True)
-    faces = inverse.reshape(-1, 3)
-    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
-    loops = chain_loops(boundary_edges(faces, len(points)), len(points))
-    if loops is None:
-        return list(triangles)
-    merged = []
-    for loop in loops:
-        poly = drop_repeated_corners(points[loop], tol.clip * scale)
-        if len(poly) < 3:
-            continue
-        if signed_area(poly) < 0 or not is_simple(poly, tol):
-            return list(triangles)
-        merged.extend(poly[t] for t in triangulate(poly, tol))
-    return merged
-
-
 def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
     """Shadow triangles ``(k, 3, 2)`` on a receiver's plane, merged where that is safe.
 
@@ -206,100 +175,151 @@ def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
     return out
 
 
+#: Bytes the build holds at its peak per candidate pair and per triangle: a deliberately
+#: high first estimate (Spot, traced with tracemalloc: 99 MB at its peak, estimated
+#: 189 MB; see docs/polygon-database.md).
+BYTES_PER_PAIR = 1200
+BYTES_PER_TRIANGLE = 6000
+
+
+def estimated_bytes(n_triangles, n_pairs):
+    """The build's peak memory, estimated before it starts, from the scene's triangles
+    and the light-space index's candidate pairs."""
+    return BYTES_PER_PAIR * int(n_pairs) + BYTES_PER_TRIANGLE * int(n_triangles)
+
+
 def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receivers=None, owners=None,
-                     corner_normals=None, tol: Tolerance = TOL):
+                     corner_normals=None, tol: Tolerance = TOL, progress=None):
     """Lit and shadowed fragments of ``receivers`` (face indices; default all faces).
 
     Faces are two-sided: each is cut on the side the light is on, by the shadows of its
     candidate shadowers (``pairs``) on its plane.  With ``owners`` (the object of each
-    face), a closed object shadows with its light-facing faces alone (its back faces'
-    shadows lie under the front faces'), which keeps its shadow one layer deep and lets
-    the shadows merge into an outline, and its faces turned wholly from the light are
-    wholly shadowed without any clipping (a ray from them toward the light runs into the
-    object and must leave it through a light-facing face).
+    face), a closed object the light is outside of shadows with the faces turned to the
+    light alone (its back faces' shadows lie under the front faces'), which keeps its
+    shadow one layer deep and lets the shadows merge into an outline, and its faces
+    turned wholly from the light are wholly shadowed without any clipping (a ray from
+    them toward the light runs into the object and must leave it through a light-facing
+    face).  Turned to or from the light means out of the object, whatever the winding
+    (:mod:`addon.core.closed_objects`); a light inside a closed object, or on its
+    surface, takes the open path, where both sides of every face block.
 
     ``corner_normals`` ``(m, 3, 3)`` (the shading normals at each face's corners) model a
     smooth surface's terminator as a renderer shades it: where the shading normal turns
     from the light the fragment is shadowed, and where it still faces the light on a face
     near the terminator, the object's own nearby faces do not shadow it (Cycles lifts such
     points off the facets to the smooth surface for the shadow ray).
-    Returns :class:`Fragments`.
+
+    The cutting runs for every receiver at once (:func:`batch_clip.split_units`); a
+    receiver under many shadows is cut in cells.  ``progress(stage, fraction)``, when
+    given, hears how far the build is.  Returns :class:`Fragments`.
     """
+    report = progress or (lambda stage, fraction: None)
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     receivers = np.arange(len(faces)) if receivers is None else np.asarray(receivers, dtype=np.int64)
     tri = vertices[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    facing = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
-    toward = normals * np.where(facing >= 0, 1.0, -1.0)[:, None]
+    winding = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
+    toward = normals * np.where(winding >= 0, 1.0, -1.0)[:, None]
     corner_to_light = light.directions_to_light(tri.reshape(-1, 3)).reshape(-1, 3, 3)
-    whole_shadow = np.zeros(len(faces), dtype=bool)
+    closed_face = np.zeros(len(faces), dtype=bool)
+    outward = np.ones(len(faces))
     if owners is not None and len(faces):
-        from .silhouette import is_closed
-        closed = np.array([is_closed(faces[owners == o], len(vertices)) for o in range(int(owners.max()) + 1)])
-        corner_facing = np.einsum("ij,ikj->ik", normals, corner_to_light)
-        scale = np.linalg.norm(normals, axis=1)[:, None]
-        whole_shadow = closed[owners] & np.all(corner_facing < -tol.facing * scale, axis=1)
+        owners = np.asarray(owners, dtype=np.int64)
+        closed, out = closed_objects(vertices, faces, owners, light, tol)
+        closed_face, outward = closed[owners], out[owners]
+    # Facing the light means facing it out of the object, for a closed one.
+    facing = winding * outward
+    corner_facing = np.einsum("ij,ikj->ik", normals, corner_to_light) * outward[:, None]
+    scale = np.linalg.norm(normals, axis=1)[:, None]
+    whole_shadow = closed_face & np.all(corner_facing < -tol.facing * scale, axis=1)
     shading = None
     near_terminator = np.zeros(len(faces), dtype=bool)
     if corner_normals is not None and len(faces):
         shading = np.einsum("ikj,ikj->ik", np.asarray(corner_normals, dtype=np.float64), corner_to_light)
+        shading = shading * outward[:, None]
         near_terminator = np.any(shading > 0, axis=1) & (np.any(shading <= 0, axis=1) | (facing <= 0))
         whole_shadow &= ~near_terminator
-        if owners is not None:
-            whole_shadow |= closed[owners] & np.all(shading <= 0, axis=1) & (facing <= 0)
+        whole_shadow |= closed_face & np.all(shading <= 0, axis=1) & (facing <= 0)
+    receivers = receivers[np.linalg.norm(toward[receivers], axis=1) > tol.zero]
+    dark_faces = receivers[whole_shadow[receivers]]
     cut = receivers[~whole_shadow[receivers]]
     a, b = pairs.pairs_of(cut)
     if owners is not None and len(a):
-        keep = ~closed[owners[a]] | (facing[a] > 0)
+        keep = ~closed_face[a] | (facing[a] > 0)
         if shading is not None:
             # Near a smooth terminator, the own object's faces that touch it stand
             # for the facets Cycles' lifted shadow ray passes over.
             close = np.any(faces[a][:, :, None] == faces[b][:, None, :], axis=(1, 2))
             keep &= ~(near_terminator[b] & (owners[a] == owners[b]) & close)
         a, b = a[keep], b[keep]
+    report("shadows", 0.1)
     on_plane, pair = shadows_on_receiver_planes(vertices, faces, a, b, toward, light, tol)
-    by_receiver = {}
-    for k, p in enumerate(pair):
-        by_receiver.setdefault(int(b[p]), []).append(k)
-    polygons, owner, lit_flags = [], [], []
-    for r in receivers:
-        n = np.linalg.norm(toward[r])
-        if n <= tol.zero:
+    report("shadows", 0.3)
+    frames = plane_frames(toward[cut], tri[cut, 0])
+    base = in_frames(frames, np.arange(len(cut)), tri[cut])
+    values = shading[cut] if shading is not None else np.zeros((len(cut), 3))
+    turned = bc.triangle_areas(base) < 0
+    base = np.where(turned[:, None, None], base[:, ::-1], base)
+    values = np.where(turned[:, None], values[:, ::-1], values)
+    base_count = np.full(len(cut), 3, dtype=np.int64)
+    position = np.full(len(faces), -1, dtype=np.int64)
+    position[cut] = np.arange(len(cut))
+    unit = position[b[pair]]
+    flat = in_frames(frames, unit, on_plane) if len(unit) else np.zeros((0, 3, 2))
+    # A smooth face near the terminator: what its shading normals turn from the light is
+    # shadowed before any shadow is cut.
+    dark_pts, dark_cnt, dark_unit = [np.zeros((0, 3, 2))], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    term = np.flatnonzero(near_terminator[cut])
+    if len(term):
+        (pos, pos_cnt), (rest, rest_cnt) = bc.split_linear(base[term], base_count[term], values[term])
+        limit = tol.fragment_area * np.abs(bc.triangle_areas(base[term]))
+        no_rest = (rest_cnt < 3) | (np.abs(bc.areas(rest, rest_cnt)) <= limit)
+        no_pos = ~no_rest & ((pos_cnt < 3) | (np.abs(bc.areas(pos, pos_cnt)) <= limit))
+        split = ~no_rest & ~no_pos
+        dark_pts += [base[term[no_pos]], rest[split]]
+        dark_cnt += [base_count[term[no_pos]], rest_cnt[split]]
+        dark_unit += [term[no_pos], term[split]]
+        k = max(3, pos.shape[1])
+        base = bc.pad(base, k)
+        base[term[split]] = bc.pad(pos[split], k)
+        base_count = base_count.copy()
+        base_count[term[split]] = pos_cnt[split]
+        base_count[term[no_pos]] = 0
+    alive = base_count >= 3
+    flat, unit = flat[alive[unit]], unit[alive[unit]]
+    if len(flat):
+        shadows, shadow_receiver = receiver_shadows(flat, unit, base, base_count, tol)
+    else:
+        shadows, shadow_receiver = np.zeros((0, 3, 2)), np.zeros(0, np.int64)
+    report("cut", 0.4)
+    u_pts, u_cnt, u_receiver, u_shadows, u_shadow_unit = cell_units(base, np.where(alive, base_count, 0), shadows,
+                                                                shadow_receiver, tol)
+    (lit_pts, lit_cnt, lit_unit), (sh_pts, sh_cnt, sh_unit) = bc.split_units(
+        u_pts, u_cnt, u_shadows, u_shadow_unit, tol.fragment_area)
+    report("fragments", 0.9)
+    groups = [(lit_pts, lit_cnt, u_receiver[lit_unit], True), (sh_pts, sh_cnt, u_receiver[sh_unit], False)]
+    groups += [(bc.flatten(p, c), c, u, False) for p, c, u in zip(dark_pts, dark_cnt, dark_unit)]
+    points, sizes, face, lit = [], [], [], []
+    for flat_pts, cnt, where, flag in groups:
+        if not len(cnt):
             continue
-        if whole_shadow[r]:
-            polygons.append(tri[r].copy())
-            owner.append(r)
-            lit_flags.append(False)
-            continue
-        plane = Plane.from_point_normal(tri[r, 0], toward[r])
-        base = plane.to_2d(tri[r])
-        values = shading[r] if shading is not None else None
-        if signed_area(base) < 0:
-            base = base[::-1]
-            values = values[::-1] if values is not None else None
-        mine = by_receiver.get(int(r), [])
-        shadows = bounded_shadows(plane.to_2d(on_plane[mine].reshape(-1, 3)).reshape(-1, 3, 2), base, tol)
-        dark = []
-        if near_terminator[r]:
-            whole = base
-            base, rest = split_by_linear(base, values)
-            limit = tol.fragment_area * abs(signed_area(whole))
-            if len(rest) < 3 or abs(signed_area(rest)) <= limit:
-                base = whole  # a sliver beyond the terminator stays lit
-            elif len(base) < 3 or abs(signed_area(base)) <= limit:
-                base, dark = np.zeros((0, 2)), [whole]  # and a sliver before it shadowed
-            else:
-                dark = [rest]
-        lit, shadowed = split_in_cells(base, shadows, tol) if len(base) >= 3 else ([], [])
-        shadowed = shadowed + dark
         # Pieces run counter-clockwise seen from the light's side; turned round where the
         # face looks away from the light, each keeps its source face's winding (and so
         # its normal, and its front in a viewer that culls back faces).
-        turn = slice(None, None, -1 if facing[r] < 0 else 1)
-        for piece_list, flag in ((lit, True), (shadowed, False)):
-            for piece in piece_list:
-                polygons.append(plane.from_2d(piece[turn]))
-                owner.append(r)
-                lit_flags.append(flag)
-    return Fragments(polygons, np.array(owner, dtype=np.int64), np.array(lit_flags, dtype=bool))
+        piece = np.repeat(np.arange(len(cnt)), cnt)
+        starts = np.cumsum(cnt) - cnt
+        j = np.arange(len(piece)) - starts[piece]
+        back = winding[cut[where]] < 0
+        flat_pts = flat_pts[starts[piece] + np.where(back[piece], cnt[piece] - 1 - j, j)]
+        origin, u, v = (f[where[piece]] for f in frames)
+        points.append(origin + flat_pts[:, :1] * u + flat_pts[:, 1:2] * v)
+        sizes.append(cnt)
+        face.append(cut[where])
+        lit.append(np.full(len(cnt), flag))
+    points.append(tri[dark_faces].reshape(-1, 3))
+    sizes.append(np.full(len(dark_faces), 3, dtype=np.int64))
+    face.append(dark_faces)
+    lit.append(np.zeros(len(dark_faces), dtype=bool))
+    return Fragments(np.concatenate(points).reshape(-1, 3), np.concatenate(sizes).astype(np.int64),
+                     np.concatenate(face).astype(np.int64), np.concatenate(lit).astype(bool))
