@@ -32,19 +32,28 @@ def test_a_point_light_inside_a_closed_caster_shadows_everything_outside(bpy_mod
     assert _database_iou(bpy_module, scene, tmp_path, "inside") >= 0.99
 
 
-def test_a_point_light_on_a_casters_vertex_still_casts_its_shadow(bpy_module, scene, tmp_path):
-    # Was 0.0: with the light on the ball's surface no face looked out at it.  Cycles'
-    # shadow rays that end on the surface at the light speckle along the tangent plane,
-    # so no method reaches 0.99 here; the database must score as the exact ones do.
+def test_a_point_light_on_a_casters_vertex_is_refused_by_the_database_as_by_the_others(bpy_module, scene,
+                                                                                       tmp_path):
+    # Was 0.0007, silently.  Cycles' shadow rays that end on the surface at the light
+    # shadow (or speckle) the scene, which no method reproduces: the database refuses
+    # before any cut, naming the light and the caster, as every other method does.
     sb.plane(scene, "Ground", 12.0)
     ball = sb.uv_sphere(scene, "Ball", 24, 12, 1.0, (0, 0, 1.5))
     co = np.array([p.co[:] for p in ball.data.vertices])
     on_equator = int(np.argmin(np.abs(co[:, 2] - 1.5) + np.abs(co[:, 1]) - co[:, 0]))
     sb.point_light(scene, "Lamp", tuple(co[on_equator]))
     sb.camera(scene, (4, -7, 6), (-1, 1, 0.5), size=(64, 48))
-    iou = _ious(bpy_module, scene, tmp_path, "vertex", ["polygon_db", "shadow_volume"])
-    assert iou["polygon_db"] >= 0.5
-    assert iou["polygon_db"] == pytest.approx(iou["shadow_volume"], abs=2e-3)
+    from pipeline.compare import compare
+    for obj in scene.objects:
+        obj.select_set(False)
+    path = str(tmp_path / "vertex.blend")
+    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    results = compare(path, str(tmp_path / "out"), ["polygon_db", "shadow_volume"], log=lambda *_: None)
+    rows = {r["method"]: r for r in results["methods"]}
+    for method in ("polygon_db", "shadow_volume"):
+        assert rows[method]["status"] == "failed", rows[method]
+        assert "'Lamp'" in rows[method]["reason"] and "'Ball'" in rows[method]["reason"]
+    assert not any(o.name.endswith("Polygon DB") for o in bpy_module.data.objects)
 
 
 def test_flipped_normals_shade_by_the_light_not_by_the_winding(bpy_module, scene, tmp_path):
