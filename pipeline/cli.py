@@ -32,8 +32,8 @@ def _parser():
     s.add_argument("names", nargs="*", type=A.builtin_scene, help="scene names (default: all)")
 
     b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")
-    b.add_argument("--triangles", default="10000,100000,1000000", type=A.int_list(8, 10**8, "triangle counts"),
-                   help="comma-separated caster sizes")
+    b.add_argument("--triangles", type=A.int_list(8, 10**8, "triangle counts"),
+                   help="comma-separated caster sizes (default 10000,100000,1000000; 5000,20000 with --database)")
     b.add_argument("--resolution", nargs=2, type=A.pixels, default=(512, 512), metavar=("W", "H"))
     b.add_argument("--methods", default=_BENCH_METHODS, type=A.name_list(A.methods_known, "method(s)"),
                    help="comma-separated method names (with --scans: shadow_volume,scanline,shadow_map,auto)")
@@ -48,6 +48,11 @@ def _parser():
     b.add_argument("--views", type=A.bounded_int(1, 64, "views"), default=3, help="cameras per scene for --receivers")
     b.add_argument("--texture", action="store_true",
                    help="time texture bakes against Blender's uv.sphere_project instead")
+    b.add_argument("--database", action="store_true",
+                   help="time the polygon database instead: a sphere over a plane at --triangles (default "
+                        "5000,20000), --objects small objects and the scanned models, each against one Cycles render")
+    b.add_argument("--objects", default="2000", type=A.int_list(1, 10**6, "object counts"),
+                   help="object counts for --database")
     b.add_argument("--penumbra", type=A.int_list(2, 256, "light samples"),
                    help="comma-separated light samples: time Umbra and Penumbra instead (e.g. 16,64,256)")
     b.add_argument("--corners", default="10000,100000,1000000", type=A.int_list(8, 10**8, "corner counts"), help="mesh sizes for --texture")
@@ -202,6 +207,10 @@ def main(argv=None):
                 bench_scans(None if args.scans == "all" else args.scans.split(","), _listed(args.sizes), methods,
                             args.out)
                 return 0
+            if args.database:
+                from .bench_database import bench_database
+                bench_database(args.triangles or [5000, 20000], tuple(args.resolution), tuple(_listed(args.objects)))
+                return 0
             if args.penumbra:
                 from .soft import bench_penumbra
                 bench_penumbra(args.penumbra)
@@ -209,7 +218,7 @@ def main(argv=None):
             if args.texture:
                 bench_texture(_listed(args.corners), args.out)
                 return 0
-            bench(_listed(args.triangles), tuple(args.resolution), args.out, tuple(_listed(args.methods)))
+            bench(args.triangles or [10000, 100000, 1000000], tuple(args.resolution), args.out, tuple(_listed(args.methods)))
     except UmbraError as err:
         print(f"umbra: {err}", file=sys.stderr)
         return 2
