@@ -79,3 +79,7 @@ class UmbraSettings(bpy.types.PropertyGroup):
     soft_samples: IntProperty(
         name="Light Samples", default=16, min=1, max=256,
         description="Hard lights standing for the light's size, spread evenly over its disc")
+    threads: IntProperty(
+        name="Threads", default=0, min=0, max=1024,
+        description="Most CPU threads Umbra's kernels use (0: all cores); the UMBRA_THREADS environment "
+                    "variable overrides it. Results are the same for any number")

@@ -1,4 +1,4 @@
-"""A z-buffer rasterizer in numpy: depth and face id per pixel centre.
+"""A z-buffer rasterizer: depth and face id per pixel centre.
 
 It takes clip-space coordinates, so the same code renders the scene camera's view
 (Blender's ``calc_matrix_camera`` times the inverse camera matrix) and, in the shadow
@@ -10,24 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import jit
 from .tolerance import TOL, Tolerance
 
-#: Candidate pixels evaluated at once; bounds the rasterizer's working memory.
+#: Fragments :func:`fragment_batches` yields at once; bounds its working memory.
 _BATCH = 1 << 20
-#: Spans at least this long are z-tested as slices of the buffer by :func:`rasterize`.
-_RUN = 192
-
-
-@dataclass
-class SpanRuns:
-    """Long spans, each a run of ``length`` pixels from index ``start``, depth ``z0`` at
-    the first and ``step`` more at each next; arrays ``(r,)``."""
-
-    start: np.ndarray
-    length: np.ndarray
-    z0: np.ndarray
-    step: np.ndarray
-    face: np.ndarray
 
 
 @dataclass
@@ -107,7 +94,8 @@ def rasterize(clip, faces, width, height, tol: Tolerance = TOL):
     Returns
     -------
     Raster
-        ``depth`` and ``face``, each ``(height, width)``.
+        ``depth`` and ``face``, each ``(height, width)``.  Where two faces give a pixel
+        the very same depth, the later face (in ``faces``' order) wins.
     """
     zbuf, fbuf = _zbuffer(clip, faces, width, height, True, tol)
     zbuf[fbuf < 0] = 1.0
@@ -123,27 +111,21 @@ def depth_map(clip, faces, width, height, tol: Tolerance = TOL):
 
 def _zbuffer(clip, faces, width, height, want_face, tol):
     zbuf = np.full(width * height, np.inf)
-    fbuf = np.full(width * height, -1, dtype=np.int64) if want_face else None
-    for batch in fragment_batches(clip, faces, width, height, tol=tol, runs_from=_RUN):
-        if isinstance(batch, SpanRuns):
-            # Long spans: the z-test on a contiguous slice of the buffer, no scatter.
-            for p0, n, z0, g, face in zip(batch.start, batch.length, batch.z0, batch.step, batch.face):
-                z = z0 + g * np.arange(n)
-                zs = zbuf[p0:p0 + n]
-                nearer = (z < zs) & (z >= -1.0) & (z <= 1.0)
-                zs[nearer] = z[nearer]
-                if want_face:
-                    fbuf[p0:p0 + n][nearer] = face
-            continue
-        pix, z, face, _ = batch
-        np.minimum.at(zbuf, pix, z)
-        if want_face:
-            win = z <= zbuf[pix]
-            fbuf[pix[win]] = face[win]
-    return zbuf, fbuf
+    fbuf = np.full(width * height if want_face else 1, -1, dtype=np.int64)
+    view = _live_triangles(clip, faces, width, height, tol)
+    if view is not None:
+        vx, vy, vz, faces, face_id, row0, row1, _ = view
+        # Bands of rows, a few per thread so that a scene bunched in one part of the
+        # image still spreads; each pixel belongs to one band and sees the triangles in
+        # their input order, so the result does not depend on the number of bands.
+        threads = jit.set_threads()
+        n_bands = int(min(height, 1 if threads == 1 else 4 * threads))
+        _zbuffer_bands(vx, vy, vz, faces, face_id, np.flatnonzero(row0 >= 0), row0, row1, n_bands,
+                       width, height, want_face, zbuf, fbuf)
+    return zbuf, (fbuf if want_face else None)
 
 
-def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance = TOL, runs_from=None):
+def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance = TOL):
     """Every pixel centre that every triangle covers, in batches.
 
     Parameters
@@ -155,9 +137,6 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
     far_clip : bool
         Drop fragments beyond the far plane (NDC z > 1).  Counting passes that must see
         geometry at infinity turn it off.
-    runs_from : int, optional
-        Spans of at least this many pixels come as :class:`SpanRuns` batches instead
-        (depth not yet clipped to [-1, 1]), for consumers that can take them.
 
     Yields
     ------
@@ -170,116 +149,186 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
     front : (k,) bool
         True where the face is counter-clockwise on screen (OpenGL's front face).
     """
-    clip = np.asarray(clip, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    if len(faces) == 0:
+    view = _live_triangles(clip, faces, width, height, tol)
+    if view is None:
         return
-    screen = _screen_vertices(clip, faces, width, height, tol)
-    if screen is None:
+    vx, vy, vz, faces, face_id, row0, row1, front = view
+    live = np.flatnonzero(row0 >= 0)
+    if len(live) == 0:
         return
-    vx, vy, vz, faces, face_id = screen
-
-    # Fill rule: a pixel centre (col, row) is covered when ymin <= row < ymax on the
-    # triangle's edges and xa <= col < xb on its span, half-open both ways, so a centre
-    # on an edge two triangles share is covered by exactly one of them (counting passes
-    # need that).  Most triangles of a dense mesh hold no pixel centre at all: drop them
-    # on x alone, before anything else of them is gathered.
-    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
-    x0, x1, x2 = vx[f0], vx[f1], vx[f2]
-    col0 = np.ceil(np.minimum(np.minimum(x0, x1), x2))
-    col1 = np.ceil(np.maximum(np.maximum(x0, x1), x2)) - 1
-    keep = np.flatnonzero((col0 <= col1) & (col1 >= 0) & (col0 <= width - 1))
-    faces, face_id, col0, col1 = faces[keep], face_id[keep], col0[keep], col1[keep]
-    sx = np.stack([x0[keep], x1[keep], x2[keep]])
-    sy = vy[faces.T]
-    row0 = np.ceil(sy.min(axis=0))
-    row1 = np.ceil(sy.max(axis=0)) - 1
-    area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0])
-    live = (row0 <= row1) & (row1 >= 0) & (row0 <= height - 1) & (np.abs(area) > tol.zero)
-    keep = np.flatnonzero(live)
-    if len(keep) == 0:
-        return
-    sx, sy, area, face_id = sx[:, keep], sy[:, keep], area[keep], face_id[keep]
-    sz = vz[faces[keep].T]
-    row0 = np.clip(row0[keep], 0, height - 1).astype(np.int64)
-    row1 = np.clip(row1[keep], 0, height - 1).astype(np.int64)
-    # NDC depth is affine in screen position: z = z0 + gx (x - x0) + gy (y - y0).
-    gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / area
-    gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / area
-    # Pixel rows grow downwards, so a counter-clockwise face in NDC has negative area here.
-    front = area < 0
+    jit.set_threads()
+    count = np.zeros(len(live), dtype=np.int64)
+    _span_pixels(vx, vy, vz, faces, live, row0, row1, width, count, count[:0], count[:0],
+                 count[:0], np.empty(0))
+    ends = np.cumsum(count)
     z_max = 1.0 if far_clip else np.inf
-
-    # Batches of triangles whose pixel boxes add up to about _BATCH candidates.
-    rows = row1 - row0 + 1
-    work = np.cumsum(rows * (np.clip(col1[keep], 0, width - 1) - np.clip(col0[keep], 0, width - 1) + 2))
-    bounds = np.searchsorted(work, np.arange(_BATCH, work[-1] + _BATCH, _BATCH), side="left")
-    start = 0
-    for stop in np.unique(np.append(np.minimum(bounds + 1, len(work)), len(work))):
-        if stop <= start:
-            continue
-        t = np.arange(start, stop)
-        start = stop
-        for batch in _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from):
-            if isinstance(batch, SpanRuns):
-                batch.face = face_id[batch.face]
-                yield batch
-            else:
-                pix, z, tt = batch
-                yield pix, z, face_id[tt], front[tt]
-
-
-def _spans(t, sx, sy, sz, gx, gy, row0, rows, width, z_max, runs_from=None):
-    """The covered pixel centres of triangles ``t``, row by row (see the fill rule above)."""
-    # Each triangle's corners from the top down: every row it covers crosses its long
-    # edge (top to bottom) once and one of its two short edges once.
-    order = np.argsort(sy[:, t], axis=0, kind="stable")
-    yt, ym, yb = (sy[order[k], t] for k in range(3))
-    xt, xm, xb_ = (sx[order[k], t] for k in range(3))
-    # Each edge as x = a + y k, worked out from its upper end so that the two triangles
-    # that share it get the same crossing, bit for bit.  A level short edge gives inf or
-    # nan here, and is never the one a row takes.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_long = (xb_ - xt) / (yb - yt)
-        k_short = np.column_stack([(xm - xt) / (ym - yt), (xb_ - xm) / (yb - ym)])
-        a_long = xt - yt * k_long
-        a_short = np.column_stack([xt, xm]) - np.column_stack([yt, ym]) * k_short
-    count = rows[t]
-    local = np.repeat(np.arange(len(t)), count)
-    y = (np.arange(len(local)) - np.repeat(np.cumsum(count) - count - row0[t], count)).astype(np.float64)
-    x_long = a_long[local] + y * k_long[local]
-    edge = 2 * local + (y >= ym[local])
-    x_short = a_short.reshape(-1)[edge] + y * k_short.reshape(-1)[edge]
-    c0 = np.maximum(np.ceil(np.minimum(x_long, x_short)), 0)
-    c1 = np.minimum(np.ceil(np.maximum(x_long, x_short)) - 1, width - 1)
-    n = np.where(np.isfinite(c0 + c1), np.maximum(c1 - c0 + 1, 0), 0).astype(np.int64)
-    live = np.flatnonzero(n > 0)
-    local, y, c0, n = local[live], y[live], c0[live], n[live]
-    tt = t[local]
-    # Along a span, the pixel index and the depth both step by a constant per column.
-    z0 = sz[0, tt] + gx[tt] * (c0 - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
-    p0 = y.astype(np.int64) * width + c0.astype(np.int64)
-    g = gx[tt]
-    if runs_from is not None:
-        long = n >= runs_from
-        if long.any():
-            yield SpanRuns(p0[long], n[long], z0[long], g[long], tt[long])
-            keep = ~long
-            tt, n, z0, p0, g = tt[keep], n[keep], z0[keep], p0[keep], g[keep]
-        if len(n) == 0:
-            return
-    # Spans in chunks of about _BATCH pixels, so that large triangles reuse memory.
-    ends = np.cumsum(n)
-    cuts = np.searchsorted(ends, np.arange(_BATCH, ends[-1], _BATCH), side="right") if len(ends) else []
-    for lo, hi in zip(np.concatenate([[0], cuts]).astype(int), np.concatenate([cuts, [len(n)]]).astype(int)):
+    # Batches of triangles whose spans add up to about _BATCH pixels bound the memory.
+    cuts = np.searchsorted(ends, np.arange(_BATCH, ends[-1], _BATCH), side="right")
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(live)]])):
         if hi <= lo:
             continue
-        m = n[lo:hi]
-        frag = np.repeat(np.arange(lo, hi), m)
-        step = np.arange(len(frag)) - np.repeat(np.cumsum(m) - m, m)
-        z = z0[frag] + g[frag] * step
+        first = ends[lo - 1] if lo else 0
+        size = int(ends[hi - 1] - first)
+        pix = np.empty(size, dtype=np.int64)
+        tri = np.empty(size, dtype=np.int64)
+        z = np.empty(size)
+        _span_pixels(vx, vy, vz, faces, live[lo:hi], row0, row1, width, count[lo:hi],
+                     ends[lo:hi] - first - count[lo:hi], pix, tri, z)
         ok = (z >= -1.0) & (z <= z_max)
-        yield (p0[frag] + step)[ok], z[ok], tt[frag][ok]
+        pix, z, tri = pix[ok], z[ok], tri[ok]
+        yield pix, z, face_id[tri], front[tri]
+
+
+def _live_triangles(clip, faces, width, height, tol):
+    """The screen-space view and, per triangle, the clipped rows it covers.
+
+    Returns ``(vx, vy, vz, faces, face_id, row0, row1, front)`` (see
+    :func:`_screen_vertices`; ``row0``, ``row1`` ``(t,) int64`` with -1 for a triangle
+    that holds no pixel centre, ``front`` ``(t,) bool``), or None when nothing is in front.
+    """
+    clip = np.ascontiguousarray(clip, dtype=np.float64)
+    faces = np.ascontiguousarray(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
+    if len(faces) == 0:
+        return None
+    screen = _screen_vertices(clip, faces, width, height, tol)
+    if screen is None:
+        return None
+    vx, vy, vz, faces, face_id = screen
+    row0 = np.empty(len(faces), dtype=np.int64)
+    row1 = np.empty(len(faces), dtype=np.int64)
+    front = np.empty(len(faces), dtype=np.bool_)
+    jit.set_threads()
+    _cull(vx, vy, faces, width, height, tol.zero, row0, row1, front)
+    return vx, vy, vz, faces, face_id, row0, row1, front
+
+
+# The kernels.  Fill rule: a pixel centre (col, row) is covered when ymin <= row < ymax on
+# the triangle's edges and xa <= col < xb on its span, half-open both ways, so a centre on
+# an edge two triangles share is covered by exactly one of them (counting passes need
+# that).  Each edge is x = a + y k worked out from its upper end, so the two triangles
+# that share it get the same crossing bit for bit.
+
+@jit.parallel_kernel
+def _cull(vx, vy, faces, width, height, zero, row0, row1, front):
+    """Rows ``row0..row1`` (clipped to the image) each triangle may cover, -1 for none:
+    off the image, no pixel centre between its x or y extremes, or (next to) no area."""
+    for i in jit.prange(len(faces)):
+        row0[i] = -1
+        row1[i] = -1
+        f0, f1, f2 = faces[i, 0], faces[i, 1], faces[i, 2]
+        x0, x1, x2 = vx[f0], vx[f1], vx[f2]
+        y0, y1, y2 = vy[f0], vy[f1], vy[f2]
+        if np.isnan(x0 + x1 + x2 + y0 + y1 + y2):
+            continue
+        col0 = np.ceil(min(x0, x1, x2))
+        col1 = np.ceil(max(x0, x1, x2)) - 1
+        if not (col0 <= col1 and col1 >= 0 and col0 <= width - 1):
+            continue
+        r0 = np.ceil(min(y0, y1, y2))
+        r1 = np.ceil(max(y0, y1, y2)) - 1
+        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        # Pixel rows grow downwards, so a counter-clockwise face in NDC has negative area.
+        front[i] = area < 0
+        if not (r0 <= r1 and r1 >= 0 and r0 <= height - 1 and abs(area) > zero):
+            continue
+        row0[i] = int(min(max(r0, 0.0), height - 1.0))
+        row1[i] = int(min(max(r1, 0.0), height - 1.0))
+
+
+@jit.kernel
+def _edges(i, vx, vy, vz, faces):
+    """Triangle ``i``'s edges and depth plane: ``(ym, a_long, k_long, a0, k0, a1, k1,
+    x0, y0, z0, gx, gy)``, the middle corner's y, its long edge (top to bottom) and its
+    two short ones (top to middle, middle to bottom); NDC depth is
+    ``z0 + gx (x - x0) + gy (y - y0)``."""
+    f0, f1, f2 = faces[i, 0], faces[i, 1], faces[i, 2]
+    sx0, sx1, sx2 = vx[f0], vx[f1], vx[f2]
+    sy0, sy1, sy2 = vy[f0], vy[f1], vy[f2]
+    sz0, sz1, sz2 = vz[f0], vz[f1], vz[f2]
+    area = (sx1 - sx0) * (sy2 - sy0) - (sx2 - sx0) * (sy1 - sy0)
+    gx = ((sz1 - sz0) * (sy2 - sy0) - (sz2 - sz0) * (sy1 - sy0)) / area
+    gy = ((sx1 - sx0) * (sz2 - sz0) - (sx2 - sx0) * (sz1 - sz0)) / area
+    # Corners from the top down (a stable sort: equal y keep their order).
+    xt, yt, xm, ym, xb, yb = sx0, sy0, sx1, sy1, sx2, sy2
+    if ym < yt:
+        xt, yt, xm, ym = xm, ym, xt, yt
+    if yb < ym:
+        xm, ym, xb, yb = xb, yb, xm, ym
+    if ym < yt:
+        xt, yt, xm, ym = xm, ym, xt, yt
+    # A level short edge gives inf or nan here, and is never the one a row takes.
+    k_long = (xb - xt) / (yb - yt)
+    k0 = (xm - xt) / (ym - yt)
+    k1 = (xb - xm) / (yb - ym)
+    return (ym, xt - yt * k_long, k_long, xt - yt * k0, k0, xm - ym * k1, k1,
+            sx0, sy0, sz0, gx, gy)
+
+
+@jit.kernel
+def _span(row, e, width):
+    """The first covered column of ``row`` and how many follow it, for edges ``e``."""
+    y = float(row)
+    x_long = e[1] + y * e[2]
+    x_short = e[5] + y * e[6] if y >= e[0] else e[3] + y * e[4]
+    if np.isnan(x_long) or np.isnan(x_short):
+        return 0.0, 0
+    c0 = max(np.ceil(min(x_long, x_short)), 0.0)
+    c1 = min(np.ceil(max(x_long, x_short)) - 1, width - 1.0)
+    if not np.isfinite(c0 + c1) or c1 < c0:
+        return c0, 0
+    return c0, int(c1 - c0 + 1)
+
+
+@jit.parallel_kernel
+def _zbuffer_bands(vx, vy, vz, faces, face_id, live, row0, row1, n_bands, width, height,
+                   want_face, zbuf, fbuf):
+    """The z-test of every fragment with NDC depth in [-1, 1] by the triangles ``live``,
+    band by band in parallel."""
+    size = (height + n_bands - 1) // n_bands
+    for b in jit.prange(n_bands):
+        lo, hi = b * size, min((b + 1) * size, height) - 1
+        for i in live:
+            if row1[i] < lo or row0[i] > hi:
+                continue
+            e = _edges(i, vx, vy, vz, faces)
+            for row in range(max(row0[i], lo), min(row1[i], hi) + 1):
+                c0, n = _span(row, e, width)
+                if n == 0:
+                    continue
+                # Along a span, the pixel index and the depth both step by a constant.
+                z0 = e[9] + e[10] * (c0 - e[7]) + e[11] * (row - e[8])
+                p0 = row * width + int(c0)
+                for s in range(n):
+                    z = z0 + e[10] * s
+                    if z >= -1.0 and z <= 1.0 and z <= zbuf[p0 + s]:
+                        zbuf[p0 + s] = z
+                        if want_face:
+                            fbuf[p0 + s] = face_id[i]
+
+
+@jit.parallel_kernel
+def _span_pixels(vx, vy, vz, faces, tris, row0, row1, width, count, offset, pix, tri, z):
+    """Per triangle ``tris[j]``, the pixels of its spans: counted into ``count[j]`` when
+    ``pix`` is empty, else written from ``offset[j]`` into ``pix``, ``tri`` and ``z``."""
+    fill = len(pix) > 0
+    for j in jit.prange(len(tris)):
+        i = tris[j]
+        e = _edges(i, vx, vy, vz, faces)
+        k = offset[j] if fill else 0
+        for row in range(row0[i], row1[i] + 1):
+            c0, n = _span(row, e, width)
+            if n == 0:
+                continue
+            if fill:
+                z0 = e[9] + e[10] * (c0 - e[7]) + e[11] * (row - e[8])
+                p0 = row * width + int(c0)
+                for s in range(n):
+                    pix[k + s] = p0 + s
+                    tri[k + s] = i
+                    z[k + s] = z0 + e[10] * s
+            k += n
+        if not fill:
+            count[j] = k
 
 
 def _screen_vertices(clip, faces, width, height, tol):
@@ -291,25 +340,44 @@ def _screen_vertices(clip, faces, width, height, tol):
     Faces across the near plane are cut in clip space and their pieces get vertices of
     their own, appended after the input's.
     """
-    w = clip[:, 3]
-    front = (clip[:, 2] + w >= 0) & (w > tol.zero)
-    whole = front[faces[:, 0]] & front[faces[:, 1]] & front[faces[:, 2]]
+    vx, vy, vz = np.empty(len(clip)), np.empty(len(clip)), np.empty(len(clip))
+    front = np.empty(len(clip), dtype=np.bool_)
+    whole = np.empty(len(faces), dtype=np.bool_)
+    jit.set_threads()
+    _project(clip, width, height, tol.zero, False, vx, vy, vz, front)
+    _all_front(faces, front, whole)
     face_id = np.arange(len(faces))
     if not whole.all():
         tri, sub = clip_near(clip, faces[~whole])
         ok = np.all(tri[:, :, 3] > tol.zero, axis=1)
-        tri, sub = tri[ok], sub[ok]
-        first = len(clip)
-        clip = np.concatenate([clip, tri.reshape(-1, 4)])
-        front = np.concatenate([front, np.ones(3 * len(tri), dtype=bool)])
-        new_faces = first + np.arange(3 * len(tri)).reshape(-1, 3)
-        face_id = np.concatenate([face_id[whole], np.flatnonzero(~whole)[sub]])
-        faces = np.concatenate([faces[whole], new_faces])
-        w = clip[:, 3]
+        tri = np.ascontiguousarray(tri[ok].reshape(-1, 4))
+        face_id = np.concatenate([face_id[whole], np.flatnonzero(~whole)[sub[ok]]])
+        faces = np.concatenate([faces[whole], len(clip) + np.arange(len(tri)).reshape(-1, 3)])
+        extra = [np.empty(len(tri)) for _ in range(3)]
+        # The cut pieces' corners are in front by construction, whatever rounding says.
+        _project(tri, width, height, tol.zero, True, *extra, np.empty(len(tri), dtype=np.bool_))
+        vx, vy, vz = (np.concatenate([a, b]) for a, b in zip((vx, vy, vz), extra))
     if len(faces) == 0:
         return None
-    safe_w = np.where(front, w, 1.0)
-    vx = (clip[:, 0] / safe_w * 0.5 + 0.5) * width - 0.5
-    vy = (0.5 - clip[:, 1] / safe_w * 0.5) * height - 0.5
-    vz = clip[:, 2] / safe_w
     return vx, vy, vz, faces, face_id
+
+
+@jit.parallel_kernel
+def _project(clip, width, height, zero, cut, vx, vy, vz, front):
+    """Pixel x, y and NDC z of clip-space points, and whether each is in front of the
+    near plane with ``w > zero`` (points behind it get their coordinates as if ``w = 1``);
+    ``cut``: every point counts as in front."""
+    for i in jit.prange(len(clip)):
+        w = clip[i, 3]
+        front[i] = cut or (clip[i, 2] + w >= 0 and w > zero)
+        if not front[i]:
+            w = 1.0
+        vx[i] = (clip[i, 0] / w * 0.5 + 0.5) * width - 0.5
+        vy[i] = (0.5 - clip[i, 1] / w * 0.5) * height - 0.5
+        vz[i] = clip[i, 2] / w
+
+
+@jit.parallel_kernel
+def _all_front(faces, front, whole):
+    for i in jit.prange(len(faces)):
+        whole[i] = front[faces[i, 0]] and front[faces[i, 1]] and front[faces[i, 2]]

@@ -23,12 +23,15 @@ class InputsPollMixin:
 
 def as_rendered(execute):
     """An operator's ``execute`` run with the scene evaluated as a render evaluates it
-    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders."""
+    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders; and
+    with the kernels' threads capped by the Threads setting (addon.core.jit)."""
     import functools
 
     @functools.wraps(execute)
     def run(self, context):
+        from ..core.jit import use_threads
         from ..render_evaluation import as_rendered as evaluated
+        use_threads(context.scene.umbra.threads)
         with evaluated(context):
             return execute(self, context)
     return run
