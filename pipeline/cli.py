@@ -36,6 +36,12 @@ def _parser():
     b.add_argument("--texture", action="store_true",
                    help="time texture bakes against Blender's uv.sphere_project instead")
     b.add_argument("--corners", default="10000,100000,1000000", help="mesh sizes for --texture")
+    b.add_argument("--scale", action="store_true", help="the production-scale grid instead (pipeline/bench_scale.py; "
+                   "--out is then a folder)")
+    b.add_argument("--quick", action="store_true", help="with --scale: one row of each shape")
+    b.add_argument("--budget", type=float, default=120.0, help="with --scale: seconds a row may run")
+    b.add_argument("--scale-methods", default="ground_plane,shadow_volume,shadow_map,scanline,polygon_db",
+                   help="with --scale: comma-separated method names")
 
     w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")
     w.add_argument("method", choices=["shadow_map"])
@@ -158,6 +164,11 @@ def main(argv=None):
             print(f"charts: {os.path.abspath(args.out)}")
         elif args.command == "bench":
             from .bench import bench, bench_polygon_db, bench_texture
+            if args.scale:
+                from .bench_scale import bench_scale
+                bench_scale(args.quick, methods=tuple(args.scale_methods.split(",")), budget_s=args.budget,
+                            out=args.out or "out/bench_scale")
+                return 0
             if args.receivers:
                 bench_polygon_db([int(float(r)) for r in args.receivers.split(",")], tuple(args.resolution),
                                  args.views, args.out)

@@ -82,7 +82,7 @@ def no_size_settings(light):
     return [(light.data, "shadow_soft_size", 0.0)]
 
 
-def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=None):
+def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=None, timings=None):
     """Render the light's visibility at every camera pixel with Cycles.
 
     Hard shadows at pixel centres, as ../shared/notes/bpy-facts.md sets out: sun angle
@@ -91,6 +91,7 @@ def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=
     ``light`` on.  One render with the light's shadows on, one with them off; their
     ratio is the visibility.  ``hidden`` objects are left out of both renders.
     ``hard=False`` keeps the light's size (soft shadows); ``seed`` sets Cycles' seed.
+    ``timings``, a list, receives each render's seconds (shadows on, then off).
     """
     settings = cycles_settings(scene, samples) + [
         (scene.render, "use_persistent_data", False),
@@ -98,7 +99,7 @@ def render_visibility(scene, light, size, samples=1, hidden=(), hard=True, seed=
     ]
     if seed is not None:
         settings.append((scene.cycles, "seed", int(seed)))
-    visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden, hard=hard)
+    visibility, domain, seconds, _ = render_ratio(scene, light, size, settings, hidden, timings=timings, hard=hard)
     return Reference(visibility, domain, seconds, samples)
 
 

@@ -1,0 +1,266 @@
+"""``python -m pipeline bench --scale``: the methods at production scale against one Cycles render.
+
+The grid (issue 17): a UV sphere over a plane at 100k, 1M and 3M triangles (512 x 512, a
+sun; a point light at 1M and 3M; 2048 x 2048 at 1M and 3M), and scenes of many small
+objects (2,000 objects of 16k triangles in all up to 20,000 of 3M).  Each row (a scene and
+a method) runs in a subprocess of its own so that its peak memory is its own: the scene is
+built, the Cycles reference rendered (its two renders, for the IoU), then the method and
+one Cycles 1-spp render alternate ``repeats`` times and the fastest of each is kept, so
+load on the machine hits both alike.  A row that runs past the time or memory budget is
+killed and printed as ``skipped: over N s budget`` (never cut short and called done).
+"""
+import json
+import math
+import os
+import selectors
+import subprocess
+import sys
+import time
+
+#: Rows as ``(label, kind, triangles, objects, resolution, light)``.
+GRID = [
+    ("sphere 100k", "sphere", 100_000, 1, 512, "SUN"),
+    ("sphere 1M", "sphere", 1_000_000, 1, 512, "SUN"),
+    ("sphere 3M", "sphere", 3_000_000, 1, 512, "SUN"),
+    ("sphere 1M point", "sphere", 1_000_000, 1, 512, "POINT"),
+    ("sphere 3M point", "sphere", 3_000_000, 1, 512, "POINT"),
+    ("sphere 1M 2048", "sphere", 1_000_000, 1, 2048, "SUN"),
+    ("sphere 3M 2048", "sphere", 3_000_000, 1, 2048, "SUN"),
+    ("2,000 objects", "objects", 16_000, 2_000, 512, "SUN"),
+    ("5,000 objects", "objects", 100_000, 5_000, 512, "SUN"),
+    ("10,000 objects", "objects", 1_000_000, 10_000, 512, "SUN"),
+    ("20,000 objects", "objects", 3_000_000, 20_000, 512, "SUN"),
+]
+#: The rows of ``--quick``: one of each shape, at the smaller sizes.
+QUICK = ("sphere 100k", "sphere 1M", "sphere 1M point", "sphere 1M 2048", "2,000 objects")
+METHODS = ("ground_plane", "shadow_volume", "shadow_map", "scanline", "polygon_db")
+
+
+def build_scene(kind, triangles, objects, resolution, light):
+    """The row's scene in the current bpy process; returns ``(scene, light object)``."""
+    from . import scene_build as sb
+    size = (resolution, resolution)
+    scene = sb.empty_scene()
+    sb.plane(scene, "Ground", 12.0)
+    if kind == "sphere":
+        rings = max(3, int(round(math.sqrt(triangles / 4.0))))
+        sb.uv_sphere(scene, "Caster", 2 * rings, rings, 1.0, (0, 0, 1.5))
+    else:
+        _many_objects(scene, triangles, objects)
+    lamp = sb.sun(scene, "Sun", 50.0, -10.0) if light == "SUN" else sb.point_light(scene, "Lamp", (1.5, -1.0, 6.0))
+    sb.camera(scene, (3.6, -4.4, 3.0), (-0.4, 0.3, 0.9), lens=30.0, size=size)
+    scene.umbra.map_resolution = 2048
+    return scene, lamp
+
+
+def _many_objects(scene, triangles, objects):
+    """``objects`` small UV spheres of ``triangles / objects`` triangles each (at least 8),
+    on a square grid over the middle of the ground at heights that vary, each its own mesh."""
+    import bpy
+    import numpy as np
+
+    from . import scene_build as sb
+    per = max(8, triangles // objects)
+    rings = max(2, int(round(math.sqrt(per / 4.0))))
+    side = int(math.ceil(math.sqrt(objects)))
+    spacing = 6.0 / side
+    v, f = sb.uv_sphere_arrays(2 * rings, rings, 0.35 * spacing)
+    template = sb.mesh_object(scene, "Part", v, f)
+    rng = np.random.default_rng(17)
+    heights = rng.uniform(0.2, 1.5, objects)
+    for k in range(objects):
+        obj = template if k == 0 else bpy.data.objects.new(f"Part.{k:05d}", template.data.copy())
+        if k:
+            scene.collection.objects.link(obj)
+        obj.location = ((k % side + 0.5) * spacing - 3.0, (k // side + 0.5) * spacing - 3.0, heights[k])
+
+
+def _memory_kb(field):
+    with open("/proc/self/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    return 0
+
+
+def _reset_peak():
+    """Start the peak-memory count afresh (Linux's clear_refs); False where it cannot."""
+    try:
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def run_row(label, method, repeats):
+    """The child's work: build, reference, then the method and one Cycles render in turn.
+
+    Prints JSON lines: ``{"event": "cycles", ...}`` after the reference and
+    ``{"event": "start"}`` before each method run (the parent's budget clock), then the
+    result ``{"event": "row", ...}``.
+    """
+    import bpy
+
+    from addon.core.metrics import compare_masks
+
+    from .blender_env import ensure_addon
+    from .methods import METHODS as RUNNERS
+    from .reference import render_visibility
+    ensure_addon()
+    _, kind, triangles, objects, resolution, light = next(g for g in GRID if g[0] == label)
+    start = time.perf_counter()
+    scene, lamp = build_scene(kind, triangles, objects, resolution, light)
+    size = (resolution, resolution)
+    # A polygon of k corners is k - 2 triangles.
+    n_tris = sum(len(o.data.loops) - 2 * len(o.data.polygons) for o in scene.objects
+                 if o.type == 'MESH' and o.name != "Ground")
+    build = time.perf_counter() - start
+    timings = []
+    reference = render_visibility(scene, lamp, size, timings=timings)
+    cycles = [timings[0]]
+    _emit(event="cycles", seconds=timings[0], scene_build=build)
+    rss = _memory_kb("VmRSS")
+    exact_peak = _reset_peak()
+    best, run = None, None
+    for _ in range(repeats):
+        _emit(event="start")
+        run = RUNNERS[method](bpy.context, size)
+        if run.status != "ok":
+            break
+        seconds = run.seconds_build + run.seconds_mask
+        if best is None or seconds < best[0]:
+            best = (seconds, run.seconds_build, run.seconds_mask)
+        again = []
+        render_visibility(scene, lamp, size, timings=again)
+        cycles.append(again[0])
+    peak = (_memory_kb("VmHWM") if exact_peak else _maxrss_kb()) - rss
+    row = {"row": label, "method": method, "triangles": n_tris, "objects": objects, "resolution": resolution,
+           "light": light, "cycles_seconds": round(min(cycles), 4), "status": run.status,
+           "added_peak_mb": round(max(peak, 0) / 1024.0, 1)}
+    if run.status == "ok":
+        row.update(seconds=round(best[0], 4), seconds_build=round(best[1], 4), seconds_mask=round(best[2], 4),
+                   ratio=round(best[0] / min(cycles), 3),
+                   iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
+    else:
+        row["reason"] = run.reason
+    _emit(event="row", **row)
+
+
+def _maxrss_kb():
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _emit(**fields):
+    print("UMBRA_SCALE " + json.dumps(fields), flush=True)
+
+
+def _child(label, method, repeats, budget_s, memory_mb, log):
+    """Run one row in a subprocess under the budgets; returns its row dict."""
+    cmd = [sys.executable, "-m", "pipeline.bench_scale", "--row", label, method, str(repeats)]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    base = {"row": label, "method": method}
+    started, result, why = None, None, None
+    while result is None and why is None:
+        if sel.select(timeout=1.0):
+            line = proc.stdout.readline()
+            if not line:
+                break
+            if not line.startswith("UMBRA_SCALE "):
+                continue
+            msg = json.loads(line[len("UMBRA_SCALE "):])
+            event = msg.pop("event")
+            if event == "cycles":
+                base["cycles_seconds"] = round(msg["seconds"], 4)
+                log(f"  {label}: scene built in {msg['scene_build']:.1f} s, Cycles 1 spp {msg['seconds']:.2f} s")
+            elif event == "start":
+                started = started or time.perf_counter()
+            else:
+                result = msg
+        if started and time.perf_counter() - started > budget_s:
+            why = f"skipped: over {budget_s:g} s budget"
+        elif _rss_mb(proc.pid) > memory_mb:
+            why = f"skipped: over {memory_mb / 1024:g} GB memory budget"
+    if why:
+        proc.kill()
+    proc.wait()
+    return result or {**base, "status": "skipped" if why else "failed", "reason": why or f"exit {proc.returncode}"}
+
+
+def _rss_mb(pid):
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            return next((int(l.split()[1]) for l in f if l.startswith("VmRSS:")), 0) / 1024.0
+    except OSError:
+        return 0.0
+
+
+def bench_scale(quick=False, rows=None, methods=METHODS, repeats=2, budget_s=120.0, memory_mb=6144,
+                out="out/bench_scale", log=print):
+    """Run the grid (``quick``: :data:`QUICK`; ``rows``: labels), print the table, write
+    ``scale.json`` and the log-log charts into ``out``; returns the rows."""
+    labels = rows or [g[0] for g in GRID if not quick or g[0] in QUICK]
+    results = []
+    for i, label in enumerate(labels):
+        for method in methods:
+            log(f"[{i + 1}/{len(labels)}] {label}: {method} ...")
+            start = time.perf_counter()
+            results.append(_child(label, method, repeats, budget_s, memory_mb, log))
+            log(f"  {method}: {results[-1].get('status')} in {time.perf_counter() - start:.0f} s wall")
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "scale.json"), "w", encoding="utf-8") as f:
+        json.dump(results, f, indent=2)
+    log(format_table(results))
+    scale_charts(results, out)
+    return results
+
+
+def format_table(rows):
+    head = f"{'scene':<17}{'method':<15}{'triangles':>10}{'objects':>8}{'ours s':>9}{'Cycles s':>10}" \
+           f"{'ours/Cycles':>12}{'IoU':>8}{'added MB':>10}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        cyc = f"{r['cycles_seconds']:>10.3f}" if "cycles_seconds" in r else f"{'-':>10}"
+        if r.get("status") != "ok":
+            lines.append(f"{r['row']:<17}{r['method']:<15}{r.get('triangles', ''):>10}{r.get('objects', ''):>8}"
+                         f"{'':>9}{cyc}  {r.get('status')}: {r.get('reason', '')}")
+            continue
+        lines.append(f"{r['row']:<17}{r['method']:<15}{r['triangles']:>10}{r['objects']:>8}{r['seconds']:>9.3f}"
+                     f"{cyc}{r['ratio']:>12.2f}{r['iou']:>8.4f}{r['added_peak_mb']:>10.0f}")
+    return "\n".join(lines)
+
+
+def scale_charts(rows, out):
+    """Log-log seconds against triangles (the sun sphere rows at 512) and against objects,
+    one line per method, Cycles' 1-spp render beside them."""
+    from .charts import figure
+    groups = [("triangles", lambda r: r["objects"] == 1 and r["resolution"] == 512 and r["light"] == "SUN"),
+              ("objects", lambda r: r["objects"] > 1)]
+    with figure(os.path.join(out, "scale.png"), figsize=(11, 4), ncols=2) as (fig, axes):
+        for ax, (axis, keep) in zip(axes, groups):
+            chosen = [r for r in rows if r.get("status") == "ok" and keep(r)]
+            series = {}
+            for r in chosen:
+                series.setdefault(r["method"], []).append((r[axis], r["seconds"]))
+                series.setdefault("Cycles 1 spp", []).append((r[axis], r["cycles_seconds"]))
+            for name, points in sorted(series.items()):
+                points = sorted(set(points))
+                xs, ys = zip(*points) if points else ((), ())
+                style = dict(color="black", linestyle="--", linewidth=2) if name.startswith("Cycles") else {}
+                ax.plot(xs, ys, marker="o", label=name, **style)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(axis)
+            ax.set_ylabel("seconds (build + mask)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle("Umbra at scale against one Cycles 1-spp render (same process, fastest of N)")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--row"]:
+        run_row(sys.argv[2], sys.argv[3], int(sys.argv[4]))
