@@ -34,3 +34,58 @@ def apply_homogeneous(matrix, points):
     for r, row in enumerate(np.asarray(matrix, dtype=np.float64)):
         out[:, r] = x * row[0] + y * row[1] + z * row[2] + row[3]
     return out
+
+
+def inverse(matrix):
+    """The inverse of a ``(3, 3)`` or ``(4, 4)`` matrix in closed form, ``float64``.
+
+    For the one-matrix inverses on per-object and per-view paths: ``np.linalg.inv`` goes
+    through LAPACK, whose thread pool costs a millisecond or more a call on a busy machine
+    (measured 1.0 ms for a 3x3 against about 10 us here).  Raises
+    ``np.linalg.LinAlgError`` for a singular matrix, as ``np.linalg.inv`` does.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.shape == (3, 3):
+        a, b, c = m.tolist()
+        rows = _cross(b, c), _cross(c, a), _cross(a, b)
+        det = a[0] * rows[0][0] + a[1] * rows[0][1] + a[2] * rows[0][2]
+        adj = np.array(rows).T
+    elif m.shape == (4, 4):
+        adj, det = _adjugate4(m.tolist())
+    else:
+        raise ValueError(f"inverse() takes a 3x3 or 4x4 matrix, not {m.shape}")
+    if not np.isfinite(det) or det == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return adj / det
+
+
+def determinant(matrix):
+    """The determinant of a ``(3, 3)`` matrix in closed form (see :func:`inverse`)."""
+    a, b, c = np.asarray(matrix, dtype=np.float64).tolist()
+    cr = _cross(b, c)
+    return a[0] * cr[0] + a[1] * cr[1] + a[2] * cr[2]
+
+
+def _cross(u, v):
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+def _adjugate4(m):
+    """The adjugate ``(4, 4)`` and determinant of a 4x4 nested list, by 2x2 minors of the
+    top and bottom row pairs (Laplace expansion)."""
+    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = m
+    s0, s1, s2 = a00 * a11 - a10 * a01, a00 * a12 - a10 * a02, a00 * a13 - a10 * a03
+    s3, s4, s5 = a01 * a12 - a11 * a02, a01 * a13 - a11 * a03, a02 * a13 - a12 * a03
+    c5, c4, c3 = a22 * a33 - a32 * a23, a21 * a33 - a31 * a23, a21 * a32 - a31 * a22
+    c2, c1, c0 = a20 * a33 - a30 * a23, a20 * a32 - a30 * a22, a20 * a31 - a30 * a21
+    det = s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
+    adj = np.array([
+        [a11 * c5 - a12 * c4 + a13 * c3, -a01 * c5 + a02 * c4 - a03 * c3,
+         a31 * s5 - a32 * s4 + a33 * s3, -a21 * s5 + a22 * s4 - a23 * s3],
+        [-a10 * c5 + a12 * c2 - a13 * c1, a00 * c5 - a02 * c2 + a03 * c1,
+         -a30 * s5 + a32 * s2 - a33 * s1, a20 * s5 - a22 * s2 + a23 * s1],
+        [a10 * c4 - a11 * c2 + a13 * c0, -a00 * c4 + a01 * c2 - a03 * c0,
+         a30 * s4 - a31 * s2 + a33 * s0, -a20 * s4 + a21 * s2 - a23 * s0],
+        [-a10 * c3 + a11 * c1 - a12 * c0, a00 * c3 - a01 * c1 + a02 * c0,
+         -a30 * s3 + a31 * s1 - a32 * s0, a20 * s3 - a21 * s1 + a22 * s0]])
+    return adj, det
