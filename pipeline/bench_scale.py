@@ -61,10 +61,12 @@ def _many_objects(scene, triangles, objects):
 
     from . import scene_build as sb
     per = max(8, triangles // objects)
+    # A UV sphere has 2 segments (rings - 1) triangles.
     rings = max(2, int(round(math.sqrt(per / 4.0))))
+    segments = max(3, int(round(per / (2.0 * (rings - 1)))))
     side = int(math.ceil(math.sqrt(objects)))
     spacing = 6.0 / side
-    v, f = sb.uv_sphere_arrays(2 * rings, rings, 0.35 * spacing)
+    v, f = sb.uv_sphere_arrays(segments, rings, 0.35 * spacing)
     template = sb.mesh_object(scene, "Part", v, f)
     rng = np.random.default_rng(17)
     heights = rng.uniform(0.2, 1.5, objects)
@@ -97,8 +99,8 @@ def run_row(label, method, repeats):
     """The child's work: build, reference, then the method and one Cycles render in turn.
 
     Prints JSON lines: ``{"event": "cycles", ...}`` after the reference and
-    ``{"event": "start"}`` before each method run (the parent's budget clock), then the
-    result ``{"event": "row", ...}``.
+    ``{"event": "start"}`` and ``{"event": "stop"}`` round each method run (the parent's
+    budget clock counts the method's time only), then the result ``{"event": "row", ...}``.
     """
     import bpy
 
@@ -126,6 +128,7 @@ def run_row(label, method, repeats):
     for _ in range(repeats):
         _emit(event="start")
         run = RUNNERS[method](bpy.context, size)
+        _emit(event="stop")
         if run.status != "ok":
             break
         seconds = run.seconds_build + run.seconds_mask
@@ -164,7 +167,7 @@ def _child(label, method, repeats, budget_s, memory_mb, log):
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)
     base = {"row": label, "method": method}
-    started, result, why = None, None, None
+    spent, started, result, why = 0.0, None, None, None
     while result is None and why is None:
         if sel.select(timeout=1.0):
             line = proc.stdout.readline()
@@ -178,17 +181,21 @@ def _child(label, method, repeats, budget_s, memory_mb, log):
                 base["cycles_seconds"] = round(msg["seconds"], 4)
                 log(f"  {label}: scene built in {msg['scene_build']:.1f} s, Cycles 1 spp {msg['seconds']:.2f} s")
             elif event == "start":
-                started = started or time.perf_counter()
+                started = time.perf_counter()
+            elif event == "stop":
+                spent, started = spent + time.perf_counter() - started, None
             else:
                 result = msg
-        if started and time.perf_counter() - started > budget_s:
+        if spent + (time.perf_counter() - started if started else 0.0) > budget_s:
             why = f"skipped: over {budget_s:g} s budget"
         elif _rss_mb(proc.pid) > memory_mb:
             why = f"skipped: over {memory_mb / 1024:g} GB memory budget"
     if why:
         proc.kill()
     proc.wait()
-    return result or {**base, "status": "skipped" if why else "failed", "reason": why or f"exit {proc.returncode}"}
+    if why:
+        return {**base, "status": "skipped", "reason": why.removeprefix("skipped: ")}
+    return result or {**base, "status": "failed", "reason": f"exit {proc.returncode}"}
 
 
 def _rss_mb(pid):
@@ -201,16 +208,20 @@ def _rss_mb(pid):
 
 def bench_scale(quick=False, rows=None, methods=METHODS, repeats=2, budget_s=120.0, memory_mb=6144,
                 out="out/bench_scale", log=print):
-    """Run the grid (``quick``: :data:`QUICK`; ``rows``: labels), print the table, write
+    """Run the grid (``quick``: :data:`QUICK`; ``rows``: labels, which win), print the table, write
     ``scale.json`` and the log-log charts into ``out``; returns the rows."""
-    labels = rows or [g[0] for g in GRID if not quick or g[0] in QUICK]
+    known = [g[0] for g in GRID]
+    labels = rows or [g for g in known if not quick or g in QUICK]
+    unknown = [r for r in labels if r not in known]
+    if unknown:
+        raise ValueError(f"unknown rows {unknown}; the grid has {known}")
     results = []
     for i, label in enumerate(labels):
         for method in methods:
             log(f"[{i + 1}/{len(labels)}] {label}: {method} ...")
             start = time.perf_counter()
             results.append(_child(label, method, repeats, budget_s, memory_mb, log))
-            log(f"  {method}: {results[-1].get('status')} in {time.perf_counter() - start:.0f} s wall")
+            log(f"  {time.perf_counter() - start:.0f} s wall: " + format_table(results[-1:]).splitlines()[-1])
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "scale.json"), "w", encoding="utf-8") as f:
         json.dump(results, f, indent=2)

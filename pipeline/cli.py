@@ -40,6 +40,7 @@ def _parser():
                    "--out is then a folder)")
     b.add_argument("--quick", action="store_true", help="with --scale: one row of each shape")
     b.add_argument("--budget", type=float, default=120.0, help="with --scale: seconds a row may run")
+    b.add_argument("--scale-rows", help="with --scale: the grid's rows to run, ';'-separated labels")
     b.add_argument("--scale-methods", default="ground_plane,shadow_volume,shadow_map,scanline,polygon_db",
                    help="with --scale: comma-separated method names")
 
@@ -166,7 +167,8 @@ def main(argv=None):
             from .bench import bench, bench_polygon_db, bench_texture
             if args.scale:
                 from .bench_scale import bench_scale
-                bench_scale(args.quick, methods=tuple(args.scale_methods.split(",")), budget_s=args.budget,
+                bench_scale(args.quick, args.scale_rows.split(";") if args.scale_rows else None,
+                            tuple(args.scale_methods.split(",")), budget_s=args.budget,
                             out=args.out or "out/bench_scale")
                 return 0
             if args.receivers:
