@@ -27,3 +27,15 @@ def test_singular_and_wrong_shapes_raise():
         inverse(np.diag([1.0, 1.0, 1.0, 0.0]))
     with pytest.raises(ValueError):
         inverse(np.eye(2))
+
+
+def test_apply_homogeneous_kernel_gives_numpys_bits():
+    from addon.core.projection import apply_homogeneous
+    rng = np.random.default_rng(5)
+    points = rng.normal(size=(20_000, 3)) * 10.0 ** rng.uniform(-4, 4, size=(20_000, 1))
+    for rows in (3, 4):
+        m = rng.normal(size=(rows, 4))
+        x, y, z = points[:, 0], points[:, 1], points[:, 2]
+        expected = np.stack([x * r[0] + y * r[1] + z * r[2] + r[3] for r in m], axis=1)
+        for given in (points, np.asfortranarray(points), np.column_stack([points, np.ones(len(points))])):
+            assert np.array_equal(apply_homogeneous(m, given), expected)

@@ -1,6 +1,7 @@
 """The homogeneous shadow projection of lesson section 1.2 (eq. 1-6), for any plane."""
 import numpy as np
 
+from . import jit
 from .geometry import Light, Plane
 
 
@@ -25,15 +26,34 @@ def shadow_matrix(plane: Plane, light: Light):
 def apply_homogeneous(matrix, points):
     """Transform ``points`` ``(n, 3)`` by ``matrix`` ``(r, 4)``; returns ``(n, r)`` homogeneous points.
 
-    Written column by column: for a handful of rows this is several times faster than
-    a matrix product with an inner dimension of three.
+    One compiled pass over the points (in parallel), each coordinate summed in the order
+    ``x m0 + y m1 + z m2 + m3``, as the numpy expression it replaces did, so the results
+    are the same bits; a matrix product with an inner dimension of three is several
+    times slower, and the numpy expression makes one temporary array per term.
     """
-    points = np.asarray(points, dtype=np.float64)
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[:, :3])
+    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
     out = np.empty((len(points), len(matrix)))
-    for r, row in enumerate(np.asarray(matrix, dtype=np.float64)):
-        out[:, r] = x * row[0] + y * row[1] + z * row[2] + row[3]
+    if len(points) < _SMALL:
+        x, y, z = points[:, 0], points[:, 1], points[:, 2]
+        for r, row in enumerate(matrix):
+            out[:, r] = x * row[0] + y * row[1] + z * row[2] + row[3]
+        return out
+    jit.set_threads()
+    _transform(matrix, points, out)
     return out
+
+
+#: Below this many points numpy's expression is as quick as a call into the kernel.
+_SMALL = 4096
+
+
+@jit.parallel_kernel
+def _transform(matrix, points, out):
+    for i in jit.prange(len(points)):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        for r in range(len(matrix)):
+            out[i, r] = x * matrix[r, 0] + y * matrix[r, 1] + z * matrix[r, 2] + matrix[r, 3]
 
 
 def inverse(matrix):
