@@ -268,7 +268,8 @@ def scale_charts(rows, out):
             ax.set_xlabel(axis)
             ax.set_ylabel("seconds (build + mask)")
             ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=8)
+            if series:
+                ax.legend(fontsize=8)
         fig.suptitle("Umbra at scale against one Cycles 1-spp render (same process, fastest of N)")
 
 
