@@ -56,6 +56,14 @@ def _parser():
     b.add_argument("--penumbra", type=A.int_list(2, 256, "light samples"),
                    help="comma-separated light samples: time Umbra and Penumbra instead (e.g. 16,64,256)")
     b.add_argument("--corners", default="10000,100000,1000000", type=A.int_list(8, 10**8, "corner counts"), help="mesh sizes for --texture")
+    b.add_argument("--scale", action="store_true", help="the production-scale grid instead (pipeline/bench_scale.py; "
+                   "--out is then a folder)")
+    b.add_argument("--quick", action="store_true", help="with --scale: one row of each shape")
+    b.add_argument("--budget", type=A.positive_float, default=120.0, help="with --scale: seconds a row may run")
+    b.add_argument("--scale-rows", help="with --scale: the grid's rows to run, ';'-separated labels")
+    b.add_argument("--scale-methods", default="ground_plane,shadow_volume,shadow_map,scanline,polygon_db",
+                   type=A.name_list(A.methods_known, "method(s)"),
+                   help="with --scale: comma-separated method names")
 
     w = sub.add_parser("sweep", help="a method's parameter grid against Cycles on one scene")
     w.add_argument("method", choices=["shadow_map"])
@@ -196,6 +204,12 @@ def main(argv=None):
             print(f"charts: {os.path.abspath(args.out)}")
         elif args.command == "bench":
             from .bench import bench, bench_polygon_db, bench_texture
+            if args.scale:
+                from .bench_scale import bench_scale
+                bench_scale(args.quick, args.scale_rows.split(";") if args.scale_rows else None,
+                            tuple(_listed(args.scale_methods)), budget_s=args.budget,
+                            out=args.out or "out/bench_scale")
+                return 0
             if args.receivers:
                 bench_polygon_db(args.receivers, tuple(args.resolution),
                                  args.views, args.out)

@@ -29,15 +29,18 @@ class InputsPollMixin:
 
 def as_rendered(execute):
     """An operator's ``execute`` run with the scene evaluated as a render evaluates it
-    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders.
-    An UmbraError that reaches it (a scene the readers refuse: NaN coordinates, a zero
-    scale) is reported, and the operator cancelled."""
+    (addon.render_evaluation): the geometry it reads is the geometry Cycles renders, with
+    the kernels' threads capped by the Threads setting (addon.core.jit).  An UmbraError
+    that reaches it (a scene the readers refuse: NaN coordinates, a zero scale) is
+    reported, and the operator cancelled."""
     import functools
 
     @functools.wraps(execute)
     def run(self, context):
         from ..core.errors import UmbraError
+        from ..core.jit import use_threads
         from ..render_evaluation import as_rendered as evaluated
+        use_threads(context.scene.umbra.threads)
         try:
             with evaluated(context):
                 problem = light_on_problem(context)
