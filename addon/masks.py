@@ -2,7 +2,7 @@
 outputs in the scene.  Shared by ``umbra.render_mask`` and the pipeline."""
 import numpy as np
 
-from . import scene_read
+from . import compat, scene_read
 from .camera_view import camera_raster
 from .core.raster import rasterize, to_clip
 
@@ -60,7 +60,7 @@ def _grazing(meshes, vertices, faces, light, face_map):
     ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
     ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
-    widest = max([obj.shadow_terminator_geometry_offset for obj in meshes], default=0.0)
+    widest = max([compat.terminator_offset(obj) for obj in meshes], default=0.0)
     out = np.zeros(len(faces), dtype=bool)
     out[seen] = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
     return out
@@ -107,7 +107,7 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
     to_light = light.directions_to_light(points)
     # Flat-shaded objects have nothing to lift (their smooth normals are the face normals).
-    cutoffs = np.array([obj.shadow_terminator_geometry_offset if _smooth(obj) else 0.0 for obj in meshes])
+    cutoffs = np.array([compat.terminator_offset(obj) if _smooth(obj) else 0.0 for obj in meshes])
     cutoffs = cutoffs[owners[face_of_pixel]] if len(meshes) else np.zeros(len(points))
     # A face turned away from the light can still be lit by its smooth normals, which lean
     # from the face normal by at most the angle between neighbouring faces: well within

@@ -61,7 +61,8 @@ def dark_material(name, color):
     import bpy
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     mat.diffuse_color = color
-    bsdf = mat.node_tree.nodes.get("Principled BSDF") if mat.node_tree else None
+    from . import compat
+    bsdf = compat.node_tree(mat).nodes.get("Principled BSDF")
     if bsdf is not None:
         bsdf.inputs["Base Color"].default_value = color
         bsdf.inputs["Roughness"].default_value = 1.0

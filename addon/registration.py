@@ -39,6 +39,8 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_cla
 def register():
     _register_classes()
     bpy.types.Scene.umbra = bpy.props.PointerProperty(type=UmbraSettings)
+    from . import compat
+    compat.unregister_at_exit(unregister)
 
 
 def unregister():

@@ -52,8 +52,9 @@ def _unwrap(context, objects):
 
 def _bake_material(name, image):
     import bpy
+    from addon import compat
     material = bpy.data.materials.new(name)
-    nodes = material.node_tree.nodes
+    nodes = compat.node_tree(material).nodes
     node = nodes.new('ShaderNodeTexImage')
     node.image = image
     nodes.active = node

@@ -20,8 +20,9 @@ def _parser():
     c.add_argument("--bake-sizes", default="256,1024,4096",
                    help="texture sizes of the cycles_bake method (comma-separated)")
 
-    s = sub.add_parser("scenes", help="(re)build the built-in scenes in blend_scenes/")
-    s.add_argument("--if-missing", action="store_true", help="only build scenes whose .blend is missing")
+    s = sub.add_parser("scenes", help="(re)build the built-in scenes in blend_scenes/<release>/")
+    s.add_argument("--if-missing", action="store_true",
+                   help="only build scenes not yet built from the current code for this release")
     s.add_argument("names", nargs="*", help="scene names (default: all)")
 
     b = sub.add_parser("bench", help="time the methods against Cycles on growing meshes")

@@ -1,5 +1,7 @@
 """Blender's own shadow renderers as methods of the comparison: the built-in alternatives a
 Blender user would reach for, timed and scored like Umbra's methods."""
+from addon import compat
+
 from .methods import MethodRun, chosen_light
 from .reference import render_ratio
 
@@ -96,7 +98,7 @@ def eevee(context, size):
         return run
     eevee_settings = scene.eevee
     settings = [
-        (scene.render, "engine", 'BLENDER_EEVEE'), (scene.render, "filter_size", 0.0),
+        (scene.render, "engine", compat.EEVEE), (scene.render, "filter_size", 0.0),
         (eevee_settings, "taa_render_samples", 1), (eevee_settings, "use_shadows", True),
         (eevee_settings, "shadow_resolution_scale", 1.0),
         (light_obj.data, "use_shadow_jitter", False), (light_obj.data, "shadow_filter_radius", 0.0),

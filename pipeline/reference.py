@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from addon import compat
 from addon.overrides import temporarily
 
 
@@ -33,7 +34,7 @@ def _plain_world_and_material():
         bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
         bg.inputs["Strength"].default_value = 0.0
     mat = bpy.data.materials.get("Umbra Reference White") or bpy.data.materials.new("Umbra Reference White")
-    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    bsdf = compat.node_tree(mat).nodes.get("Principled BSDF")
     if bsdf is not None:
         bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
         bsdf.inputs["Roughness"].default_value = 1.0

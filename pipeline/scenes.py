@@ -1,4 +1,12 @@
-"""The built-in scenes: each built by a function here and saved in blend_scenes/."""
+"""The built-in scenes: each built by a function here and saved in blend_scenes/<release>/.
+
+They are built by the running Blender release at set-up (``make scenes``) rather than kept
+in git: a .blend saved by 5.0 is "not a blend file" to 4.2, and each release gets the scene
+its own code builds.  A source stamp beside each file rebuilds it when the code that builds
+it changes.
+"""
+import hashlib
+import inspect
 import os
 
 from . import scene_build as sb
@@ -85,9 +93,11 @@ def textured():
     image.pack()
     world = bpy.data.worlds.new("Umbra Environment")
     scene.world = world
-    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    from addon import compat
+    tree = compat.node_tree(world)
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.image = image
-    world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    tree.links.new(env.outputs["Color"], tree.nodes["Background"].inputs["Color"])
     sb.sun(scene, "Sun", 50.0, -30.0)
     return scene
 
@@ -100,23 +110,47 @@ BUILTIN = {
 }
 
 
+def release_dir():
+    """blend_scenes/<running release>/, e.g. blend_scenes/4.5.17."""
+    from addon.compat import RELEASE
+    return os.path.join(SCENE_DIR, RELEASE)
+
+
 def path_of(name):
-    return os.path.join(SCENE_DIR, f"{name}.blend")
+    return os.path.join(release_dir(), f"{name}.blend")
+
+
+def _source_stamp(name):
+    """A hash of the code that builds scene ``name``: its function and the builders."""
+    text = inspect.getsource(BUILTIN[name]) + inspect.getsource(sb)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def is_current(name):
+    """Whether scene ``name`` is built for this release from the code as it is now."""
+    try:
+        with open(path_of(name) + ".source") as f:
+            return os.path.exists(path_of(name)) and f.read().strip() == _source_stamp(name)
+    except OSError:
+        return False
 
 
 def build(names=None, if_missing=False):
-    """Build and save the built-in scenes; returns the paths written."""
+    """Build and save the built-in scenes for the running release; returns the paths
+    written.  ``if_missing`` skips those already built from the current code."""
     import bpy
-    os.makedirs(SCENE_DIR, exist_ok=True)
+    os.makedirs(release_dir(), exist_ok=True)
     written = []
     for name in names or BUILTIN:
         path = path_of(name)
-        if if_missing and os.path.exists(path):
+        if if_missing and is_current(name):
             continue
         BUILTIN[name]()
         bpy.ops.wm.save_as_mainfile(filepath=path, compress=True, check_existing=False)
         if os.path.exists(path + "1"):
             os.remove(path + "1")  # Blender's backup of the file it replaced
+        with open(path + ".source", "w") as f:
+            f.write(_source_stamp(name) + "\n")
         written.append(path)
     return written
 
@@ -126,7 +160,7 @@ def load(scene):
     import bpy
     if scene in BUILTIN:
         path = path_of(scene)
-        if not os.path.exists(path):
+        if not is_current(scene):
             build([scene])
         name = scene
     elif os.path.isfile(scene):

@@ -91,8 +91,10 @@ def render_uv(bpy, scene, obj, layer, size):
     """Cycles' view of ``obj`` alone with its UV layer ``layer`` as emission colour:
     ``(uv (h, w, 2), seen (h, w) bool)``, top row first."""
     from .reference import temporarily
+    from addon import compat
     mat = bpy.data.materials.new("Umbra UV probe")
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    tree = compat.node_tree(mat)
+    nodes, links = tree.nodes, tree.links
     nodes.clear()
     out, emit, uvmap = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeUVMap")
     uvmap.uv_map = layer

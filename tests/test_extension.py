@@ -31,7 +31,25 @@ def test_zip_has_the_manifest_at_its_root_and_registers(tmp_path):
         "assert hasattr(bpy.types, 'UMBRA_OT_ground_shadow') and hasattr(bpy.types, 'UMBRA_PT_main'); "
         "print('registered', mod.__file__)"
     )
+    # (A timeout: on bpy 4.5 such a process used to hang at exit, see addon/compat.py.)
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "extensions")], cwd=str(tmp_path),
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "registered" in out.stdout and str(tmp_path) in out.stdout
+
+
+def test_a_pipeline_process_exits_cleanly_on_every_release(tmp_path):
+    """A bpy process that registered Umbra and built, saved and opened a scene exits with
+    status 0: bpy 4.2 used to die at exit with a segmentation fault and 4.5 to hang for
+    ever, both because Blender's call-backs kept the bpy module alive (addon/compat.py)."""
+    code = (
+        "import sys, bpy; sys.path.insert(0, sys.argv[1]); "
+        "from pipeline.blender_env import ensure_addon; ensure_addon(); "
+        "from pipeline import scenes; scenes.two_polygons(); "
+        "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2]); bpy.ops.wm.open_mainfile(filepath=sys.argv[2]); "
+        "assert bpy.ops.umbra.render_mask(method='GROUND_PLANE') == {'FINISHED'}; print('done')"
+    )
+    out = subprocess.run([sys.executable, "-c", code, ROOT, str(tmp_path / "scene.blend")], cwd=str(tmp_path),
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "done" in out.stdout

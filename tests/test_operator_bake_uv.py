@@ -113,8 +113,10 @@ def test_baked_layer_matches_cycles_own_projection(bpy_module, scene, s_map, o_m
     image.update()
 
     def render(baked):
+        from addon import compat
         mat = bpy.data.materials.new("probe")
-        nodes, links = mat.node_tree.nodes, mat.node_tree.links
+        tree = compat.node_tree(mat)
+        nodes, links = tree.nodes, tree.links
         nodes.clear()
         out, emit, tex = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission"), nodes.new("ShaderNodeTexImage")
         tex.image, tex.interpolation = image, 'Closest'

@@ -60,12 +60,14 @@ def test_fragments_render_as_their_source_was_set_to(bpy_module, scene):
     bpy = bpy_module
     sb.plane(scene, "Ground", 8.0)
     ball = sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
-    ball.visible_diffuse, ball.shadow_terminator_geometry_offset = False, 0.3
+    from addon import compat
+    ball.visible_diffuse = False
+    compat.set_terminator_offset(ball, 0.3)
     sb.sun(scene, "Sun", 70, 0)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     outputs = {o["umbra_source"]: o for o in bpy.data.collections["Umbra Polygon DB"].objects}
     assert outputs["Ball"].visible_diffuse is False and outputs["Ground"].visible_diffuse is True
-    assert outputs["Ball"].shadow_terminator_geometry_offset == pytest.approx(0.3)
+    assert compat.terminator_offset(outputs["Ball"]) == pytest.approx(0.3)
 
 
 def test_running_again_replaces_the_database_and_keeps_the_sources(bpy_module, scene):

@@ -194,7 +194,9 @@ def _uv_grid():
 def _material(layer, image):
     name = f"Umbra Texture: {layer}: {image.name}"
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    from .. import compat
+    tree = compat.node_tree(mat)
+    nodes, links = tree.nodes, tree.links
     nodes.clear()
     out = nodes.new("ShaderNodeOutputMaterial")
     emit = nodes.new("ShaderNodeEmission")

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from .. import compat
 from ..scene_read import DATABASE_COLLECTION
 from .common import NO_LIGHT, InputsPollMixin, as_rendered
 
@@ -199,6 +200,7 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=No
     for name in _RENDER_FLAGS:
         if hasattr(obj, name):
             setattr(out, name, getattr(obj, name))
+    compat.copy_cycles_object_settings(obj, out)
     collection.objects.link(out)
     return out
 
