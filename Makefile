@@ -38,4 +38,4 @@ bench: scenes
 	$(PY) -m pipeline bench
 
 clean:
-	rm -rf out dist build *.egg-info
+	rm -rf out dist build *.egg-info blend_scenes/*/
