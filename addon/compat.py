@@ -77,24 +77,31 @@ def unregister_at_exit(unregister):
     condition variable the thread waits on: ``pthread_cond_destroy`` blocks for ever, with
     no CPU time.  (5.0's destructor stops the thread itself, Blender #146640.)
 
-    So at exit, before the module teardown: unregister, and drop this package's own
-    references to ``bpy`` so that nothing of ours keeps the module alive.  A full Blender
-    (non-empty ``bpy.app.binary_path``) disables add-ons and exits by itself.
+    So at exit, before the module teardown: unregister, and drop the module-level
+    references to ``bpy`` of every module that is not Blender's own (this package, the
+    script or test modules that use it), so that nothing outside Blender keeps the module
+    alive.  A full Blender (non-empty ``bpy.app.binary_path``) disables add-ons and exits
+    by itself.
     """
     if bpy.app.binary_path or _at_exit:
         return
     import atexit
+    import os
     import sys
-    package = __package__
+    import types
+    blender_python = os.path.abspath(bpy.utils.resource_path('LOCAL'))  # Blender's own scripts
 
     def _release(bpy=bpy):
         if hasattr(bpy.types.Scene, "umbra"):
             unregister()
         for name, module in list(sys.modules.items()):
-            if module is not None and (name == package or name.startswith(package + ".")):
-                for key, value in list(vars(module).items()):
-                    if value is bpy:
-                        delattr(module, key)
+            where = getattr(module, "__file__", None) or ""
+            if not isinstance(module, types.ModuleType) or name.startswith(("bpy", "_bpy")) or \
+                    os.path.abspath(where).startswith(blender_python + os.sep):
+                continue
+            for key, value in list(vars(module).items()):
+                if value is bpy:
+                    delattr(module, key)
 
     _at_exit.append(_release)
     atexit.register(_release)
