@@ -42,6 +42,8 @@ def register():
     _register_classes()
     bpy.types.Scene.umbra = bpy.props.PointerProperty(type=UmbraSettings)
     bpy.types.TOPBAR_MT_file_export.append(menu_entry)
+    from . import compat
+    compat.unregister_at_exit(unregister)
 
 
 def unregister():

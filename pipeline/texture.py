@@ -115,8 +115,10 @@ def _render_emission(bpy, scene, obj, size, build):
     """Cycles' view of ``obj`` alone, its material an emission of the colour socket that
     ``build(nodes, links)`` returns: ``(rg (h, w, 2), seen (h, w) bool)``, top row first."""
     from .reference import temporarily
+    from addon import compat
     mat = bpy.data.materials.new("Umbra UV probe")
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    tree = compat.node_tree(mat)
+    nodes, links = tree.nodes, tree.links
     nodes.clear()
     out, emit = nodes.new("ShaderNodeOutputMaterial"), nodes.new("ShaderNodeEmission")
     links.new(build(nodes, links), emit.inputs["Color"])

@@ -66,9 +66,10 @@ def _run(*args):
 def test_a_corrupt_or_truncated_blend_is_an_umbra_error(tmp_path, content):
     path = tmp_path / "broken.blend"
     if content is None:
-        source = os.path.join(ROOT, "blend_scenes", "two_polygons.blend")
-        if not os.path.exists(source):
-            pytest.skip("blend_scenes/two_polygons.blend is not built")
+        from pipeline import scenes
+        source = scenes.path_of("two_polygons")
+        if not scenes.is_current("two_polygons"):
+            scenes.build(["two_polygons"])
         with open(source, "rb") as f:
             content = f.read()[:3000]
     path.write_bytes(content)
