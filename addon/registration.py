@@ -38,15 +38,27 @@ _classes = (
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)
 
 
+#: Whether Umbra is registered: at a bpy-module process's exit compat.unregister_at_exit
+#: unregisters it (and drops this module's bpy), and Blender's own shutdown then disables
+#: the add-on again, which must be a no-op.
+_registered = False
+
+
 def register():
+    global _registered
     _register_classes()
     bpy.types.Scene.umbra = bpy.props.PointerProperty(type=UmbraSettings)
     bpy.types.TOPBAR_MT_file_export.append(menu_entry)
     from . import compat
     compat.unregister_at_exit(unregister)
+    _registered = True
 
 
 def unregister():
+    global _registered
+    if not _registered:
+        return
+    _registered = False
     bpy.types.TOPBAR_MT_file_export.remove(menu_entry)
     del bpy.types.Scene.umbra
     _unregister_classes()

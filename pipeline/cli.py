@@ -128,7 +128,9 @@ def _parser():
                    help="polygon_db: every receiver's shadows (default); ground_plane: the ground's only")
 
     e = sub.add_parser("extension", help="build the installable extension zip")
-    e.add_argument("--out", default="dist", type=A.out_dir, help="folder for umbra-<version>.zip")
+    e.add_argument("--out", default="dist", type=A.out_dir, help="folder for umbra-<version>-<platform>.zip")
+    e.add_argument("--platform", choices=["this", "all", "linux-x64", "windows-x64", "macos-arm64"], default="this",
+                   help="the platform whose numba and llvmlite wheels the zip carries (one zip per platform)")
     return p
 
 
@@ -137,8 +139,10 @@ def main(argv=None):
     from addon.core.errors import UmbraError
     try:
         if args.command == "extension":
-            from .extension import build_zip
-            print(build_zip(args.out))
+            from .extension import PLATFORMS, build_zip
+            chosen = list(PLATFORMS) if args.platform == "all" else [None if args.platform == "this" else args.platform]
+            for platform in chosen:
+                print(build_zip(args.out, platform))
             return 0
         from .blender_env import ensure_addon
         ensure_addon()
