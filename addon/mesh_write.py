@@ -215,6 +215,9 @@ def _ear_clip(points, tol, floor=0.0):
     covering the simple polygon ``points``.  An ear with a straight corner is never cut,
     and ears beside a straight corner go first (they give it a diagonal, which no other
     ear can); what is left when only straight corners remain has no area."""
+    if len(points) < 3:
+        # Every corner of the polygon was dropped as straight: nothing with an area.
+        return []
     normal = np.cross(points - points.mean(axis=0), np.roll(points, -1, axis=0) - points.mean(axis=0)).sum(axis=0)
     axis = int(np.argmax(np.abs(normal)))
     xy = np.delete(points, axis, axis=1)
