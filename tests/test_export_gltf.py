@@ -13,6 +13,8 @@ import subprocess
 import numpy as np
 import pytest
 
+from addon import compat
+
 from pipeline import scene_build as sb
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -81,6 +83,7 @@ def image_material(bpy, name="Checker", n=64):
     image.pixels.foreach_set(rgba.ravel())
     image.pack()
     mat = bpy.data.materials.new(name)
+    compat.node_tree(mat)  # nodes on, on releases before 5.0
     tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
     tex.image = image
     bsdf = mat.node_tree.nodes["Principled BSDF"]
@@ -145,6 +148,7 @@ def test_a_vertex_coloured_receiver_keeps_its_colours_darkened(bpy_module, scene
     colour = ground.data.color_attributes.new("Col", 'FLOAT_COLOR', 'POINT')
     colour.data.foreach_set("color", np.tile([0.9, 0.3, 0.2, 1.0], len(ground.data.vertices)).astype(np.float32))
     mat = bpy.data.materials.new("Painted")
+    compat.node_tree(mat)
     attr = mat.node_tree.nodes.new("ShaderNodeVertexColor")
     attr.layer_name = "Col"
     mat.node_tree.links.new(attr.outputs["Color"], mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"])

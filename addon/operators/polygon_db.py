@@ -102,7 +102,7 @@ def default_material():
         mat["umbra_default"] = True
         mat.diffuse_color = (0.8, 0.8, 0.8, 1.0)
         mat.use_backface_culling = False
-        bsdf = mat.node_tree.nodes.get("Principled BSDF")
+        bsdf = compat.node_tree(mat).nodes.get("Principled BSDF")
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
             bsdf.inputs["Metallic"].default_value = 0.0
