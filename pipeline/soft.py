@@ -171,33 +171,65 @@ def _charts(out_dir, result):
             ax.legend(fontsize=7)
 
 
-def bench_penumbra(sample_counts=(16, 64, 256), segments=32, log=print):
+def torus_arrays(major=1.0, minor=0.35, segments=32, sides=12, centre=(0, 0, 0)):
+    """A closed torus about z as ``(vertices (n, 3), triangles (m, 3))``, outward-facing:
+    a caster whose shadow has a hole, so its samples' shadows are not convex."""
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    b = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    u, w = np.meshgrid(a, b, indexing="ij")
+    r = major + minor * np.cos(w)
+    vertices = np.stack([r * np.cos(u), r * np.sin(u), minor * np.sin(w)], -1).reshape(-1, 3) + np.asarray(centre)
+    i, j = np.meshgrid(np.arange(segments), np.arange(sides), indexing="ij")
+    a0, a1 = i * sides + j, ((i + 1) % segments) * sides + j
+    b0, b1 = i * sides + (j + 1) % sides, ((i + 1) % segments) * sides + (j + 1) % sides
+    faces = np.concatenate([np.stack([a0, a1, b1], -1).reshape(-1, 3), np.stack([a0, b1, b0], -1).reshape(-1, 3)])
+    return vertices, faces.astype(np.int64)
+
+
+def bench_penumbra(sample_counts=(16, 64, 256), segments=32, casters=("sphere", "torus"), log=print):
     """Seconds of ``umbra.ground_penumbra`` (every sample's ground shadow, then the umbra
-    and penumbra) on a UV sphere of ``segments`` over a plane, a sun of 5 degrees, at each
-    count of light samples; and each count's seconds over the first's.  Returns the rows."""
+    and penumbra) at each count of light samples, a sun of 5 degrees over a plane, for
+    each caster: a UV sphere of ``segments`` (convex: the star-shaped path) and a torus
+    of ``segments`` round (a shadow with a hole: the general path); each count's seconds
+    over the first's, and the last count's over the first's.  Returns the rows."""
     import bpy
 
     from . import scene_build as sb
     from .blender_env import ensure_addon
     ensure_addon()
-    scene = sb.empty_scene()
-    sb.plane(scene, "Ground", 12.0)
-    sb.uv_sphere(scene, "Ball", segments, segments // 2, 1.0, (0, 0, 1.5))
-    sun = sb.sun(scene, "Sun", 50.0, 20.0)
-    sun.data.angle = math.radians(5.0)
     rows = []
-    log("| samples | seconds | x of first | umbra pieces | penumbra pieces |")
-    log("|---|---|---|---|---|")
-    for n in sample_counts:
-        scene.umbra.soft_samples = n
-        start = time.perf_counter()
-        bpy.ops.umbra.ground_penumbra()
-        seconds = time.perf_counter() - start
-        umbra, penumbra = (bpy.data.objects.get(f"Ball {part}") for part in ("Umbra", "Penumbra"))
-        row = {"samples": n, "seconds": round(seconds, 4),
-               "umbra_faces": len(umbra.data.polygons) if umbra else 0,
-               "penumbra_faces": len(penumbra.data.polygons) if penumbra else 0}
-        rows.append(row)
-        log(f"| {n} | {seconds:.3f} | {seconds / rows[0]['seconds']:.1f} | {row['umbra_faces']} | "
-            f"{row['penumbra_faces']} |")
+    log("| caster | samples | seconds | x of first | umbra pieces | penumbra pieces |")
+    log("|---|---|---|---|---|---|")
+    for caster in casters:
+        scene = sb.empty_scene()
+        sb.plane(scene, "Ground", 12.0)
+        if caster == "torus":
+            # Tilted a little so the hole's shadow is no ellipse of the samples' common axis.
+            v, f = torus_arrays(1.0, 0.35, segments, 12, (0, 0, 1.5))
+            tilt = math.radians(20.0)
+            rot = np.array([[1, 0, 0], [0, math.cos(tilt), -math.sin(tilt)], [0, math.sin(tilt), math.cos(tilt)]])
+            v = (v - [0, 0, 1.5]) @ rot.T + [0, 0, 1.5]
+            sb.mesh_object(scene, "Ball", v, f)
+        else:
+            sb.uv_sphere(scene, "Ball", segments, segments // 2, 1.0, (0, 0, 1.5))
+        sun = sb.sun(scene, "Sun", 50.0, 20.0)
+        sun.data.angle = math.radians(5.0)
+        first = None
+        for n in sample_counts:
+            scene.umbra.soft_samples = n
+            start = time.perf_counter()
+            bpy.ops.umbra.ground_penumbra()
+            seconds = time.perf_counter() - start
+            first = first or seconds
+            umbra, penumbra = (bpy.data.objects.get(f"Ball {part}") for part in ("Umbra", "Penumbra"))
+            row = {"caster": caster, "samples": n, "seconds": round(seconds, 4),
+                   "umbra_faces": len(umbra.data.polygons) if umbra else 0,
+                   "penumbra_faces": len(penumbra.data.polygons) if penumbra else 0}
+            rows.append(row)
+            log(f"| {caster} | {n} | {seconds:.3f} | {seconds / first:.1f} | {row['umbra_faces']} | "
+                f"{row['penumbra_faces']} |")
+    for caster in casters:
+        mine = [r for r in rows if r["caster"] == caster]
+        log(f"{caster}: {mine[-1]['samples']}/{mine[0]['samples']} samples take "
+            f"{mine[-1]['seconds'] / mine[0]['seconds']:.1f}x the time")
     return rows

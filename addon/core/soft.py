@@ -6,8 +6,8 @@ import numpy as np
 
 from .errors import DegenerateInputError
 from .geometry import Light, Plane
-from .polygon2d import clip_to_convex, drop_repeated_corners, signed_area, triangulate
-from .polygon_db import split_by_shadows
+from .polygon2d import clip_to_convex, drop_repeated_corners, signed_area
+from .polygon_union import combine, combine_all, trapezoids, union_of
 from .tolerance import TOL, Tolerance
 
 GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
@@ -111,19 +111,6 @@ def penumbra_width(visibility, domain, low=0.05, high=0.95):
     return float(soft.sum()) / length if length else 0.0
 
 
-def _triangles(polygons, tol):
-    """Counter-clockwise triangles of simple polygons ``[(k, 2)]``."""
-    out = []
-    for poly in polygons:
-        poly = np.asarray(poly, dtype=np.float64)
-        if len(poly) < 3:
-            continue
-        if signed_area(poly) < 0:
-            poly = poly[::-1]
-        out.extend(poly[t] for t in triangulate(poly, tol))
-    return out
-
-
 def _convex_ccw(poly, tol):
     """``poly`` counter-clockwise when it is convex, else None."""
     poly = np.asarray(poly, dtype=np.float64)
@@ -156,8 +143,9 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
     Returns
     -------
     umbra, penumbra : list of (j, 2) float64
-        Convex, counter-clockwise, disjoint pieces: the intersection of the samples'
-        shadows, and their union less that intersection.
+        Convex, counter-clockwise, disjoint pieces of some area: the intersection of
+        the samples' shadows, and their union less that intersection (exact, whatever
+        the caster: :mod:`addon.core.polygon_union`).
     """
     convex = [_convex_ccw(s[0], tol) if len(s) == 1 else None for s in sample_shadows]
     all_convex = bool(sample_shadows) and all(c is not None for c in convex)
@@ -177,26 +165,14 @@ def umbra_and_penumbra(sample_shadows, tol: Tolerance = TOL):
             # earlier ones (below) is quadratic.
             centre = umbra[0].mean(axis=0)
             return umbra, star_ring(umbra[0], star_union(convex, centre, tol), centre, tol)
-    layers = [_triangles(s, tol) for s in sample_shadows]
-    if all_convex:
-        pass
-    elif not layers or not layers[0]:
-        umbra = []
-    else:
-        umbra = list(layers[0])
-        for layer in layers[1:]:
-            umbra = [inside for piece in umbra for inside in split_by_shadows(piece, layer, tol)[1]]
-            if not umbra:
-                break
-    union = []
-    for k, layer in enumerate(layers):
-        earlier = [t for e in layers[:k] for t in e]
-        for t in layer:
-            union.extend(split_by_shadows(t, earlier, tol)[0] if earlier else [t])
-    umbra_tris = _triangles(umbra, tol)
-    penumbra = [outside for piece in union for outside in split_by_shadows(piece, umbra_tris, tol)[0]] \
-        if umbra_tris else union
-    return umbra, penumbra
+    # Any other caster (a hole, a concave outline, several pieces, no common umbra): each
+    # sample's shadow as one boundary, then all of them intersected and united pairwise
+    # in a balanced tree, each step cutting two boundaries where they cross, so the cost
+    # goes with the samples times the outlines' size, not with its square.
+    regions = [union_of(s, tol) for s in sample_shadows]
+    inside = combine_all(regions, "intersection", tol)
+    union = combine_all(regions, "union", tol)
+    return trapezoids(inside, tol), trapezoids(combine(union, inside, "difference", tol), tol)
 
 
 def star_union(polygons, centre, tol: Tolerance = TOL):
