@@ -36,13 +36,13 @@ def polygon_edges(poly):
 def _candidates(lo, hi, query_lo, query_hi):
     """Pairs ``(q, e)`` of query intervals ``[query_lo, query_hi]`` and edge intervals
     ``[lo, hi]`` (x ranges) that overlap.  Edges go in classes of widths within a factor
-    of two; in each, sorted by ``lo``, a query takes those starting in
+    of four; in each, sorted by ``lo``, a query takes those starting in
     ``[query_lo - widest, query_hi]``, so a few long edges do not widen every window."""
     if len(lo) == 0 or len(query_lo) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     width = hi - lo
     top = float(width.max())
-    level = np.floor(np.log2(np.maximum(width, top * 2.0 ** -30) / max(top, 1e-300))).astype(np.int64)
+    level = np.floor(np.log2(np.maximum(width, top * 2.0 ** -30) / max(top, 1e-300)) / 2.0).astype(np.int64)
     qs, es = [], []
     for cls in np.unique(level):
         members = np.flatnonzero(level == cls)

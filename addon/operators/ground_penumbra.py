@@ -57,8 +57,9 @@ class UMBRA_OT_ground_penumbra(InputsPollMixin, bpy.types.Operator):
             for sample in samples:
                 mesh = ground_shadow(vertices, faces, plane, sample, face_edges=face_edges, lift=0.0,
                                      horizon_limit_deg=np.degrees(settings.horizon_limit), ground_hull=hull).mesh
-                starts = np.cumsum(mesh.sizes) - mesh.sizes
-                layers.append([plane.to_2d(mesh.vertices[mesh.corners[s:s + k]]) for s, k in zip(starts, mesh.sizes)])
+                # One projection for all the faces, then split: a mesh's shadow has hundreds.
+                corners = plane.to_2d(mesh.vertices[mesh.corners]) if len(mesh.corners) else np.zeros((0, 2))
+                layers.append(np.split(corners, np.cumsum(mesh.sizes)[:-1]) if len(mesh.sizes) else [])
             return umbra_and_penumbra(layers)
 
         try:
