@@ -17,22 +17,6 @@ from .tolerance import TOL, Tolerance
 EMPTY = np.zeros((0, 2, 2))
 
 
-def polygon_edges(poly):
-    """The directed edges ``(k, 2, 2)`` of a simple polygon ``(k, 2)``, turned
-    counter-clockwise; none for one with no area."""
-    poly = np.asarray(poly, dtype=np.float64)
-    if len(poly) < 3:
-        return EMPTY
-    nxt = np.roll(poly, -1, axis=0)
-    area2 = float(np.sum(poly[:, 0] * nxt[:, 1] - nxt[:, 0] * poly[:, 1]))
-    if area2 == 0.0:
-        return EMPTY
-    if area2 < 0:
-        poly, nxt = nxt[::-1], poly[::-1]
-    edges = np.stack([poly, nxt], axis=1)
-    return edges[np.any(edges[:, 0] != edges[:, 1], axis=1)]
-
-
 def _candidates(lo, hi, query_lo, query_hi):
     """Pairs ``(q, e)`` of query intervals ``[query_lo, query_hi]`` and edge intervals
     ``[lo, hi]`` (x ranges) that overlap.  Edges go in classes of widths within a factor
@@ -182,7 +166,8 @@ def combine(a, b, op, tol: Tolerance = TOL):
 
 
 def polygons_edges(polygons):
-    """:func:`polygon_edges` of every polygon ``[(k, 2)]`` at once: ``(j, 2, 2)``."""
+    """The directed edges ``(j, 2, 2)`` of simple polygons ``[(k, 2)]``, each turned
+    counter-clockwise; none for a polygon of no area."""
     polygons = [np.asarray(p, dtype=np.float64) for p in polygons if len(p) >= 3]
     if not polygons:
         return EMPTY
