@@ -15,15 +15,6 @@ def _box(lo, hi):
     return v, quads
 
 
-def _merge(parts):
-    vs, fs, n = [], [], 0
-    for v, f in parts:
-        vs.append(v)
-        fs.append(f + n)
-        n += len(v)
-    return np.vstack(vs), np.vstack(fs)
-
-
 def _arch(x0, x1, y0, y1, spring, segments=8):
     """A round arch between columns at x0 and x1 (depth y0..y1, springing at ``spring``)
     as ``segments`` voussoir boxes along the half circle, with a spandrel block above."""
@@ -74,7 +65,7 @@ def _side(length, depth, height, bays):
     parts.append(_box((-half, y0, top + 0.15), (half, y0 + 0.2, height - 0.15)))
     for x in xs:
         parts.append(_box((x - 0.1, y0 - 0.07, top + 0.15), (x + 0.1, y0, height - 0.3)))
-    return _merge(parts)
+    return sb.merged_arrays(parts)
 
 
 def _placed(vertices, turns, offset):

@@ -103,12 +103,7 @@ def arcade_arrays(arches=4, **kw):
     """A row of ``arches`` arches along x, touching: ``(vertices, quads)``."""
     span = kw.get("span", 1.6) + kw.get("width", 0.3)
     parts = [arch_arrays(centre=(i * span - (arches - 1) * span / 2.0, 0, 0), **kw) for i in range(arches)]
-    vs, fs, n = [], [], 0
-    for v, f in parts:
-        vs.append(v)
-        fs.append(f + n)
-        n += len(v)
-    return np.vstack(vs), np.vstack(fs)
+    return sb.merged_arrays(parts)
 
 
 # --- Objects in a scene (bpy) ---------------------------------------------------------

@@ -122,3 +122,14 @@ def _rotation_z_to(direction):
 def _rotation_look(direction):
     from mathutils import Vector
     return Vector(direction).to_track_quat('-Z', 'Y')
+
+
+def merged_arrays(parts):
+    """``(vertices, faces)`` of several ``(vertices, faces)`` parts as one, each part's
+    faces renumbered past the vertices before it."""
+    vs, fs, n = [], [], 0
+    for v, f in parts:
+        vs.append(v)
+        fs.append(np.asarray(f) + n)
+        n += len(v)
+    return np.vstack(vs), np.vstack(fs)

@@ -197,13 +197,8 @@ def _star_envelope(p, q, tol: Tolerance = TOL):
     star-shaped about the origin.  Between consecutive corner directions each is one line
     ``m . x = 1``, met by the ray ``u`` at ``x = u / (m . u)``; the farther is the one of
     smaller ``m . u``, which is linear along the sector, so the two swap at most once."""
-    events = np.unique(np.concatenate([np.arctan2(p[:, 1], p[:, 0]), np.arctan2(q[:, 1], q[:, 0])]))
-    ends = np.append(events[1:], events[0] + 2.0 * np.pi)
-    mid = 0.5 * (events + ends)
-    mid = np.where(mid > np.pi, mid - 2.0 * np.pi, mid)
+    mid, a, b = _sectors(p, q)
     mp, mq = _star_lines(p, mid), _star_lines(q, mid)
-    a = np.column_stack([np.cos(events), np.sin(events)])
-    b = np.column_stack([np.cos(ends), np.sin(ends)])
     ap, bp = np.einsum("ij,ij->i", mp, a), np.einsum("ij,ij->i", mp, b)
     aq, bq = np.einsum("ij,ij->i", mq, a), np.einsum("ij,ij->i", mq, b)
     first = a / np.minimum(ap, aq)[:, None]
@@ -220,6 +215,17 @@ def _star_envelope(p, q, tol: Tolerance = TOL):
     step = np.linalg.norm(points - prev, axis=1)
     keep = (np.abs(turn) > tol.clip * scale * scale) & (step > tol.clip * scale)
     return points[keep] if keep.sum() >= 3 else points
+
+
+def _sectors(p, q):
+    """The sectors between consecutive corner directions of two outlines ``p``, ``q``
+    ``(k, 2)`` star-shaped about the origin: each sector's mid angle ``(j,)`` and the unit
+    vectors of its first and last direction, ``a`` and ``b`` ``(j, 2)``."""
+    events = np.unique(np.concatenate([np.arctan2(p[:, 1], p[:, 0]), np.arctan2(q[:, 1], q[:, 0])]))
+    ends = np.append(events[1:], events[0] + 2.0 * np.pi)
+    mid = 0.5 * (events + ends)
+    mid = np.where(mid > np.pi, mid - 2.0 * np.pi, mid)
+    return mid, np.column_stack([np.cos(events), np.sin(events)]), np.column_stack([np.cos(ends), np.sin(ends)])
 
 
 def _star_lines(poly, directions):
@@ -241,13 +247,8 @@ def star_ring(inner, outer, centre, tol: Tolerance = TOL):
     bounded by the two rays and one edge of each outline."""
     c = np.asarray(centre, dtype=np.float64)
     inner, outer = np.asarray(inner, dtype=np.float64) - c, np.asarray(outer, dtype=np.float64) - c
-    events = np.unique(np.concatenate([np.arctan2(inner[:, 1], inner[:, 0]), np.arctan2(outer[:, 1], outer[:, 0])]))
-    ends = np.append(events[1:], events[0] + 2.0 * np.pi)
-    mid = 0.5 * (events + ends)
-    mid = np.where(mid > np.pi, mid - 2.0 * np.pi, mid)
+    mid, a, b = _sectors(inner, outer)
     m_in, m_out = _star_lines(inner, mid), _star_lines(outer, mid)
-    a = np.column_stack([np.cos(events), np.sin(events)])
-    b = np.column_stack([np.cos(ends), np.sin(ends)])
 
     def on(m, u):
         return u / np.einsum("ij,ij->i", m, u)[:, None]
