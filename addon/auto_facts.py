@@ -2,7 +2,7 @@
 from Blender: one pass over each rendered mesh's world triangles."""
 import numpy as np
 
-from . import scene_read
+from . import compat, scene_read
 
 
 def _planar(vertices, size):
@@ -143,7 +143,7 @@ def _smooth_offset(obj):
     """True when Cycles lifts ``obj``'s terminator rays: some face smooth-shaded and the
     object's shadow-terminator geometry offset on."""
     from .masks import _smooth
-    return obj.shadow_terminator_geometry_offset > 0 and _smooth(obj)
+    return compat.terminator_offset(obj) > 0 and _smooth(obj)
 
 
 def _thickness(vertices, faces, used, closed):
