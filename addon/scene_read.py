@@ -200,13 +200,49 @@ def _corner_normals_to_world(normals, matrix):
 
 def _mesh_corner_normals(mesh, triangles=None):
     """Object-space corner normals ``(m, 3, 3)`` of the triangles of ``mesh`` (all, or
-    the indices ``triangles``)."""
+    the indices ``triangles``): the normals Cycles shades with (:func:`shading_normals`)."""
     corners = triangle_corners(mesh)
     if triangles is not None:
         corners = corners[triangles]
-    normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
-    mesh.corner_normals.foreach_get("vector", normals)
-    return normals.reshape(-1, 3).astype(np.float64)[corners]
+    return shading_normals(mesh)[corners]
+
+
+def shading_normals(mesh):
+    """The normal Cycles shades each face corner of ``mesh`` with, ``(corners, 3) float64``,
+    object space.
+
+    Why not ``mesh.corner_normals``: Cycles reads a mesh with ``normals_domain(true)``
+    (intern/cycles/blender/mesh.cpp, ``create_mesh``), which says it handles sharp faces
+    itself.  Where the only sharpness is ``sharp_face`` (no sharp edge, no custom normal),
+    that is the Point domain: the sharp faces are drawn flat and the smooth ones
+    interpolate the VERTEX normals, averaged over every face round the vertex, the sharp
+    ones included.  ``corner_normals`` (Blender's ``normals_domain()``) splits the smooth
+    fans at the sharp faces instead, so on an arch with sharp fronts the normals along the
+    edge differed from Cycles' by up to 40 degrees, and points Cycles lights near the
+    terminator were called turned away.  Every other mesh gets ``corner_normals``, as
+    Cycles does (its Corner domain)."""
+    n_corners = len(mesh.loops)
+    normals = np.empty(n_corners * 3, dtype=np.float32)
+    sharp_face = _attribute(mesh, "sharp_face", bool)
+    sharp_edge = _attribute(mesh, "sharp_edge", bool)
+    point_domain = (sharp_face is not None and sharp_face.any() and not sharp_face.all()
+                    and (sharp_edge is None or not sharp_edge.any()) and not mesh.has_custom_normals)
+    if not point_domain:
+        mesh.corner_normals.foreach_get("vector", normals)
+        return normals.reshape(-1, 3).astype(np.float64)
+    vertex = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertex_normals.foreach_get("vector", vertex)
+    face = np.empty(len(mesh.polygons) * 3, dtype=np.float32)
+    mesh.polygon_normals.foreach_get("vector", face)
+    corner_vert = np.empty(n_corners, dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corner_vert)
+    starts = np.empty(len(mesh.polygons), dtype=np.int64)
+    mesh.polygons.foreach_get("loop_start", starts)
+    face_of_corner = np.repeat(np.arange(len(starts)), np.diff(np.append(starts, n_corners)))
+    out = vertex.reshape(-1, 3).astype(np.float64)[corner_vert]
+    flat = sharp_face[face_of_corner]
+    out[flat] = face.reshape(-1, 3).astype(np.float64)[face_of_corner[flat]]
+    return out
 
 
 @contextlib.contextmanager
