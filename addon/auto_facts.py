@@ -87,6 +87,10 @@ def scene_facts(scene, depsgraph, views=1, size=None, target_iou=None):
     facts = SceneFacts(views=int(views), target_iou=float(target_iou if target_iou is not None
                                                           else scene.umbra.auto_target_iou))
     facts.pixels = int(size[0]) * int(size[1])
+    cone = scene_read.spot_cone(scene_read.chosen_light(scene), depsgraph)
+    # As addon.masks.shadow_map_pass1 frames it: one view for a sun or a spot narrower
+    # than 160 degrees, a cube otherwise.
+    facts.cube_map = light.kind != 'SUN' and (cone is None or cone[1] >= np.radians(80.0))
     # Hostile placements (issue 16): a light on or inside a caster, a camera inside one.
     placed = scene_read.placement(scene, depsgraph)
     facts.light_on = placed.light_on_problem(scene_read.chosen_light(scene).name)

@@ -86,7 +86,11 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
     same run; a scene whose model is missing gets a row saying so.  Print and return."""
     import bpy
 
+    from dataclasses import replace
+
     from addon import scene_read
+    from addon.auto_facts import scene_facts
+    from addon.core.machine_speed import probe_seconds
     from addon.core.metrics import compare_masks
     from addon.render_evaluation import as_rendered
 
@@ -107,10 +111,15 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
             with as_rendered(bpy.context):
                 depsgraph = bpy.context.evaluated_depsgraph_get()
                 triangles = sum(len(scene_read.world_mesh(o, depsgraph)[1]) for o in scene_read.render_meshes(scene))
-                runs = [METHODS[method](bpy.context, size) for method in methods]
-            for method, run in zip(methods, runs):
+                facts = scene_facts(scene, depsgraph, 1, size)
+                runs, probes = [], []
+                for method in methods:
+                    # AUTO times its probe just before the method it picks runs: so here.
+                    probes.append(probe_seconds(fresh=True))
+                    runs.append(METHODS[method](bpy.context, size))
+            for method, run, probe in zip(methods, runs, probes):
                 row = {"scene": name, "method": method, "triangles": triangles, "resolution": list(size),
-                       "cycles_seconds": round(one, 4), "status": run.status}
+                       "cycles_seconds": round(one, 4), "status": run.status, "probe_seconds": round(probe, 5)}
                 if run.status == "ok":
                     total = run.seconds_build + run.seconds_mask
                     row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
@@ -121,11 +130,42 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
                             row[key] = run.params[key]
                     if "resolution" in run.params:
                         row["map_resolution"] = run.params["resolution"]
+                    row["estimate_seconds"] = _estimate(row, run, replace(facts, probe_seconds=probe))
                 else:
                     row["reason"] = run.reason
                 rows.append(row)
                 log(format_scan_row(row))
+    log(format_refit(rows))
     return _report(rows, format_scan_table(rows), out, lambda *_: None)
+
+
+def _estimate(row, run, facts):
+    """AUTO's estimate of the row's method (for the auto row, of the method it chose, as
+    it estimated it), in seconds, or None where AUTO has no cost function for it."""
+    from addon.core.auto import method_seconds
+    if row["method"] == "auto":
+        value = (run.params.get("estimates") or {}).get(run.params.get("chosen"))
+        return None if value is None else round(float(value), 4)
+    value = method_seconds(row["method"], facts, row.get("map_resolution"))
+    return None if value is None else round(float(value), 4)
+
+
+def format_refit(rows):
+    """Per method: the spread of est/ours (AUTO's estimate over the measured seconds) over
+    the rows; dividing the method's cost constants in addon/core/auto.py by the median
+    refits them."""
+    lines = ["est/ours per method (AUTO's estimate over the measured seconds; to refit, divide the method's "
+             "cost constants in addon/core/auto.py by the median):"]
+    by_method = {}
+    for r in rows:
+        if r["status"] == "ok" and r.get("estimate_seconds"):
+            by_method.setdefault(r["method"], []).append(r["estimate_seconds"] / (r["seconds_build"] + r["seconds_mask"]))
+    for method, ratios in by_method.items():
+        ratios = np.array(ratios)
+        inside = np.mean((ratios >= 0.5) & (ratios <= 2.0))
+        lines.append(f"  {method:<14} rows {len(ratios):>3}   min {ratios.min():6.2f}   median {np.median(ratios):6.2f}"
+                     f"   max {ratios.max():6.2f}   within 0.5-2.0: {inside:.0%}")
+    return "\n".join(lines)
 
 
 def format_scan_row(r):
@@ -134,16 +174,17 @@ def format_scan_row(r):
     ours = r["seconds_build"] + r["seconds_mask"]
     extra = ""
     if r["method"] == "auto":
-        estimate = (r.get("estimates") or {}).get(r.get("chosen"))
-        extra = f"   chose {r.get('chosen')}" + (f", estimated {estimate:.3g} s" if estimate is not None else "")
+        extra = f"   chose {r.get('chosen')}"
+    estimate = r.get("estimate_seconds")
+    est = f"{estimate:>9.3f}{estimate / ours:>9.2f}" if estimate else f"{'-':>9}{'-':>9}"
     return (f"{r['scene']:<16}{r['resolution'][0]:>5} {r['method']:<14}{r['triangles']:>9}{r['seconds_build']:>9.3f}"
             f"{r['seconds_mask']:>9.3f}{ours:>9.3f}{r['cycles_seconds']:>10.3f}{r['ratio']:>13.3f}{r['iou']:>9.4f}"
-            f"{extra}")
+            f"{est}{1000 * r.get('probe_seconds', 0):>9.1f}{extra}")
 
 
 def format_scan_table(rows):
     head = f"{'scene':<16}{'px':>5} {'method':<14}{'tris':>9}{'build s':>9}{'mask s':>9}{'ours s':>9}" \
-           f"{'Cycles s':>10}{'ours/Cycles':>13}{'IoU':>9}"
+           f"{'Cycles s':>10}{'ours/Cycles':>13}{'IoU':>9}{'est s':>9}{'est/ours':>9}{'probe ms':>9}"
     return "\n".join([ONE_RENDER, head, "-" * len(head)] + [format_scan_row(r) for r in rows])
 
 

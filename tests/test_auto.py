@@ -13,10 +13,16 @@ def test_each_branch_of_the_choice():
     # Casters that can shadow one another: not the ground plane.
     crowd = SceneFacts(ground_only=True, convex=True, separate=False, closed=True, manifold=True, triangles=900)
     assert choose_method(crowd).method == "shadow_volume"
-    # A few views: volumes per view cost less than cutting the database; many views: not.
+    # A few views: volumes per view cost less than cutting the database.  Many views of
+    # a caster that volumes cannot count (an edge of three faces) and a smooth one (no
+    # map): the database, cut once, costs less than the scan-line rows of every view.
+    # (Measured on today's database, its view costs no less than a volume count, so the
+    # volumes, built once too, keep the views where they can count.)
     assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3)).method == "shadow_volume"
-    many = choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=100))
+    many = choose_method(SceneFacts(closed=True, manifold=False, triangles=900, views=100, smooth_casters=1))
     assert many.method == "polygon_db" and "100 views" in many.why
+    assert choose_method(SceneFacts(closed=True, manifold=False, triangles=900, views=1,
+                                    smooth_casters=1)).method == "scanline"
     # Open casters cut the database slowly: the same views go to the volumes.
     assert choose_method(SceneFacts(closed=False, manifold=True, triangles=900, views=100)).method \
         == "shadow_volume"
@@ -143,8 +149,9 @@ def test_estimates_grow_with_triangles_pixels_and_views():
     small, big = SceneFacts(triangles=1000, pixels=128 * 128), SceneFacts(triangles=70_000, pixels=512 * 512)
     for cost in (volume_seconds, scanline_seconds, database_seconds, lambda f: map_seconds(f, 2048)):
         assert 0 < cost(small) < cost(big)
-    assert volume_seconds(SceneFacts(triangles=1000, views=3)) == pytest.approx(3 * volume_seconds(
-        SceneFacts(triangles=1000)))
+    # The volumes are built once for every view; each view adds its count.
+    one_view = volume_seconds(SceneFacts(triangles=1000, probe_seconds=0.01))
+    assert one_view < volume_seconds(SceneFacts(triangles=1000, views=3, probe_seconds=0.01)) < 3 * one_view
     # The database is cut once: more views add only their rasters.
     one, ten = database_seconds(SceneFacts(triangles=1000, closed=True)), \
         database_seconds(SceneFacts(triangles=1000, closed=True, views=10))
@@ -172,3 +179,56 @@ def test_auto_on_a_self_shadowing_scan_reaches_the_target(bpy_module, tmp_path, 
     assert row["status"] == "ok" and row["params"]["chosen"] in ("shadow_volume", "scanline"), row
     assert "not shadow_map" in row["params"]["why"]
     assert row["iou"] >= 0.99, row
+
+
+def test_estimates_are_counted_in_the_speed_probe_of_the_moment():
+    # Seconds fitted once hold only at the load they were fitted at: every estimate is a
+    # cost in probes times the probe timed when the choice is made, so a machine twice as
+    # slow (or twice as loaded) doubles every estimate and leaves the choice alone.
+    from addon.core import auto
+    facts = dict(closed=True, manifold=True, triangles=20_000, pixels=256 * 256, receiver_pixels=300,
+                 thinnest=1.0, light_extent=10.0)
+    fast = choose_method(SceneFacts(probe_seconds=0.01, **facts))
+    slow = choose_method(SceneFacts(probe_seconds=0.02, **facts))
+    assert fast.method == slow.method and set(fast.estimates) == set(slow.estimates) >= {"shadow_volume", "scanline"}
+    for method, seconds in fast.estimates.items():
+        assert slow.estimates[method] == pytest.approx(2 * seconds)
+    assert "probe 10 ms" in fast.why
+    for method in ("shadow_volume", "scanline", "polygon_db", "ground_plane", "shadow_map"):
+        assert auto.method_seconds(method, SceneFacts(probe_seconds=0.02, **facts)) == pytest.approx(
+            2 * auto.method_seconds(method, SceneFacts(probe_seconds=0.01, **facts)))
+    # The ground plane's choice says its estimate too.
+    ground = choose_method(SceneFacts(ground_only=True, convex=True, separate=True, closed=True, manifold=True,
+                                      triangles=900, probe_seconds=0.01))
+    assert ground.method == "ground_plane" and ground.estimates["ground_plane"] > 0
+    # A point light's cube map holds six faces of half the resolution.
+    cube = SceneFacts(cube_map=True, probe_seconds=0.01, **facts)
+    assert auto.map_texels(cube, 2048) == 6 * 1024 ** 2 and auto.map_texels(SceneFacts(), 2048) == 2048 ** 2
+
+
+def test_the_speed_probe_is_timed_and_kept_a_while():
+    from addon.core import machine_speed
+    first = machine_speed.probe_seconds(fresh=True)
+    assert 0 < first < 5.0
+    assert machine_speed.probe_seconds() == first  # reused within PROBE_LIFE
+    # Unset, the facts' probe is timed when the choice is made.
+    choice = choose_method(SceneFacts(closed=True, manifold=True, triangles=900))
+    assert all(s > 0 for s in choice.estimates.values()) and "speed probe" in choice.why
+
+
+def test_bench_scans_prints_every_estimate_beside_the_seconds_measured():
+    from pipeline.bench import format_refit, format_scan_row, format_scan_table
+    base = {"scene": "stone_point", "resolution": [256, 256], "triangles": 20482, "status": "ok",
+            "seconds_build": 0.2, "seconds_mask": 0.3, "cycles_seconds": 0.5, "ratio": 1.0, "iou": 1.0,
+            "probe_seconds": 0.02}
+    rows = [dict(base, method="shadow_volume", estimate_seconds=1.0),
+            dict(base, method="shadow_volume", estimate_seconds=0.2, scene="bunny_sun"),
+            dict(base, method="scanline", estimate_seconds=None)]
+    assert "est/ours" in format_scan_table([]) and "probe ms" in format_scan_table([])
+    line = format_scan_row(rows[0])
+    assert "1.000" in line and "2.00" in line and "20.0" in line
+    assert format_scan_row(rows[2]).count(" - ") >= 1
+    refit = format_refit(rows)
+    volume = next(l for l in refit.splitlines() if "shadow_volume" in l)
+    assert "rows   2" in volume and "median   1.20" in volume and "within 0.5-2.0: 50%" in volume
+    assert "scanline" not in refit.split("\n", 1)[1]

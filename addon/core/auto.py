@@ -9,7 +9,8 @@ the reference up to pixel sampling.
    shadows are the whole answer, at the cost of one outline per caster.
 2. Otherwise every method that can reach the target is weighed by its estimated
    seconds for the scene's views and pixels (one cost function per method, fitted to
-   ``python -m pipeline bench --scans``), and the fewest seconds win:
+   ``python -m pipeline bench --scans`` and counted in probes of this machine's speed at
+   the moment, addon.core.machine_speed), and the fewest seconds win:
 
    - shadow volumes when every caster edge joins at most two faces, the scan-line
      method and the polygon database for any polygons: exact, self-shadows of smooth
@@ -21,7 +22,7 @@ the reference up to pixel sampling.
      scans at 2048), or a caster thinner than two texels (an open sheet among them).
 3. A scene too large for every exact method: a shadow map anyway, the why saying so.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -35,22 +36,38 @@ DATABASE_LIMIT = 60_000
 VOLUME_LIMIT = 500_000
 #: ... and than the scan-line method's rows.
 SCANLINE_LIMIT = 200_000
-#: Seconds of one view as (fixed, per triangle, per pixel): the volumes' build and mask,
-#: the scan-line method's preprocessing and rows.  Fitted to ``python -m pipeline bench
-#: --scans --sizes 128,256,512`` (two shared cores, under load, as the tests run).
-VOLUME_COST = (0.19, 3.5e-5, 2.7e-6)
-SCANLINE_COST = (0.57, 1.7e-4, 1.5e-5)
-#: A shadow map's two passes: (fixed, per triangle, per map texel, per pixel).
-MAP_COST = (0.0, 5.2e-6, 3.85e-7, 1.1e-5)
+#: The cost constants below are counted in probes (addon.core.machine_speed): seconds of
+#: the probe's fixed workload on the machine at the moment of the choice, so that one fit
+#: holds on an idle machine and on a loaded one alike.  An estimate in seconds is the cost
+#: in probes times :func:`probe_seconds`.  Fitted to ``python -m pipeline bench --scans``,
+#: whose ``est/ours`` column and per-method refit line say how far each has drifted.
+#:
+#: The volumes and the scan-line method: their build once (the volume meshes; the
+#: light-centred preprocessing) as (fixed, per triangle), then each view's mask as
+#: (fixed, per triangle, per pixel).  Measured under load (load average 5 to 6 on two
+#: cores, probes of 9 to 66 ms): a volume build of the 69k-triangle bunny is about 17
+#: probes, its mask at 256 px about 26.
+VOLUME_BUILD_COST = (0.84, 2.33e-4)
+VOLUME_VIEW_COST = (1.37, 2.03e-4, 2.48e-5)
+SCANLINE_BUILD_COST = (0.40, 1.74e-3)
+SCANLINE_VIEW_COST = (8.31, 9.7e-4, 1.4e-4)
+#: A shadow map's two passes: (fixed, per triangle, per map texel, per texel squared,
+#: per pixel).  A texel costs more in a larger map (a 4096^2 map, 134 MB of depths, about
+#: 110 probes; a 2048^2 one about 11): the square term.
+MAP_COST = (7.0, 1e-5, 1.17e-6, 3.17e-13, 6e-5)
+#: Ground-plane shadows: (fixed, per triangle of the scene, per pixel).
+GROUND_COST = (3.49, 4.78e-4, 1.62e-6)
 #: The polygon database: its cut once as (fixed, per triangle), then a view as (fixed,
 #: per triangle); open casters cost OPEN_CUT_FACTOR times more.  Fitted to today's
-#: database on two loaded cores: noise-displaced stones of 322 and 1282 triangles (7.8 s
-#: and 17.9 s to cut), arcades of 338 and 850 (6.8 s, 46 s: crowded shadows cut slower),
-#: an open Suzanne of 970 (46 s).  The database is being rewritten: refit here, in
-#: :func:`database_seconds` alone.
-DATABASE_COST = (4.4, 1.05e-2)
-DATABASE_VIEW_COST = (0.15, 1e-4)
-OPEN_CUT_FACTOR = 5.0
+#: database on the scans at 256 px (the arcade, Spot, Suzanne open, the stone: 850 to
+#: 20k triangles, 136 to 8100 probes).  The database is being rewritten: refit it from
+#: its bench rows (``bench --scans arcade_sun,spot_wall,suzanne_tilted,stone_point
+#: --sizes 256 --methods polygon_db``) by dividing DATABASE_COST and DATABASE_VIEW_COST
+#: by the median est/ours the bench prints for it; refit the two numbers of
+#: DATABASE_COST apart only if that ratio grows or shrinks with the triangles.
+DATABASE_COST = (50.0, 0.055)
+DATABASE_VIEW_COST = (5.0, 1.5e-3)
+OPEN_CUT_FACTOR = 8.0
 #: A caster thinner than this many map texels can slip between them.
 THIN_TEXELS = 2.0
 #: Shadow-map resolutions AUTO picks from.
@@ -97,6 +114,12 @@ class SceneFacts:
     smooth_self_shadowing: int = 0
     thinnest: float = float("inf")
     light_extent: float = 0.0
+    #: Whether a shadow map of the light is a cube of six faces (a point light, a spot
+    #: wider than 160 degrees), each of half the resolution: 1.5 times the texels.
+    cube_map: bool = False
+    #: Seconds of the speed probe (addon.core.machine_speed) the estimates are counted
+    #: in; 0 times it when first needed.
+    probe_seconds: float = 0.0
     notes: list = field(default_factory=list)
     #: Hostile placements (issue 16), from ``addon.scene_read.placement``: the refusal
     #: when the light lies on a caster's surface (every method refuses it), and whether
@@ -135,34 +158,76 @@ def facts_map_resolution(facts):
     return map_resolution(facts.receiver_pixels, facts.target_iou)
 
 
+def probe_seconds(facts):
+    """The unit of every estimate: ``facts.probe_seconds``, or the probe timed now."""
+    if facts.probe_seconds > 0:
+        return facts.probe_seconds
+    from .machine_speed import probe_seconds as timed
+    return timed()
+
+
+def _built_once(facts, build, view):
+    """Probes of a method built once (``build``: fixed, per triangle) and drawn per view
+    (``view``: fixed, per triangle, per pixel)."""
+    t = facts.triangles
+    return build[0] + build[1] * t + max(1, facts.views) * (view[0] + view[1] * t + view[2] * facts.pixels)
+
+
 def volume_seconds(facts):
-    """Estimated seconds of the shadow volumes (build and every view's mask)."""
-    fixed, per_triangle, per_pixel = VOLUME_COST
-    return max(1, facts.views) * (fixed + per_triangle * facts.triangles + per_pixel * facts.pixels)
+    """Estimated seconds of the shadow volumes (their build once, every view's mask)."""
+    return probe_seconds(facts) * _built_once(facts, VOLUME_BUILD_COST, VOLUME_VIEW_COST)
 
 
 def scanline_seconds(facts):
-    """Estimated seconds of the scan-line method (preprocessing and every view's rows)."""
-    fixed, per_triangle, per_pixel = SCANLINE_COST
-    return max(1, facts.views) * (fixed + per_triangle * facts.triangles + per_pixel * facts.pixels)
+    """Estimated seconds of the scan-line method (its preprocessing once, every view's
+    rows)."""
+    return probe_seconds(facts) * _built_once(facts, SCANLINE_BUILD_COST, SCANLINE_VIEW_COST)
+
+
+def map_texels(facts, resolution):
+    """Texels of a shadow map of ``resolution``: its square, or six faces of half the
+    resolution (at least 256) for a cube map."""
+    if facts.cube_map:
+        return 6 * max(256, int(resolution) // 2) ** 2
+    return int(resolution) ** 2
 
 
 def map_seconds(facts, resolution):
-    """Estimated seconds of a shadow map of ``resolution`` squared (its two passes)."""
-    fixed, per_triangle, per_texel, per_pixel = MAP_COST
-    return fixed + per_triangle * facts.triangles + per_texel * resolution ** 2 \
-        + max(1, facts.views) * per_pixel * facts.pixels
+    """Estimated seconds of a shadow map of ``resolution`` (its two passes)."""
+    fixed, per_triangle, per_texel, per_texel_squared, per_pixel = MAP_COST
+    texels = map_texels(facts, resolution)
+    return probe_seconds(facts) * (fixed + per_triangle * facts.triangles + per_texel * texels
+                                   + per_texel_squared * texels ** 2 + max(1, facts.views) * per_pixel * facts.pixels)
+
+
+def ground_seconds(facts):
+    """Estimated seconds of ground-plane shadows (the outlines, then every view's mask)."""
+    fixed, per_triangle, per_pixel = GROUND_COST
+    return probe_seconds(facts) * (fixed + per_triangle * facts.triangles + max(1, facts.views) * per_pixel
+                                   * facts.pixels)
 
 
 def database_seconds(facts):
-    """Estimated seconds of the polygon database: its cut once (ten times slower for
-    open casters), then a raster of its fragments per view.  The one place to refit when
-    the database changes."""
+    """Estimated seconds of the polygon database: its cut once (OPEN_CUT_FACTOR times
+    slower for open casters), then a raster of its fragments per view.  The one place to
+    refit when the database changes (see DATABASE_COST)."""
     fixed, per_triangle = DATABASE_COST
     t = facts.triangles
-    cut = (fixed + per_triangle * t) * (1.0 if facts.closed else OPEN_CUT_FACTOR)
+    factor = 1.0 if facts.closed else OPEN_CUT_FACTOR
+    cut = (fixed + per_triangle * t) * factor
     view_fixed, per_fragment = DATABASE_VIEW_COST
-    return cut + max(1, facts.views) * (view_fixed + per_fragment * t * (1.0 if facts.closed else OPEN_CUT_FACTOR))
+    return probe_seconds(facts) * (cut + max(1, facts.views) * (view_fixed + per_fragment * t * factor))
+
+
+def method_seconds(method, facts, resolution=None):
+    """Estimated seconds of ``method`` (a compare method name) on ``facts``; a shadow
+    map at ``resolution`` (default: the one AUTO would pick).  None for a method with no
+    cost function."""
+    costs = {"shadow_volume": volume_seconds, "scanline": scanline_seconds, "polygon_db": database_seconds,
+             "ground_plane": ground_seconds}
+    if method == "shadow_map":
+        return map_seconds(facts, resolution or facts_map_resolution(facts))
+    return costs[method](facts) if method in costs else None
 
 
 def map_trouble(facts, resolution):
@@ -217,6 +282,8 @@ def choose_method(facts: SceneFacts) -> Choice:
     # refuse the scene or be wrong in it.
     if facts.light_on:
         raise LightPlacementError(facts.light_on)
+    # One probe for every estimate of the choice.
+    facts = replace(facts, probe_seconds=probe_seconds(facts))
     if facts.light_inside or facts.camera_inside:
         return _placed_choice(facts)
     if facts.casters == 0:
@@ -224,7 +291,8 @@ def choose_method(facts: SceneFacts) -> Choice:
                                        "(shadow volumes, none of them needed)")
     if facts.ground_only and facts.convex and facts.separate:
         return Choice("ground_plane", "one planar receiver with every caster above it, each convex and none "
-                                      "shadowing another: ground-plane shadows are exact")
+                                      "shadowing another: ground-plane shadows are exact", {},
+                      {"ground_plane": ground_seconds(facts)})
     t, views = facts.triangles, max(1, facts.views)
     options, excluded = estimates(facts)
     size = facts_map_resolution(facts)
@@ -251,7 +319,8 @@ def choose_method(facts: SceneFacts) -> Choice:
            "shadow_map": f"nothing here makes a map miss IoU {facts.target_iou:g} (no smooth caster, none "
            f"thinner than {THIN_TEXELS:g} texels): a shadow map of {size}^2 is fastest"}[method]
     params = {"resolution": size} if method == "shadow_map" else {}
-    return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles at {facts.pixels} px: {rivals}"
+    return Choice(method, f"{why} (estimated for {views} view(s) of {t} triangles at {facts.pixels} px, on this "
+                          f"machine now (speed probe {1000 * facts.probe_seconds:.3g} ms): {rivals}"
                           f"{'; ' + left_out if left_out else ''})", params, dict(options))
 
 
