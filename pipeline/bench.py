@@ -125,7 +125,7 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
                     row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
                                ratio=round(total / one, 4),
                                iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
-                    for key in ("chosen", "estimates", "terminator", "terminator_points"):
+                    for key in ("chosen", "estimates", "terminator", "terminator_points", "choose_seconds"):
                         if key in run.params:
                             row[key] = run.params[key]
                     if "resolution" in run.params:
@@ -150,6 +150,12 @@ def _estimate(row, run, facts):
     return None if value is None else round(float(value), 4)
 
 
+def _measured(r):
+    """The seconds an estimate is held against: the method's own (for the auto row, less
+    the seconds AUTO took to gather its facts and choose)."""
+    return r["seconds_build"] + r["seconds_mask"] - (r.get("choose_seconds") or 0.0)
+
+
 def format_refit(rows):
     """Per method: the spread of est/ours (AUTO's estimate over the measured seconds) over
     the rows; dividing the method's cost constants in addon/core/auto.py by the median
@@ -159,7 +165,7 @@ def format_refit(rows):
     by_method = {}
     for r in rows:
         if r["status"] == "ok" and r.get("estimate_seconds"):
-            by_method.setdefault(r["method"], []).append(r["estimate_seconds"] / (r["seconds_build"] + r["seconds_mask"]))
+            by_method.setdefault(r["method"], []).append(r["estimate_seconds"] / _measured(r))
     for method, ratios in by_method.items():
         ratios = np.array(ratios)
         inside = np.mean((ratios >= 0.5) & (ratios <= 2.0))
@@ -174,9 +180,9 @@ def format_scan_row(r):
     ours = r["seconds_build"] + r["seconds_mask"]
     extra = ""
     if r["method"] == "auto":
-        extra = f"   chose {r.get('chosen')}"
+        extra = f"   chose {r.get('chosen')} (est/ours without the {r.get('choose_seconds') or 0:.3f} s of choosing)"
     estimate = r.get("estimate_seconds")
-    est = f"{estimate:>9.3f}{estimate / ours:>9.2f}" if estimate else f"{'-':>9}{'-':>9}"
+    est = f"{estimate:>9.3f}{estimate / _measured(r):>9.2f}" if estimate else f"{'-':>9}{'-':>9}"
     return (f"{r['scene']:<16}{r['resolution'][0]:>5} {r['method']:<14}{r['triangles']:>9}{r['seconds_build']:>9.3f}"
             f"{r['seconds_mask']:>9.3f}{ours:>9.3f}{r['cycles_seconds']:>10.3f}{r['ratio']:>13.3f}{r['iou']:>9.4f}"
             f"{est}{1000 * r.get('probe_seconds', 0):>9.1f}{extra}")
