@@ -64,7 +64,40 @@ def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
     plain = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]))
     merged = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]), owners=owners)
     assert np.isclose(shadow_area(plain), shadow_area(merged))
-    assert len(merged.polygons) < len(plain.polygons)
+    # Merged into an outline: far fewer fragments than the sphere's shadow triangles.
+    assert len(merged.polygons) < len(sf) / 2
+
+
+def test_an_open_casters_folded_shadow_merges_as_a_closed_ones_does():
+    """Open, both sides of every face shadow: the front and back layers' shadows fold over
+    each other at the outline, which an ear clipper of simple loops could not merge (it
+    left them as 150 triangles, 195 fragments); the union of the 2-chain merges them."""
+    from tests.helpers import uv_sphere_arrays
+    sv, sf = uv_sphere_arrays(12, 6, 1.0, (0, 0, 1.5))
+    gv = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
+    v = np.vstack([gv, sv])
+    f = np.vstack([np.array([[0, 1, 2], [0, 2, 3]]), sf + 4])
+    owners = np.r_[np.zeros(2, int), np.ones(len(sf), int)]
+    light = Light.sun((0.7, 0.0, 0.7))
+    pairs = shadow_pairs(angular_bounds(v, f, light))
+    plain = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]))
+    closed = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]), owners=owners)
+    assert len(plain.polygons) <= 1.2 * len(closed.polygons)
+    # And the same shadow: the fragments cover the ground once, the shadowed ones where
+    # a ray to the sun meets the sphere.
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-6, 6, 3000), rng.uniform(-6, 6, 3000)])
+    count = np.zeros(len(pts), int)
+    dark = np.zeros(len(pts), bool)
+    for p, lit in zip(plain.polygons, plain.lit):
+        inside = points_in_polygon(pts, p[:, :2])
+        count += inside
+        dark |= inside & ~lit
+    on = np.column_stack([pts, np.zeros(len(pts))])
+    d = light.directions_to_light(on)
+    blocked = occluded(on, d, np.full(len(pts), 1e9), v, f[2:])
+    assert np.all(count == 1)
+    assert np.mean(dark != blocked) < 2e-3
 
 
 def test_fragment_mesh_welds_cut_corners_and_weights_rebuild_the_points():

@@ -148,6 +148,16 @@ def drop_repeated(points, count, eps):
     return _compact(points, keep)
 
 
+def pad_corners(polygons, k):
+    """Convex polygons ``(n, j, 2)`` with ``k >= j`` corners each, the last corner repeated:
+    the same polygons, whose repeated corners make edges of no length."""
+    polygons = np.asarray(polygons, dtype=np.float64)
+    j = polygons.shape[1]
+    if j >= k:
+        return polygons
+    return np.concatenate([polygons, np.repeat(polygons[:, -1:], k - j, axis=1)], axis=1)
+
+
 def triangle_areas(t):
     """Signed areas ``(t,)`` of triangles ``(t, 3, 2)``."""
     return 0.5 * ((t[:, 1, 0] - t[:, 0, 0]) * (t[:, 2, 1] - t[:, 0, 1])
@@ -162,8 +172,10 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     ----------
     base : (u, k, 2) float64, base_count : (u,) int64
         One counter-clockwise convex polygon per unit (a receiver, or a cell of one).
-    shadows : (t, 3, 2) float64
-        Shadow triangles, in the order each unit applies them.
+    shadows : (t, j, 2) float64
+        Convex shadows, in the order each unit applies them: triangles, or pieces of a
+        merged outline with up to ``j`` corners, a repeated corner making an edge of no
+        length (see :func:`pad_corners`).
     shadow_unit : (t,) int64
         The unit each shadow falls on.
     fragment_area : float
@@ -180,12 +192,16 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     """
     n_units = len(base_count)
     limit = fragment_area * np.maximum(np.abs(areas(base, base_count)), 1e-300)
-    shadows = np.asarray(shadows, dtype=np.float64).reshape(-1, 3, 2)
+    shadows = np.asarray(shadows, dtype=np.float64)
+    shadows = shadows.reshape((-1,) + (shadows.shape[1:] if shadows.ndim == 3 else (3, 2)))
+    j = shadows.shape[1]
     shadow_unit = np.asarray(shadow_unit, dtype=np.int64)
-    s_area = triangle_areas(shadows)
+    s_area = areas(shadows, np.full(len(shadows), j, dtype=np.int64))
     keep = np.abs(s_area) > limit[shadow_unit]
     shadows = np.where((s_area < 0)[:, None, None], shadows[:, ::-1], shadows)[keep]
     shadow_unit = shadow_unit[keep]
+    # An edge of no length (a padded triangle's) neither keeps a piece out nor cuts one.
+    edge_real = np.any(shadows[:, (np.arange(j) + 1) % j] != shadows, axis=2)
     order = np.argsort(shadow_unit, kind="stable")
     shadows, shadow_unit = shadows[order], shadow_unit[order]
     first = np.searchsorted(shadow_unit, np.arange(n_units))
@@ -214,33 +230,34 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
         cand = np.flatnonzero(s_idx >= 0)
         if not len(cand):
             continue
-        s = shadows[s_idx[cand]]
+        s_id = s_idx[cand]
+        s = shadows[s_id]
         near = np.all(hi[cand] > s.min(axis=1), axis=1) & np.all(lo[cand] < s.max(axis=1), axis=1)
-        cand, s = cand[near], s[near]
+        cand, s, s_id = cand[near], s[near], s_id[near]
         if not len(cand):
             continue
         # A piece wholly outside one of the shadow's edges is untouched.
-        edge_a, edge_b = s, s[:, [1, 2, 0]]
+        edge_a, edge_b = s, s[:, (np.arange(j) + 1) % j]
         edge_n = np.stack([edge_b[..., 1] - edge_a[..., 1], edge_a[..., 0] - edge_b[..., 0]], axis=2)
         edge_c = np.einsum("ced,ced->ce", edge_n, edge_a)
         values = np.einsum("ckd,ced->cke", pts[cand], edge_n) - edge_c[:, None, :]
-        outside = np.all((values >= 0) | ~_valid(cnt[cand], pts)[:, :, None], axis=1).any(axis=1)
-        cand, s = cand[~outside], s[~outside]
+        outside = (np.all((values >= 0) | ~_valid(cnt[cand], pts)[:, :, None], axis=1) & edge_real[s_id]).any(axis=1)
+        cand, s, s_id = cand[~outside], s[~outside], s_id[~outside]
         if not len(cand):
             continue
         inside, inside_cnt = to_convex(pts[cand], cnt[cand], s)
         cut = (inside_cnt >= 3) & (areas(inside, inside_cnt) > limit[unit[cand]])
-        cand, s = cand[cut], s[cut]
+        cand, s, s_id = cand[cut], s[cut], s_id[cut]
         if not len(cand):
             continue
         rest, rest_cnt, rest_unit = pts[cand], cnt[cand], unit[cand]
         added = []
         # The lit part is outside each edge in turn, inside the earlier ones; a sliver
         # outside an edge is not cut off but stays with the shadow.
-        for i in range(3):
-            a, b = s[:, i], s[:, (i + 1) % 3]
+        for i in range(j):
+            a, b = s[:, i], s[:, (i + 1) % j]
             out, out_cnt = half_plane(rest, rest_cnt, b, a)
-            good = (out_cnt >= 3) & (areas(out, out_cnt) > limit[rest_unit])
+            good = edge_real[s_id, i] & (out_cnt >= 3) & (areas(out, out_cnt) > limit[rest_unit])
             added.append((out[good], out_cnt[good], rest_unit[good]))
             inner, inner_cnt = half_plane(rest, rest_cnt, a, b)
             k = max(rest.shape[1], inner.shape[1])

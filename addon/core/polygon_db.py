@@ -291,7 +291,7 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     if len(flat):
         shadows, shadow_receiver = receiver_shadows(flat, unit, base, base_count, tol)
     else:
-        shadows, shadow_receiver = np.zeros((0, 3, 2)), np.zeros(0, np.int64)
+        shadows, shadow_receiver = np.zeros((0, 4, 2)), np.zeros(0, np.int64)
     report("cut", 0.4)
     u_pts, u_cnt, u_receiver, u_shadows, u_shadow_unit = cell_units(base, np.where(alive, base_count, 0), shadows,
                                                                 shadow_receiver, tol)

@@ -4,6 +4,7 @@ outline where many), and the quadtree cells a receiver under many shadows is cut
 import numpy as np
 
 from . import batch_clip as bc
+from .batch_union import boundary_chain, chain_meets, chain_pieces, chain_winding, counter_clockwise
 from .polygon2d import drop_repeated_corners, is_simple, signed_area, triangulate
 from .silhouette import boundary_edges, chain_loops
 from .tolerance import TOL, Tolerance
@@ -111,16 +112,13 @@ def receiver_shadows(flat, unit, base, base_count, tol):
     order = small[np.argsort(unit[small], kind="stable")]
     counts = np.bincount(unit[order], minlength=len(base_count))
     many = counts[unit[order]] >= MERGE_SHADOWS
-    parts.append(flat[order[~many]])
+    parts.append(bc.pad_corners(flat[order[~many]], 4))
     part_unit.append(unit[order[~many]])
     part_phase.append(np.zeros(int((~many).sum()), dtype=np.int64))
-    merging = order[many]
-    for r in np.unique(unit[merging]):
-        merged = merge_shadows(flat[merging[unit[merging] == r]], tol, float(size[r]))
-        if merged:
-            parts.append(np.array(merged, dtype=np.float64).reshape(-1, 3, 2))
-            part_unit.append(np.full(len(merged), r, dtype=np.int64))
-            part_phase.append(np.zeros(len(merged), dtype=np.int64))
+    pieces, piece_unit = _merged(flat[order[many]], unit[order[many]], base, base_count, lo, hi, size, tol)
+    parts.append(pieces)
+    part_unit.append(piece_unit)
+    part_phase.append(np.zeros(len(piece_unit), dtype=np.int64))
     big = np.flatnonzero(huge)
     if len(big):
         r = unit[big]
@@ -132,17 +130,88 @@ def receiver_shadows(flat, unit, base, base_count, tol):
         piece, count = bc.drop_repeated(piece, count, tol.clip * size[r])
         for i in range(1, piece.shape[1] - 1):
             fan = count > i + 1
-            parts.append(np.stack([piece[fan, 0], piece[fan, i], piece[fan, i + 1]], axis=1))
+            parts.append(bc.pad_corners(np.stack([piece[fan, 0], piece[fan, i], piece[fan, i + 1]], axis=1), 4))
             part_unit.append(r[fan])
             part_phase.append(np.ones(int(fan.sum()), dtype=np.int64))
-    triangles = np.concatenate(parts).reshape(-1, 3, 2)
+    triangles = np.concatenate(parts).reshape(-1, 4, 2)
     units, phase = np.concatenate(part_unit), np.concatenate(part_phase)
     order = np.lexsort((phase, units))
     return triangles[order], units[order]
 
 
+#: A receiver's shadows are merged into their union's pieces when their 2-chain keeps at
+#: most this share of their edges (the rest cancel in pairs, as a mesh's shadow keeps
+#: its outline): a ground under a model (Spot: 3%, the bunny: 4%).  Shadows of many
+#: layers crossing each other (an open scan's self-shadows: 33%) cut into about as many
+#: pieces as they are triangles, and the union would cost more than it saves.
+MERGE_EDGES = 0.25
+
+
+def _merged(triangles, unit, base, base_count, lo, hi, size, tol):
+    """Shadow triangles ``(t, 3, 2)`` of receivers under many, merged: a receiver that no
+    edge of its shadows' 2-chain enters is wholly in their union (one shadow, its box) or
+    wholly out of it (none); the others' shadows become their union's convex pieces
+    (:func:`addon.core.batch_union.chain_pieces`) where the chain is short, else stay as
+    they are.  Returns ``(shadows (s, 4, 2), unit (s,))``."""
+    triangles, unit = counter_clockwise(triangles, unit)
+    edges, e_unit = boundary_chain(triangles, unit)
+    n = len(base_count)
+    meets = chain_meets(edges, e_unit, base, base_count, size, tol)
+    under = np.zeros(n, dtype=bool)
+    under[unit] = True
+    valid = np.arange(base.shape[1])[None, :] < base_count[:, None]
+    centre = np.where(valid[:, :, None], base, 0.0).sum(axis=1) / np.maximum(base_count, 1)[:, None]
+    covered = under & ~meets & (chain_winding(centre, edges, e_unit) > 0)
+    partial = under & meets
+    short = np.bincount(e_unit, minlength=n) <= MERGE_EDGES * 3 * np.bincount(unit, minlength=n)
+    merge = partial & short
+    pieces, piece_unit = chain_pieces(edges[merge[e_unit]], e_unit[merge[e_unit]], size, tol)
+    kept = partial[unit] & ~merge[unit]
+    dark = np.flatnonzero(covered)
+    d_lo, d_hi = lo[dark] - size[dark, None], hi[dark] + size[dark, None]
+    box = np.stack([d_lo, np.stack([d_hi[:, 0], d_lo[:, 1]], 1), d_hi, np.stack([d_lo[:, 0], d_hi[:, 1]], 1)], 1)
+    shadows = np.concatenate([box, pieces, bc.pad_corners(triangles[kept], 4)])
+    owner = np.concatenate([dark, piece_unit, unit[kept]])
+    order = np.argsort(owner, kind="stable")
+    return shadows[order], owner[order]
+
+
 #: How often a cell under too many shadows is split in four, at most.
 CELL_DEPTH = 7
+#: A cell is split only when its four quarters together meet at most this many times
+#: as many shadows as it does (each shadow, on average, in at most two of them).
+CELL_SPREAD = 2.0
+
+
+def _rect_and_shadows(lo, hi, shadows):
+    """For pairs of rectangles ``lo``, ``hi`` ``(p, 2)`` and convex counter-clockwise
+    shadows ``(p, j, 2)``: whether the shadow meets the rectangle's inside, and whether
+    the rectangle lies wholly inside the shadow, ``((p,) bool, (p,) bool)``."""
+    if not len(lo):
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+    j = shadows.shape[1]
+    # Loops over the few corners and edges, on (p,) columns: far quicker in numpy than
+    # reductions over short middle axes.
+    xs = (lo[:, 0], hi[:, 0], hi[:, 0], lo[:, 0])
+    ys = (lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1])
+    inside = np.ones(len(lo), dtype=bool)
+    apart = np.zeros(len(lo), dtype=bool)
+    s_lo, s_hi = shadows[:, 0].copy(), shadows[:, 0].copy()
+    for e in range(j):
+        ax, ay = shadows[:, e, 0], shadows[:, e, 1]
+        bx, by = shadows[:, (e + 1) % j, 0], shadows[:, (e + 1) % j, 1]
+        np.minimum(s_lo, shadows[:, e], out=s_lo)
+        np.maximum(s_hi, shadows[:, e], out=s_hi)
+        dx, dy = bx - ax, by - ay
+        real = (dx != 0) | (dy != 0)
+        out_all = real.copy()
+        for x, y in zip(xs, ys):
+            cross = dx * (y - ay) - dy * (x - ax)
+            inside &= (cross >= 0) | ~real
+            out_all &= cross <= 0
+        apart |= out_all
+    boxes = (hi[:, 0] > s_lo[:, 0]) & (hi[:, 1] > s_lo[:, 1]) & (lo[:, 0] < s_hi[:, 0]) & (lo[:, 1] < s_hi[:, 1])
+    return boxes & ~apart, inside
 
 
 def cell_units(base, base_count, shadows, shadow_unit, tol):
@@ -171,36 +240,53 @@ def cell_units(base, base_count, shadows, shadow_unit, tol):
         slot[cells_of] = np.arange(len(cells_of))
         pair_shadow = np.flatnonzero(~keep)
         pair_cell = slot[shadow_unit[pair_shadow]]
-        s_lo, s_hi = shadows.min(axis=1), shadows.max(axis=1)
-        for _ in range(CELL_DEPTH):
-            split = np.bincount(pair_cell, minlength=len(lo)) > CELL_SHADOWS
-            if not split.any():
+        for _ in range(CELL_DEPTH + 1):
+            # Only cells under many shadows are looked at again (the others are final).
+            heavy_cell = np.bincount(pair_cell, minlength=len(lo)) > CELL_SHADOWS
+            look = np.flatnonzero(heavy_cell[pair_cell])
+            meets, inside = _rect_and_shadows(lo[pair_cell[look]], hi[pair_cell[look]], shadows[pair_shadow[look]])
+            # A cell inside one of its shadows is wholly shadowed: that shadow alone says so.
+            first_inside = np.full(len(lo), len(pair_cell), dtype=np.int64)
+            np.minimum.at(first_inside, pair_cell[look[inside]], look[inside])
+            whole = first_inside < len(pair_cell)
+            keep_pair = np.ones(len(pair_cell), dtype=bool)
+            keep_pair[look] = meets
+            keep_pair &= ~whole[pair_cell] | (np.arange(len(pair_cell)) == first_inside[pair_cell])
+            pair_shadow, pair_cell = pair_shadow[keep_pair], pair_cell[keep_pair]
+            count = np.bincount(pair_cell, minlength=len(lo))
+            look = np.flatnonzero(count[pair_cell] > CELL_SHADOWS)
+            mid = 0.5 * (lo + hi)
+            quarters = []
+            for q in range(4):
+                right, top = q & 1, q >> 1
+                c_lo = np.stack([np.where(right, mid[:, 0], lo[:, 0]), np.where(top, mid[:, 1], lo[:, 1])], axis=1)
+                c_hi = np.stack([np.where(right, hi[:, 0], mid[:, 0]), np.where(top, hi[:, 1], mid[:, 1])], axis=1)
+                m = np.zeros(len(pair_cell), dtype=bool)
+                m[look] = _rect_and_shadows(c_lo[pair_cell[look]], c_hi[pair_cell[look]], shadows[pair_shadow[look]])[0]
+                quarters.append((c_lo, c_hi, m))
+            # Split where that parts the shadows: shadows as large as the cell would each
+            # go to every quarter, and a deeper quadtree would only multiply them.
+            spread = sum(np.bincount(pair_cell[m], minlength=len(lo)) for _, _, m in quarters)
+            split = (count > CELL_SHADOWS) & (spread <= CELL_SPREAD * count)
+            if not split.any() or _ == CELL_DEPTH:
                 break
             stay = np.flatnonzero(~split)
             parent = np.flatnonzero(split)
-            mid = 0.5 * (lo[parent] + hi[parent])
             new_lo, new_hi, new_receiver = [lo[stay]], [hi[stay]], [receiver[stay]]
             index = np.full(len(lo), -1, dtype=np.int64)
             index[stay] = np.arange(len(stay))
-            moved_shadow, moved_cell = [pair_shadow[~split[pair_cell]]], [index[pair_cell[~split[pair_cell]]]]
             child_index = np.full(len(lo), -1, dtype=np.int64)
             child_index[parent] = np.arange(len(parent))
-            inner = split[pair_cell]
-            p_shadow, p_parent = pair_shadow[inner], child_index[pair_cell[inner]]
+            staying = ~split[pair_cell]
+            moved_shadow, moved_cell = [pair_shadow[staying]], [index[pair_cell[staying]]]
             first = len(stay)
-            for q in range(4):
-                right, top = q & 1, q >> 1
-                c_lo = np.stack([np.where(right, mid[:, 0], lo[parent, 0]),
-                                 np.where(top, mid[:, 1], lo[parent, 1])], axis=1)
-                c_hi = np.stack([np.where(right, hi[parent, 0], mid[:, 0]),
-                                 np.where(top, hi[parent, 1], mid[:, 1])], axis=1)
-                new_lo.append(c_lo)
-                new_hi.append(c_hi)
+            for q, (c_lo, c_hi, m) in enumerate(quarters):
+                new_lo.append(c_lo[parent])
+                new_hi.append(c_hi[parent])
                 new_receiver.append(receiver[parent])
-                meets = np.all(s_lo[p_shadow] < c_hi[p_parent], axis=1) & np.all(s_hi[p_shadow] > c_lo[p_parent],
-                                                                                   axis=1)
-                moved_shadow.append(p_shadow[meets])
-                moved_cell.append(first + q * len(parent) + p_parent[meets])
+                m = m & ~staying
+                moved_shadow.append(pair_shadow[m])
+                moved_cell.append(first + q * len(parent) + child_index[pair_cell[m]])
             lo, hi, receiver = np.concatenate(new_lo), np.concatenate(new_hi), np.concatenate(new_receiver)
             pair_shadow, pair_cell = np.concatenate(moved_shadow), np.concatenate(moved_cell)
         rect = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
@@ -217,5 +303,5 @@ def cell_units(base, base_count, shadows, shadow_unit, tol):
         out_shadows.append(shadows[pair_shadow[live]])
         out_unit.append(number[pair_cell[live]])
     points, count = bc.concat(units)
-    return (points, count, np.concatenate(unit_receiver), np.concatenate(out_shadows).reshape(-1, 3, 2),
+    return (points, count, np.concatenate(unit_receiver), np.concatenate(out_shadows).reshape((-1,) + shadows.shape[1:]),
             np.concatenate(out_unit))

@@ -1,0 +1,267 @@
+"""The union of each receiver's shadow triangles as a few convex pieces, for every
+receiver at once: the polygon database's shadow merge as whole-array numpy steps.
+
+Each receiver's triangles, all turned counter-clockwise, are a 2-chain whose winding
+number at a point is how many of them cover it; the union is where it is above zero.
+Edges run both ways by two triangles side by side cancel (the chain's boundary is what
+is left: outlines, folds, borders), and the rest are cut into vertical slabs at every
+corner and every crossing, so that within a slab no two edges cross and the edges
+sorted by height bound spans of constant winding.  A span of the union runs from an
+edge where the winding rises from zero to the next where it falls to zero; the same two
+edges over neighbouring slabs make one convex trapezoid.  This needs no simple loops (a
+mesh's folded shadow, an open scan's front and back layers over each other, crossings
+of one part's outline with another's are all the same case) and no triangulation: its
+cost is a few sorts of the boundary edges, whatever the number of receivers.
+"""
+import numpy as np
+
+from .tolerance import TOL, Tolerance
+
+
+def keyed_searchsorted(b_key, b_x, q_key, q_x, side="left"):
+    """Where the queries ``(q_key, q_x)`` go among boundaries sorted by ``(b_key, b_x)``:
+    the index ``(q,) int64`` that ``np.searchsorted`` would give on the pairs ordered by
+    key, then x (exactly: one merged sort, no scaled keys)."""
+    n, q = len(b_key), len(q_key)
+    if q == 0:
+        return np.zeros(0, dtype=np.int64)
+    # With side "left" a query goes before a boundary equal to it, with "right" after.
+    q_tie, b_tie = (0, 1) if side == "left" else (1, 0)
+    key = np.concatenate([b_key, q_key])
+    x = np.concatenate([b_x, q_x])
+    tie = np.concatenate([np.full(n, b_tie), np.full(q, q_tie)])
+    order = np.lexsort((tie, x, key))
+    is_boundary = order < n
+    before = np.cumsum(is_boundary) - is_boundary
+    out = np.empty(q, dtype=np.int64)
+    out[order[~is_boundary] - n] = before[~is_boundary]
+    return out
+
+
+def _weld(points, unit):
+    """Ids ``(p,) int64`` of ``points`` ``(p, 2)`` on ``unit`` ``(p,)``, equal exactly where
+    the unit and both coordinates are (corners projected from one caster vertex)."""
+    order = np.lexsort((points[:, 1], points[:, 0], unit))
+    p, u = points[order], unit[order]
+    new = np.r_[True, (u[1:] != u[:-1]) | (p[1:, 0] != p[:-1, 0]) | (p[1:, 1] != p[:-1, 1])]
+    ids = np.empty(len(points), dtype=np.int64)
+    ids[order] = np.cumsum(new) - 1
+    return ids
+
+
+def boundary_chain(triangles, unit):
+    """The boundary of each unit's counter-clockwise ``triangles`` ``(t, 3, 2)`` as a
+    2-chain: directed edges ``(e, 2, 2)`` and their unit ``(e,)``, a pair run both ways
+    cancelled, one run the same way twice kept twice."""
+    corners = triangles.reshape(-1, 2)
+    corner_unit = np.repeat(unit, 3)
+    ids = _weld(corners, corner_unit)
+    n_ids = int(ids.max(initial=-1)) + 1
+    point = np.zeros((n_ids, 2))
+    point[ids] = corners
+    point_unit = np.zeros(n_ids, dtype=np.int64)
+    point_unit[ids] = corner_unit
+    tri = ids.reshape(-1, 3)
+    a = tri.reshape(-1)
+    b = tri[:, [1, 2, 0]].reshape(-1)
+    real = a != b
+    a, b = a[real], b[real]
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    keys, inverse = np.unique(low * n_ids + high, return_inverse=True)
+    net = np.bincount(inverse, weights=np.where(a < b, 1.0, -1.0), minlength=len(keys)).astype(np.int64)
+    low, high = keys // n_ids, keys % n_ids
+    start, end = np.where(net > 0, low, high), np.where(net > 0, high, low)
+    times = np.abs(net)
+    start, end = np.repeat(start, times), np.repeat(end, times)
+    return np.stack([point[start], point[end]], axis=1), point_unit[start]
+
+
+def _slab_edges(edges, e_unit, b_unit, b_x, eps):
+    """Every (edge, slab) incidence: slab ``g`` lies between boundaries ``g`` and ``g + 1``
+    of one unit.  Returns ``(edge (i,), slab (i,), y at left (i,), y at right (i,))``."""
+    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
+    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
+    e_eps = eps[e_unit]
+    first = keyed_searchsorted(b_unit, b_x, e_unit, lo - e_eps, "left")
+    last = keyed_searchsorted(b_unit, b_x, e_unit, hi + e_eps, "right") - 1
+    count = np.maximum(last - first, 0)
+    e = np.repeat(np.arange(len(edges)), count)
+    slab = np.repeat(first, count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    xl, xr = b_x[slab], b_x[slab + 1]
+    return e, slab, _y_at(edges, lo, hi, e, xl), _y_at(edges, lo, hi, e, xr)
+
+
+def _y_at(edges, lo, hi, e, x):
+    """Height of edges ``e`` at ``x``, the ends' own heights at their own x."""
+    x0, y0 = edges[e, 0, 0], edges[e, 0, 1]
+    x1, y1 = edges[e, 1, 0], edges[e, 1, 1]
+    x = np.clip(x, lo[e], hi[e])
+    y = y0 + (x - x0) * (y1 - y0) / np.where(x1 != x0, x1 - x0, 1.0)
+    return np.where(x == x0, y0, np.where(x == x1, y1, y))
+
+
+def _boundaries(b_unit, b_x, eps):
+    """Slab boundaries sorted by unit then x, those within ``eps`` of the one before
+    them in the same unit left out."""
+    order = np.lexsort((b_x, b_unit))
+    u, x = b_unit[order], b_x[order]
+    # Within eps of the last one kept: a run of close values keeps its first.
+    keep = np.r_[True, (u[1:] != u[:-1]) | (np.diff(x) > eps[u[1:]])]
+    return u[keep], x[keep]
+
+
+def union_pieces(triangles, unit, scale, tol: Tolerance = TOL):
+    """The union of each unit's shadow triangles as disjoint convex pieces.
+
+    Parameters
+    ----------
+    triangles : (t, 3, 2) float64
+        Triangles, either winding.
+    unit : (t,) int64
+        The unit (receiver) each lies on; units are independent.
+    scale : (u,) float64
+        Each unit's size: x positions closer than ``tol.clip`` of it are one, and pieces
+        under ``tol.sliver_area`` of its square are left out.
+
+    Returns
+    -------
+    points : (p, 4, 2) float64
+        Counter-clockwise convex pieces, a triangle's last corner repeated.
+    unit : (p,) int64
+        The unit of each, in unit order.
+    """
+    triangles = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 2)
+    unit = np.asarray(unit, dtype=np.int64)
+    scale = np.asarray(scale, dtype=np.float64)
+    if not len(triangles):
+        return np.zeros((0, 4, 2)), np.zeros(0, dtype=np.int64)
+    triangles, unit = counter_clockwise(triangles, unit)
+    return chain_pieces(*boundary_chain(triangles, unit), scale, tol)
+
+
+def counter_clockwise(triangles, unit):
+    """``triangles`` ``(t, 3, 2)`` turned counter-clockwise, those of no area left out,
+    and the ``unit`` of each."""
+    t = triangles
+    area = (t[:, 1, 0] - t[:, 0, 0]) * (t[:, 2, 1] - t[:, 0, 1]) - (t[:, 2, 0] - t[:, 0, 0]) * (t[:, 1, 1] - t[:, 0, 1])
+    return np.where((area < 0)[:, None, None], t[:, ::-1], t)[area != 0], unit[area != 0]
+
+
+def chain_pieces(edges, e_unit, scale, tol: Tolerance = TOL):
+    """:func:`union_pieces` from the units' 2-chains (:func:`boundary_chain`)."""
+    if not len(edges):
+        return np.zeros((0, 4, 2)), np.zeros(0, dtype=np.int64)
+    eps = tol.clip * scale
+    b_unit, b_x = _boundaries(np.repeat(e_unit, 2), edges[:, :, 0].reshape(-1), eps)
+    while True:
+        e, slab, yl, yr = _slab_edges(edges, e_unit, b_unit, b_x, eps)
+        order = np.lexsort((yl + yr, slab))
+        e, slab, yl, yr = e[order], slab[order], yl[order], yr[order]
+        # Two edges next to each other in a slab out of order at one side cross inside
+        # it: the slab is cut where they do, until no slab holds a crossing.
+        same = slab[1:] == slab[:-1]
+        d_l, d_r = yl[1:] - yl[:-1], yr[1:] - yr[:-1]
+        e_eps = eps[e_unit[e[1:]]]
+        crossed = same & ((d_l < -e_eps) | (d_r < -e_eps))
+        if not crossed.any():
+            break
+        c = np.flatnonzero(crossed)
+        xl, xr = b_x[slab[c]], b_x[slab[c] + 1]
+        at = xl + (xr - xl) * np.clip(d_l[c] / (d_l[c] - d_r[c]), 0.0, 1.0)
+        before = len(b_x)
+        b_unit, b_x = _boundaries(np.r_[b_unit, b_unit[slab[c]]], np.r_[b_x, at], eps)
+        if len(b_x) == before:
+            break  # crossings within eps of a slab's side: no slab left to cut
+    up = np.where(edges[e, 1, 0] > edges[e, 0, 0], 1, -1)
+    total = np.cumsum(up)
+    start = np.r_[0, np.flatnonzero(slab[1:] != slab[:-1]) + 1]
+    after = total - np.repeat(total[start] - up[start], np.diff(np.r_[start, len(slab)]))
+    before = after - up
+    rise = (before <= 0) & (after > 0)
+    fall = (before > 0) & (after <= 0)
+    flips = np.flatnonzero(rise | fall)
+    # In a slab the winding starts at zero below every edge: rises and falls alternate.
+    lower, upper = flips[:-1], flips[1:]
+    span = rise[lower] & fall[upper] & (slab[lower] == slab[upper])
+    bot, top, s = e[lower[span]], e[upper[span]], slab[lower[span]]
+    order = np.lexsort((s, top, bot))
+    bot, top, s = bot[order], top[order], s[order]
+    new = np.r_[True, (bot[1:] != bot[:-1]) | (top[1:] != top[:-1]) | (s[1:] != s[:-1] + 1)]
+    g0 = np.flatnonzero(new)
+    g1 = np.r_[g0[1:] - 1, len(s) - 1]
+    bot, top = bot[g0], top[g0]
+    left, right = b_x[s[g0]], b_x[s[g1] + 1]
+    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
+    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
+    quad = np.stack([np.stack([left, _y_at(edges, lo, hi, bot, left)], 1),
+                     np.stack([right, _y_at(edges, lo, hi, bot, right)], 1),
+                     np.stack([right, _y_at(edges, lo, hi, top, right)], 1),
+                     np.stack([left, _y_at(edges, lo, hi, top, left)], 1)], axis=1)
+    p_unit = e_unit[bot]
+    p_eps = eps[p_unit]
+    # Where the two edges meet at a side, its two corners there are one.
+    keep = np.stack([np.ones(len(quad), bool), np.ones(len(quad), bool),
+                     np.abs(quad[:, 2, 1] - quad[:, 1, 1]) > p_eps, np.abs(quad[:, 3, 1] - quad[:, 0, 1]) > p_eps], 1)
+    count = keep.sum(axis=1)
+    slot = np.minimum(np.cumsum(keep, axis=1) - 1, 3)
+    rows = np.arange(len(quad))[:, None]
+    # Kept corners in order, the last kept one repeated into the unused slots.
+    src = np.zeros((len(quad), 4), dtype=np.int64)
+    src[np.repeat(np.arange(len(quad)), 4)[keep.ravel()], slot[keep]] = np.nonzero(keep)[1]
+    fill = np.arange(4)[None, :] >= count[:, None]
+    src = np.where(fill, src[rows, np.maximum(count - 1, 0)[:, None]], src)
+    out = quad[rows, src]
+    nxt = np.roll(out, -1, axis=1)
+    area2 = np.sum(out[:, :, 0] * nxt[:, :, 1] - nxt[:, :, 0] * out[:, :, 1], axis=1)
+    good = (count >= 3) & (0.5 * area2 > tol.sliver_area * scale[p_unit] ** 2)
+    out, p_unit = out[good], p_unit[good]
+    order = np.argsort(p_unit, kind="stable")
+    return out[order], p_unit[order]
+
+
+def chain_meets(edges, e_unit, base, base_count, scale, tol: Tolerance = TOL):
+    """Whether an edge of each unit's 2-chain ``(edges (e, 2, 2), e_unit (e,))`` enters
+    the inside of the unit's convex counter-clockwise ``base`` ``(u, k, 2)`` polygon (by
+    more than ``tol.clip`` of its ``scale``): ``(u,) bool``.  Where none does, the winding
+    number is the same all over the polygon, so it is wholly in the union or wholly out."""
+    out = np.zeros(len(base_count), dtype=bool)
+    if not len(edges):
+        return out
+    k = base.shape[1]
+    poly = base[e_unit]
+    count = base_count[e_unit]
+    nxt = poly[np.arange(len(poly))[:, None], (np.arange(k)[None, :] + 1) % np.maximum(count, 1)[:, None]]
+    valid = np.arange(k)[None, :] < count[:, None]
+    side = nxt - poly
+    length = np.linalg.norm(side, axis=2)
+
+    def inside(p):
+        d = p[:, None, :] - poly
+        return side[:, :, 0] * d[:, :, 1] - side[:, :, 1] * d[:, :, 0]
+    f0, f1 = inside(edges[:, 0]), inside(edges[:, 1])
+    # Strictly inside each side by eps: the segment's part there is (t_lo, t_hi).
+    margin = (tol.clip * scale[e_unit])[:, None] * length
+    g0, g1 = f0 - margin, f1 - margin
+    real = valid & (length > 0)
+    rising = real & (g1 > g0)
+    falling = real & (g1 < g0)
+    flat_out = real & (g1 == g0) & (g0 <= 0)
+    t = -g0 / np.where(g1 != g0, g1 - g0, 1.0)
+    t_lo = np.maximum(0.0, np.where(rising, t, 0.0).max(axis=1))
+    t_hi = np.minimum(1.0, np.where(falling, t, 1.0).min(axis=1))
+    meets = (t_lo < t_hi) & ~flat_out.any(axis=1)
+    out[e_unit[meets]] = True
+    return out
+
+
+def chain_winding(points, edges, e_unit):
+    """The winding number ``(u,) int64`` of each unit's 2-chain about its point ``points``
+    ``(u, 2)``: a ray up from the point counts the edges it crosses, those going -x as +1
+    (half-open in x, so a ray through a corner counts one of its two edges)."""
+    p = points[e_unit]
+    x0, y0, x1, y1 = edges[:, 0, 0], edges[:, 0, 1], edges[:, 1, 0], edges[:, 1, 1]
+    straddle = (x0 <= p[:, 0]) != (x1 <= p[:, 0])
+    y = y0 + (p[:, 0] - x0) * (y1 - y0) / np.where(straddle, x1 - x0, 1.0)
+    hit = straddle & (y > p[:, 1])
+    return np.bincount(e_unit[hit], weights=np.where(x1[hit] < x0[hit], 1, -1),
+                       minlength=len(points)).astype(np.int64)
