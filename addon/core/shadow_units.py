@@ -72,6 +72,9 @@ def _convex(poly):
 #: outline first (fewer, larger shadows cut it into fewer fragments); below it, the
 #: merge would cost more than it saves.
 MERGE_SHADOWS = 32
+#: A receiver with at least this many shadow triangles is first tested for lying wholly
+#: inside their union or wholly outside it (:func:`_merged`), and then not cut at all.
+SETTLE_SHADOWS = 2
 
 
 def plane_frames(toward, points):
@@ -111,7 +114,7 @@ def receiver_shadows(flat, unit, base, base_count, tol):
     small = np.flatnonzero(~huge)
     order = small[np.argsort(unit[small], kind="stable")]
     counts = np.bincount(unit[order], minlength=len(base_count))
-    many = counts[unit[order]] >= MERGE_SHADOWS
+    many = counts[unit[order]] >= SETTLE_SHADOWS
     parts.append(bc.pad_corners(flat[order[~many]], 4))
     part_unit.append(unit[order[~many]])
     part_phase.append(np.zeros(int((~many).sum()), dtype=np.int64))
@@ -164,7 +167,7 @@ def _merged(triangles, unit, base, base_count, lo, hi, size, tol):
     covered = under & ~meets & (chain_winding(centre, edges, e_unit) > 0)
     partial = under & meets
     short = np.bincount(e_unit, minlength=n) <= MERGE_EDGES * 3 * np.bincount(unit, minlength=n)
-    merge = partial & short
+    merge = partial & short & (np.bincount(unit, minlength=n) >= MERGE_SHADOWS)
     pieces, piece_unit = chain_pieces(edges[merge[e_unit]], e_unit[merge[e_unit]], size, tol)
     kept = partial[unit] & ~merge[unit]
     dark = np.flatnonzero(covered)

@@ -394,7 +394,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
             faces_of = np.flatnonzero(np.isin(owners, wanted))
-            normals = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(np.sum(owners == i)))
+            per_object = np.bincount(owners, minlength=len(meshes))
+            normals = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(per_object[i]))
                                       for i, o in enumerate(meshes)]) if meshes else None
             fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners,
                                          corner_normals=normals, progress=progress)
@@ -407,18 +408,25 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         first_face = np.searchsorted(owners, np.arange(len(meshes)))
         outward = closed_objects(vertices, faces, owners, light)[1] if len(faces) else np.ones(len(meshes))
         written, n_lit, n_shadowed = [], 0, 0
+        # Each object's fragments and faces as one run of a sort, not a scan of all of
+        # them per object (thousands of objects).
+        by_object = np.argsort(owners[fragments.face], kind="stable")
+        runs = np.searchsorted(owners[fragments.face][by_object], np.arange(len(meshes) + 1))
+        last_face = np.r_[first_face[1:], len(faces)]
         for i in wanted:
             obj = meshes[i]
-            part = fragments.select(np.flatnonzero(owners[fragments.face] == i))
+            part = fragments.select(by_object[runs[i]:runs[i + 1]])
             if len(part.lit) == 0:
                 continue  # no surface to cut (a mesh of loose edges or points): nothing replaces it
             fmesh = triangulated(fragment_mesh(part, vertices, faces))
             fmesh.face = fmesh.face - first_face[i]
             out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
-                                  normals[first_face[i]:first_face[i] + np.sum(owners == i)])
+                                  normals[first_face[i]:last_face[i]])
             # A closed source's fragments close up too: views need not draw their backs.
             # (Wound outwards: a view culls the faces turned from it as its backs.)
-            out["umbra_closed"] = bool(is_closed(faces[owners == i], len(vertices)) and outward[i] > 0)
+            own = faces[first_face[i]:last_face[i]]
+            base = own.min(initial=0)
+            out["umbra_closed"] = bool(is_closed(own - base, int(own.max(initial=-1)) - base + 1) and outward[i] > 0)
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             written.append(obj)
