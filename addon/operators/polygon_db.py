@@ -418,15 +418,17 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             part = fragments.select(by_object[runs[i]:runs[i + 1]])
             if len(part.lit) == 0:
                 continue  # no surface to cut (a mesh of loose edges or points): nothing replaces it
-            fmesh = triangulated(fragment_mesh(part, vertices, faces))
-            fmesh.face = fmesh.face - first_face[i]
+            # The object's own triangles alone: its mesh's welds and T-junctions are its
+            # own, and the work stays the object's size, whatever the scene's.
+            own = faces[first_face[i]:last_face[i]]
+            used, local = np.unique(own, return_inverse=True)
+            part.face = part.face - first_face[i]
+            fmesh = triangulated(fragment_mesh(part, vertices[used], local.reshape(-1, 3)))
             out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
                                   normals[first_face[i]:last_face[i]])
             # A closed source's fragments close up too: views need not draw their backs.
             # (Wound outwards: a view culls the faces turned from it as its backs.)
-            own = faces[first_face[i]:last_face[i]]
-            base = own.min(initial=0)
-            out["umbra_closed"] = bool(is_closed(own - base, int(own.max(initial=-1)) - base + 1) and outward[i] > 0)
+            out["umbra_closed"] = bool(is_closed(local.reshape(-1, 3), len(used)) and outward[i] > 0)
             n_lit += int(part.lit.sum())
             n_shadowed += int((~part.lit).sum())
             written.append(obj)
