@@ -69,7 +69,9 @@ def _row(name, scene, size):
     except TypeError:
         reference = render_visibility(scene, light, size)
     one = timings[0] if timings else reference.seconds
-    run = METHODS["polygon_db"](bpy.context, size)
+    # The scene camera twice: the second view is the per-view mask once the database is
+    # read (the first also reads it and loads the compiled kernels, once per process).
+    run = METHODS["polygon_db"](bpy.context, size, views=[scene.camera, scene.camera])
     row = {"method": "polygon_db", "scene": name, "triangles": triangles, "resolution": list(size),
            "cycles_seconds": round(one, 4), "cycles_renders": 1 if timings else 2, "status": run.status,
            "peak_rss_gb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6, 3)}
@@ -77,6 +79,7 @@ def _row(name, scene, size):
         row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
                    ratio_build=round(run.seconds_build / one, 3),
                    ratio_mask=round(run.seconds_mask / one, 3),
+                   seconds_view=round(run.views[0][1], 4), ratio_view=round(run.views[0][1] / one, 4),
                    iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
     else:
         row["reason"] = run.reason
@@ -89,7 +92,10 @@ def bench_database(triangle_counts, size=(512, 512), objects=(2000,), scans=("sp
     (``cycles_seconds``: one render with shadows on where the reference reports it,
     else its two renders, as ``cycles_renders`` says; ``peak_rss_gb``: the process's
     peak so far).  bench.py's hook: ``rows += bench_database(triangle_counts, size,
-    log=log)`` when ``--methods`` names ``database``.  Prints the table through ``log``."""
+    log=log)`` when ``--methods`` names ``database``.  ``seconds_mask`` is the first view
+    (it reads the database and, once per process, loads the compiled kernels);
+    ``seconds_view`` a second view from the same camera, the per-view cost after that.
+    Prints the table through ``log``."""
     from .bench import bench_scene
     rows = []
     for n in triangle_counts:
@@ -109,14 +115,16 @@ def bench_database(triangle_counts, size=(512, 512), objects=(2000,), scans=("sp
 
 
 def format_database_rows(rows):
-    head = f"{'scene':<22}{'triangles':>10}{'Cycles s':>10}{'build s':>10}{'mask s':>9}{'build/C':>9}" \
-           f"{'mask/C':>8}{'IoU':>8}{'peak GB':>9}"
+    head = f"{'scene':<22}{'triangles':>10}{'Cycles s':>10}{'build s':>10}{'mask s':>9}{'view s':>9}" \
+           f"{'build/C':>9}{'mask/C':>8}{'view/C':>8}{'IoU':>8}{'peak GB':>9}"
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['scene']:<22}{r['triangles']:>10}  {r['status']}: {r.get('reason', '')}")
             continue
+        view = f"{r['seconds_view']:>9.3f}" if "seconds_view" in r else f"{'-':>9}"
+        view_ratio = f"{r['ratio_view']:>8.3f}" if "ratio_view" in r else f"{'-':>8}"
         lines.append(f"{r['scene']:<22}{r['triangles']:>10}{r['cycles_seconds']:>10.3f}{r['seconds_build']:>10.3f}"
-                     f"{r['seconds_mask']:>9.3f}{r['ratio_build']:>9.2f}{r['ratio_mask']:>8.3f}{r['iou']:>8.4f}"
-                     f"{r['peak_rss_gb']:>9.2f}")
+                     f"{r['seconds_mask']:>9.3f}{view}{r['ratio_build']:>9.2f}{r['ratio_mask']:>8.3f}{view_ratio}"
+                     f"{r['iou']:>8.4f}{r['peak_rss_gb']:>9.2f}")
     return "\n".join(lines)
