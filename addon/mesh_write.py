@@ -181,19 +181,36 @@ def _on_edges(points, corners, nxt, owner, candidates, tol, floor):
     is_candidate = np.zeros(len(points), dtype=bool)
     is_candidate[candidates] = True
     edges = np.flatnonzero(is_candidate[corners] | is_candidate[corners[nxt]])
+    from .core.polygon_union import _candidates
     u, v = points[corners[edges]], points[corners[nxt[edges]]]
     d = v - u
     length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    found = []
-    for vertex in candidates:
-        q = points[vertex]
-        t = np.einsum("ij,ij->i", q - u, d) / length2
-        off = np.linalg.norm(u + t[:, None] * d - q, axis=1)
-        length = np.sqrt(length2)
-        near = (off <= np.maximum(tol.straight * length, floor)) & (t * length > floor) & ((1 - t) * length > floor)
-        near &= (corners[edges] != vertex) & (corners[nxt[edges]] != vertex)
-        found += [(int(edges[k]), int(vertex), float(t[k])) for k in np.flatnonzero(near)]
-    return sorted(found, key=lambda x: (x[0], x[2]))
+    length = np.sqrt(length2)
+    # Only the (vertex, edge) pairs whose edge's box, widened by what counts as on it,
+    # holds the vertex: every vertex against every edge is quadratic (a scan's
+    # fragments have tens of thousands of each).
+    reach = np.maximum(tol.straight * length, floor)
+    lo, hi = np.minimum(u, v) - reach[:, None], np.maximum(u, v) + reach[:, None]
+    q_all = points[candidates]
+    found_e, found_v, found_t = [], [], []
+    for first in range(0, len(candidates), 4096):
+        block = np.arange(first, min(first + 4096, len(candidates)))
+        qi, e = _candidates(lo[:, 0], hi[:, 0], q_all[block, 0], q_all[block, 0])
+        qi = block[qi]
+        inside = np.all((q_all[qi] >= lo[e]) & (q_all[qi] <= hi[e]), axis=1)
+        qi, e = qi[inside], e[inside]
+        q = q_all[qi]
+        t = np.einsum("ij,ij->i", q - u[e], d[e]) / length2[e]
+        off = np.linalg.norm(u[e] + t[:, None] * d[e] - q, axis=1)
+        near = (off <= reach[e]) & (t * length[e] > floor) & ((1 - t) * length[e] > floor)
+        vertex = candidates[qi]
+        near &= (corners[edges[e]] != vertex) & (corners[nxt[edges[e]]] != vertex)
+        found_e.append(edges[e[near]])
+        found_v.append(vertex[near])
+        found_t.append(t[near])
+    ce, cv, ct = np.concatenate(found_e), np.concatenate(found_v), np.concatenate(found_t)
+    order = np.lexsort((ct, ce))
+    return [(int(a), int(b), float(c)) for a, b, c in zip(ce[order], cv[order], ct[order])]
 
 
 def _flat(a, b, tol, floor=0.0):
