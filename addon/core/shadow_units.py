@@ -1,6 +1,7 @@
 """The polygon database's shadows arranged for the batched cut: each receiver's plane
-frame, its shadow triangles in that frame (cut down where enormous, merged into their
-outline where many), and the quadtree cells a receiver under many shadows is cut in."""
+frame, its shadow triangles in that frame (cut down where enormous; settled, or merged
+into their union's convex pieces, from their 2-chain: :mod:`addon.core.batch_union`), and
+the quadtree cells a receiver under many shadows is cut in."""
 import numpy as np
 
 from . import batch_clip as bc
@@ -68,8 +69,8 @@ def _convex(poly):
     return bool(np.all(turn >= 0.0) and abs(turn.sum() - 2.0 * np.pi) < 1e-6)
 
 
-#: A receiver with at least this many shadow triangles has them merged into their
-#: outline first (fewer, larger shadows cut it into fewer fragments); below it, the
+#: A receiver with at least this many shadow triangles may have them merged into their
+#: union's pieces (fewer, larger shadows cut it into fewer fragments); below it, the
 #: merge would cost more than it saves.
 MERGE_SHADOWS = 32
 #: A receiver with at least this many shadow triangles is first tested for lying wholly
@@ -100,10 +101,12 @@ def in_frames(frames, which, points):
 
 
 def receiver_shadows(flat, unit, base, base_count, tol):
-    """The shadow triangles ``flat`` ``(t, 3, 2)`` on receivers ``unit`` ``(t,)``, as
-    ``polygon_db.bounded_shadows`` leaves them, for all receivers: those of enormous extent cut
-    to a box round their receiver, the others merged into outlines where a receiver has
-    many.  Returns ``(triangles (t', 3, 2), unit (t',))`` in each receiver's order."""
+    """The shadow triangles ``flat`` ``(t, 3, 2)`` on receivers ``unit`` ``(t,)`` made ready
+    for the cut, for all receivers at once: those of enormous extent cut to a box round
+    their receiver (as ``polygon_db.bounded_shadows`` does); the others, on a receiver
+    under :data:`SETTLE_SHADOWS` or more, settled or merged by :func:`_merged`.  Returns
+    ``(shadows (t', 4, 2), unit (t',))``, convex and counter-clockwise (a triangle's last
+    corner repeated), in receiver order."""
     valid = np.arange(base.shape[1])[None, :] < base_count[:, None]
     lo = np.where(valid[:, :, None], base, np.inf).min(axis=1)
     hi = np.where(valid[:, :, None], base, -np.inf).max(axis=1)
@@ -220,10 +223,12 @@ def _rect_and_shadows(lo, hi, shadows):
 def cell_units(base, base_count, shadows, shadow_unit, tol):
     """Units for the batch split: each receiver with more than :data:`CELL_SHADOWS`
     shadows cut into convex cells of a quadtree over its box, split where more than
-    that many shadows' boxes meet a cell (up to :data:`CELL_DEPTH` times), each cell
-    meeting only the shadows over it, so a piece is cut by a few dozen shadows rather
-    than by every shadow of a ground (see :func:`split_in_cells`; the grid's cuts are
-    closed again by the mesh's T-junction repair).
+    that many shadows meet a cell (up to :data:`CELL_DEPTH` times) and its quarters
+    part them (:data:`CELL_SPREAD`), each cell meeting only the shadows over it (no edge
+    of either separating them), and a cell inside one of its shadows keeping that one
+    alone, so a piece is cut by a few dozen shadows rather than by every shadow of a
+    ground (see :func:`split_in_cells`; the grid's cuts are closed again by the mesh's
+    T-junction repair).
 
     Returns ``(points, count, receiver of each unit, shadows, unit of each shadow)``.
     """
