@@ -4,23 +4,26 @@ triangles, not with their product.
 Every shadow ray of one light runs along the light's direction (a sun) or ends at the
 light (a point or spot light).  Seen along the rays (orthographically for a sun, from
 the light for the others), each ray is one point and each triangle a 2-D triangle: a ray
-can meet a triangle only where its point falls in the triangle's image box.  The boxes
-are kept in a hierarchical grid, each level's cells four times as wide as the last's
-and each box in the level whose cells are at least as wide as it (so it covers at most
-2 x 2 cells there): a ray looks up one cell per level and tests, with Moller-Trumbore,
-only the triangles listed there.  Nothing is capped: every ray meets every triangle it
-could meet.
+can meet a triangle only where its point falls in the triangle's image box.  The rays'
+points are binned in a uniform grid (cells about as wide as a typical triangle's image,
+and no finer than about four a point); one compiled pass over the triangles projects
+each, and tests only the points in the cells its image box covers: inside the image
+(three edge lines), then where the ray meets its plane.  Nothing is capped: every ray
+meets every triangle it could meet.  Cost: the triangles once, plus the (point,
+triangle) pairs that share a cell.
 """
 import numpy as np
 
+from . import jit
 from .tolerance import TOL, Tolerance
 
-#: Cells four times as wide from one level to the next.
-_LEVEL_RATIO = 4.0
-#: Rays (points) looked up together, and (ray, triangle) pairs tested together: what
-#: bounds the memory, not the work.
-_POINT_CHUNK = 1 << 16
+#: (ray, triangle) pairs the every-pair fallback tests together: what bounds its memory,
+#: not the work.
 _PAIR_CHUNK = 1 << 21
+#: Faces sampled for a typical triangle's image size (the grid's cell).
+_SAMPLE = 4096
+#: Triangles a thread takes at a time.
+_CHUNK = 4096
 
 
 class _View:
@@ -47,13 +50,17 @@ class _View:
 
     def points(self, p):
         """``(images (k, 2), ok (k,) bool)``: a point beside or behind the light has no image."""
+        # Written out as _image writes it, so a point and a triangle corner at one place
+        # get the same image bit for bit.
+        def dot(q, w):
+            return q[:, 0] * w[0] + q[:, 1] * w[1] + q[:, 2] * w[2]
         if self.parallel:
-            return np.stack([p @ self.u, p @ self.v], axis=1), np.ones(len(p), dtype=bool)
+            return np.stack([dot(p, self.u), dot(p, self.v)], axis=1), np.ones(len(p), dtype=bool)
         rel = p - self.light
-        depth = rel @ self.axis
+        depth = dot(rel, self.axis)
         ok = depth > 1e-6 * self.size
         safe = np.where(ok, depth, 1.0)
-        return np.stack([rel @ self.u, rel @ self.v], axis=1) / safe[:, None], ok
+        return np.stack([dot(rel, self.u) / safe, dot(rel, self.v) / safe], axis=1), ok
 
     def triangles(self, vertices, faces):
         """``(corners (m, 3, 2), ok (m,) bool)``: the images of triangles ``faces`` ``(m, 3)``
@@ -72,96 +79,122 @@ class _View:
         return corners, ok
 
 
-class _Level:
-    """One level of the grid: the triangles ``ids`` listed by cell ``keys``, sorted."""
+class _Grid:
+    """The ray points' images binned in a uniform grid: ``order`` lists the points cell by
+    cell, ``start`` ``(cells + 1,)`` where each cell's run begins."""
 
-    def __init__(self, lo, hi, ids, origin, cell, shape):
-        self.origin, self.cell, self.shape = origin, cell, shape
-        c0 = np.clip(np.floor((lo - origin) / cell).astype(np.int64), 0, shape - 1)
-        c1 = np.clip(np.floor((hi - origin) / cell).astype(np.int64), 0, shape - 1)
-        nx, ny = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
-        n = nx * ny
-        rep = np.repeat(np.arange(len(ids)), n)
-        k = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-        keys = (c0[rep, 0] + k % nx[rep]) * shape[1] + c0[rep, 1] + k // nx[rep]
-        order = np.argsort(keys, kind="stable")
-        self.keys, self.ids = keys[order], ids[rep[order]]
-
-    def pairs(self, images):
-        """``(point, triangle)`` index pairs: each point with the triangles of its cell."""
-        c = np.floor((images - self.origin) / self.cell).astype(np.int64)
-        inside = np.all((c >= 0) & (c < self.shape), axis=1)
-        key = c[:, 0] * self.shape[1] + c[:, 1]
-        start = np.searchsorted(self.keys, key, side="left")
-        count = np.where(inside, np.searchsorted(self.keys, key, side="right") - start, 0)
-        point = np.repeat(np.arange(len(images)), count)
-        pick = np.repeat(start - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
-        return point, self.ids[pick]
+    def __init__(self, images, cell):
+        self.lo = images.min(axis=0)
+        span = images.max(axis=0) - self.lo
+        self.cell = float(cell)
+        self.nx, self.ny = (int(n) for n in np.maximum(np.ceil(span / self.cell), 1).astype(np.int64))
+        ix = np.clip(np.floor((images[:, 0] - self.lo[0]) / self.cell).astype(np.int64), 0, self.nx - 1)
+        iy = np.clip(np.floor((images[:, 1] - self.lo[1]) / self.cell).astype(np.int64), 0, self.ny - 1)
+        key = ix * self.ny + iy
+        self.order = np.argsort(key, kind="stable")
+        self.start = np.concatenate([[0], np.cumsum(np.bincount(key, minlength=self.nx * self.ny))])
 
 
-def _grid(points_img, lo, hi, ids):
-    """The levels of the grid over the points' image box for triangle boxes ``lo, hi``
-    ``(m, 2)`` (triangles ``ids``), the finest level's cells as wide as a typical box."""
-    p_lo, p_hi = points_img.min(axis=0), points_img.max(axis=0)
-    span = float(np.max(p_hi - p_lo)) + 1e-300
-    extent = np.max(hi - lo, axis=1)
-    positive = extent[extent > 0]
-    base = float(np.median(positive)) if len(positive) else span
-    # No finer than 4096 cells across the points' box: finer cells list more boxes twice
-    # than they leave out.
-    base = max(base, span / 4096.0, 1e-300)
-    level = np.ceil(np.log(np.maximum(extent / base, 1.0)) / np.log(_LEVEL_RATIO) - 1e-9).astype(np.int64)
-    levels = []
-    for lvl in np.unique(level):
-        cell = base * _LEVEL_RATIO ** int(lvl)
-        shape = np.maximum(np.ceil((p_hi - p_lo) / cell).astype(np.int64) + 1, 1)
-        sel = level == lvl
-        levels.append(_Level(lo[sel], hi[sel], ids[sel], p_lo, cell, shape))
-    return levels
+def _cell_size(view, vertices, faces, images):
+    """The grid's cell: about as wide as a typical triangle's image (a stride sample of the
+    faces gives the median), and no finer than needed for about four cells a point."""
+    span = float(np.max(images.max(axis=0) - images.min(axis=0)))
+    sample = faces[::max(1, len(faces) // _SAMPLE)]
+    corners, ok = view.triangles(vertices[sample.reshape(-1)], np.arange(3 * len(sample)).reshape(-1, 3))
+    extent = np.max(corners.max(axis=1) - corners.min(axis=1), axis=1)[ok]
+    extent = extent[np.isfinite(extent) & (extent > 0)]
+    typical = float(np.median(extent)) if len(extent) else span
+    return max(typical, span / (2.0 * np.sqrt(len(images)) + 1.0), 1e-300)
 
 
-class _Triangles:
-    """What a pair test needs of each triangle: its image's three edge lines (for the
-    inside test along the ray), its plane (for where the ray meets it)."""
-
-    def __init__(self, vertices, faces, corners):
-        nxt = np.roll(corners, -1, axis=1)
-        a = corners[:, :, 1] - nxt[:, :, 1]
-        b = nxt[:, :, 0] - corners[:, :, 0]
-        c = -(a * corners[:, :, 0] + b * corners[:, :, 1])
-        self.edges = np.stack([a, b, c], axis=2)  # (m, 3 edges, 3 coefficients)
-        v0 = vertices[faces[:, 0]]
-        self.normal = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
-        self.offset = np.einsum("ij,ij->i", self.normal, v0)
-        self.area2 = np.abs(np.einsum("ij,ij->i", self.edges[:, :, 2], np.ones((len(faces), 3))))
+@jit.numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _image(vertices, i, parallel, u, v, axis, light, front_depth):
+    """Vertex ``i``'s image along the rays: ``(x, y, ok)``; not ok beside or behind the light."""
+    px, py, pz = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+    if parallel:
+        return px * u[0] + py * u[1] + pz * u[2], px * v[0] + py * v[1] + pz * v[2], True
+    rx, ry, rz = px - light[0], py - light[1], pz - light[2]
+    depth = rx * axis[0] + ry * axis[1] + rz * axis[2]
+    if not depth > front_depth:
+        return 0.0, 0.0, False
+    return (rx * u[0] + ry * u[1] + rz * u[2]) / depth, (rx * v[0] + ry * v[1] + rz * v[2]) / depth, True
 
 
-def _hits(images, origins, to_light, light_distance, tris, point, face, scale, tol):
-    """``(q,) bool``: whether each pair's segment crosses its triangle, either side:
-    the ray's image inside the triangle's (edges included), and the triangle's plane
-    met past ``tol.clip * scale`` from the origin and before the light."""
-    q = images[point]
-    e = tris.edges[face]
-    side = e[:, :, 0] * q[:, 0:1] + e[:, :, 1] * q[:, 1:2] + e[:, :, 2]
-    inside = (np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)) & (tris.area2[face] > 0)
-    hit = np.zeros(len(point), dtype=bool)
-    k = np.flatnonzero(inside)
-    if len(k) == 0:
-        return hit
-    pk, fk = point[k], face[k]
-    n = tris.normal[fk]
-    along = np.einsum("ij,ij->i", n, to_light[pk])
-    ok = np.abs(along) > 1e-14 * scale * np.linalg.norm(n, axis=1)
-    t = (tris.offset[fk] - np.einsum("ij,ij->i", n, origins[pk])) / np.where(ok, along, 1.0)
-    hit[k] = ok & (t > tol.clip * scale) & (t < light_distance[pk])
-    return hit
-
-
-def _test_pairs(hit, images, origins, to_light, light_distance, tris, point, face, scale, tol):
-    for s in range(0, len(point), _PAIR_CHUNK):
-        pi, fi = point[s:s + _PAIR_CHUNK], face[s:s + _PAIR_CHUNK]
-        inside = _hits(images, origins, to_light, light_distance, tris, pi, fi, scale, tol)
-        hit[pi[inside]] = True
+@jit.parallel_kernel
+def _cast(hit, images, origins, to_light, light_distance, order, start, glo, cell, nx, ny,
+          vertices, faces, parallel, u, v, axis, light, front_depth, clip, scale, unboxed):
+    """Each triangle against the not yet hit points of the grid cells its image box
+    covers: the point's image inside the triangle's (edges included, either winding; no
+    area, no hit), then the triangle's plane met past ``clip`` and before the light.
+    Triangles with a corner beside or behind the light are flagged ``unboxed``.  Chunks of
+    triangles go to the threads; a point is only ever set hit, so the result does not
+    depend on their order."""
+    m = len(faces)
+    for chunk in jit.prange((m + _CHUNK - 1) // _CHUNK):
+        xs, ys = np.empty(3), np.empty(3)
+        for f in range(chunk * _CHUNK, min(m, (chunk + 1) * _CHUNK)):
+            seen = True
+            # A loop, not three calls written out: numba compiles those several times slower.
+            for k in range(3):
+                x, y, ok = _image(vertices, faces[f, k], parallel, u, v, axis, light, front_depth)
+                xs[k], ys[k] = x, y
+                seen = seen and ok
+            if not seen:
+                unboxed[f] = True
+                continue
+            x0, x1, x2, y0, y1, y2 = xs[0], xs[1], xs[2], ys[0], ys[1], ys[2]
+            c0x = int(min(max(np.floor((min(x0, x1, x2) - glo[0]) / cell), -1.0), nx))
+            c1x = int(min(max(np.floor((max(x0, x1, x2) - glo[0]) / cell), -1.0), nx))
+            c0y = int(min(max(np.floor((min(y0, y1, y2) - glo[1]) / cell), -1.0), ny))
+            c1y = int(min(max(np.floor((max(y0, y1, y2) - glo[1]) / cell), -1.0), ny))
+            if c1x < 0 or c0x >= nx or c1y < 0 or c0y >= ny:
+                continue
+            c0x, c1x = max(c0x, 0), min(c1x, nx - 1)
+            c0y, c1y = max(c0y, 0), min(c1y, ny - 1)
+            # Most boxes cover only empty cells: the triangle's lines are worked out once
+            # some cell holds a point.
+            busy = False
+            for cx in range(c0x, c1x + 1):
+                key = cx * ny
+                if start[key + c1y + 1] > start[key + c0y]:
+                    busy = True
+                    break
+            if not busy:
+                continue
+            # The image's edge lines a x + b y + c, from each corner to the next.
+            a0, b0 = y0 - y1, x1 - x0
+            a1, b1 = y1 - y2, x2 - x1
+            a2, b2 = y2 - y0, x0 - x2
+            e0 = -(a0 * x0 + b0 * y0)
+            e1 = -(a1 * x1 + b1 * y1)
+            e2 = -(a2 * x2 + b2 * y2)
+            if abs(e0 + e1 + e2) == 0.0:
+                continue
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            px, py, pz = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+            ux, uy, uz = vertices[i1, 0] - px, vertices[i1, 1] - py, vertices[i1, 2] - pz
+            wx, wy, wz = vertices[i2, 0] - px, vertices[i2, 1] - py, vertices[i2, 2] - pz
+            nxv, nyv, nzv = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+            offset = nxv * px + nyv * py + nzv * pz
+            small = 1e-14 * scale * np.sqrt(nxv * nxv + nyv * nyv + nzv * nzv)
+            for cx in range(c0x, c1x + 1):
+                # A column's cells are consecutive keys, so their points are one run.
+                for j in range(start[cx * ny + c0y], start[cx * ny + c1y + 1]):
+                    p = order[j]
+                    if hit[p]:
+                        continue
+                    qx, qy = images[p, 0], images[p, 1]
+                    s0 = a0 * qx + b0 * qy + e0
+                    s1 = a1 * qx + b1 * qy + e1
+                    s2 = a2 * qx + b2 * qy + e2
+                    if not ((s0 >= 0 and s1 >= 0 and s2 >= 0) or (s0 <= 0 and s1 <= 0 and s2 <= 0)):
+                        continue
+                    along = nxv * to_light[p, 0] + nyv * to_light[p, 1] + nzv * to_light[p, 2]
+                    if not abs(along) > small:
+                        continue
+                    t = (offset - (nxv * origins[p, 0] + nyv * origins[p, 1] + nzv * origins[p, 2])) / along
+                    if t > clip and t < light_distance[p]:
+                        hit[p] = True
 
 
 def _mt_hits(origins, to_light, light_distance, vertices, faces, point, face, scale, tol):
@@ -194,7 +227,7 @@ def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points,
         hit[point[inside]] = True
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL):
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None):
     """Whether the segments from ``origins`` towards the light cross any triangle.
 
     Parameters
@@ -207,6 +240,10 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
         Segment lengths (inf for a sun).
     vertices : (n, 3) float64
     faces : (m, 3) int64
+        Only the vertices these use are read.
+    scale : float, optional
+        The geometry's size for the tolerances: ``max |vertices| + 1`` when not given.  A
+        caller that asks once per object of one scene passes the scene's, once.
 
     Returns
     -------
@@ -220,9 +257,9 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     hit = np.zeros(len(origins), dtype=bool)
     if len(origins) == 0 or len(faces) == 0:
         return hit
-    vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    scale = float(np.abs(vertices).max()) + 1.0
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    scale = float(np.abs(vertices).max()) + 1.0 if scale is None else float(scale)
     everything = np.arange(len(faces))
     view = _View(origins, to_light, light_distance)
     if not view.ok:
@@ -231,28 +268,24 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
                     scale, tol)
         return hit
     images, seen = view.points(origins)
-    corners, boxed = view.triangles(vertices, faces)
-    lo, hi = corners.min(axis=1), corners.max(axis=1)
-    # Rays the view cannot hold, and triangles reaching beside the light, meet everything.
+    # Rays the view cannot hold meet everything.
     _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.flatnonzero(~seen), everything,
                 scale, tol)
     todo = np.flatnonzero(seen)
     if len(todo) == 0:
         return hit
-    _every_pair(hit, origins, to_light, light_distance, vertices, faces, todo, np.flatnonzero(~boxed), scale, tol)
-    p_lo, p_hi = images[todo].min(axis=0), images[todo].max(axis=0)
-    near = boxed & np.all(hi >= p_lo, axis=1) & np.all(lo <= p_hi, axis=1)
-    ids = np.flatnonzero(near)
-    if len(ids) == 0:
-        return hit
-    levels = _grid(images[todo], lo[ids], hi[ids], ids)
-    tris = _Triangles(vertices, faces, corners)
-    for level in levels:
-        for s in range(0, len(todo), _POINT_CHUNK):
-            block = todo[s:s + _POINT_CHUNK]
-            block = block[~hit[block]]  # a ray that met one triangle is done
-            if len(block) == 0:
-                continue
-            point, face = level.pairs(images[block])
-            _test_pairs(hit, images, origins, to_light, light_distance, tris, block[point], face, scale, tol)
+    grid = _Grid(images[todo], _cell_size(view, vertices, faces, images[todo]))
+    sub = np.zeros(len(todo), dtype=bool)
+    unboxed = np.zeros(len(faces), dtype=bool)
+    light = view.light if not view.parallel else np.zeros(3)
+    front_depth = 0.0 if view.parallel else 1e-6 * view.size
+    jit.set_threads()
+    _cast(sub, np.ascontiguousarray(images[todo]), np.ascontiguousarray(origins[todo]),
+          np.ascontiguousarray(to_light[todo]), np.ascontiguousarray(light_distance[todo]), grid.order,
+          grid.start, grid.lo, grid.cell, grid.nx, grid.ny, vertices, faces, view.parallel,
+          view.u, view.v, view.axis, light, front_depth, tol.clip * scale, scale, unboxed)
+    hit[todo] = sub
+    # Triangles reaching beside or behind the light have no image: they meet every ray.
+    _every_pair(hit, origins, to_light, light_distance, vertices, faces, todo[~sub], np.flatnonzero(unboxed),
+                scale, tol)
     return hit
