@@ -42,8 +42,11 @@ def ground_plane_mask(scene, depsgraph, size=None):
     return owner >= len(objects) - len(shadows), {}
 
 
-def read_volume(obj, depsgraph):
-    """The ``ShadowVolume`` an ``umbra.shadow_volume`` output object holds."""
+def read_volumes(obj, depsgraph):
+    """The ``[(source, ShadowVolume)]`` an ``umbra.shadow_volume`` output object holds,
+    read back from its mesh (world space, the object's transform applied).  Only for
+    volumes whose arrays this session no longer has (see :func:`scene_volumes`); reads
+    the one mesh of every caster's volume, and the one-volume meshes of older files."""
     from .core.geometry import Plane
     from .core.shadow_volume import ShadowVolume
     data = obj.data
@@ -56,13 +59,50 @@ def read_volume(obj, depsgraph):
         data.attributes["umbra_w"].data.foreach_get("value", w)
     homogeneous = np.column_stack([xyz.reshape(-1, 3), w]).astype(np.float64)
     matrix = scene_read.matrix_to_numpy(obj.matrix_world)
-    far = data.get("umbra_far_plane")
-    far = Plane(np.array(far[:3], dtype=np.float64), float(far[3])) if far is not None and len(far) == 4 else None
-    if not np.allclose(matrix, np.eye(4)):
+    moved = not np.allclose(matrix, np.eye(4))
+    if moved:
         # A moved volume's far plane is not worked out again; it just goes unused.
-        homogeneous, far = homogeneous @ matrix.T, None
-    return ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")), 0,
-                        far)
+        homogeneous = homogeneous @ matrix.T
+    if "umbra_sources" not in data:
+        far = data.get("umbra_far_plane")
+        far = Plane(np.array(far[:3], dtype=np.float64), float(far[3])) \
+            if far is not None and len(far) == 4 and not moved else None
+        return [(str(obj.get("umbra_source", "")),
+                 ShadowVolume(homogeneous, faces, int(data.get("umbra_n_cap", 0)), str(data.get("umbra_path", "")),
+                              0, far))]
+    sources = [str(s) for s in data["umbra_sources"]]
+    source = np.empty(len(data.polygons), dtype=np.int32)
+    data.attributes["umbra_source"].data.foreach_get("value", source)
+    if len(faces) != len(source):
+        source = source[scene_read.triangle_polygons(data)]
+    n_cap, paths = list(data["umbra_n_cap"]), [str(p) for p in data["umbra_path"]]
+    planes = np.asarray(list(data["umbra_far_plane"]), dtype=np.float64).reshape(-1, 4)
+    order = np.argsort(source, kind="stable")
+    bounds = np.searchsorted(source[order], np.arange(len(sources) + 1))
+    out = []
+    for k, name in enumerate(sources):
+        own = faces[order[bounds[k]:bounds[k + 1]]]
+        if not len(own):
+            continue
+        first, last = int(own.min()), int(own.max()) + 1
+        far = None if moved or not np.any(planes[k, :3]) else Plane(planes[k, :3].copy(), float(planes[k, 3]))
+        out.append((name, ShadowVolume(homogeneous[first:last], own - first, int(n_cap[k]), paths[k], 0, far)))
+    return out
+
+
+def scene_volumes(scene, depsgraph):
+    """``[(source, ShadowVolume)]`` of the scene's ``umbra.shadow_volume`` outputs: the
+    arrays the build made, as it made them, when this session built them (the mask
+    never reads its volumes back from the meshes they are shown as), else read from the
+    mesh (a file opened again, an undo past the last build)."""
+    from .operators.shadow_volume import VOLUME_KIND, built_volumes
+    out = []
+    for obj in _outputs(VOLUME_KIND):
+        if obj.name not in scene.objects:
+            continue
+        got = built_volumes(obj)
+        out += got if got is not None else read_volumes(obj, depsgraph)
+    return out
 
 
 def _grazing(meshes, vertices, faces, light, face_map):
@@ -155,10 +195,9 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     """
     from .core.shadow_volume import count_volumes
     from .core.terminator import occluded
-    from .operators.shadow_volume import VOLUME_KIND
     size = size or scene_read.render_size(scene)
-    outputs = [o for o in _outputs(VOLUME_KIND) if o.name in scene.objects]
-    volumes = [read_volume(o, depsgraph) for o in outputs]
+    built = scene_volumes(scene, depsgraph)
+    volumes = [v for _, v in built]
     meshes = scene_read.camera_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
@@ -171,30 +210,40 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     face_of_pixel = raster.face.reshape(-1)[pix]
     points = _unproject_pixels(matrix, raster.depth, size, pix)
     lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
-    band = amount > 0
-    owner_of_pixel = owners[face_of_pixel]
-    names = [mesh.name for mesh in meshes]
+    band = np.flatnonzero(amount > 0)
     # Each pixel shows one object, whose own volume (if any) is the one left out there.
+    volume_of = np.full(len(meshes), -1, dtype=np.int64)
+    where = {mesh.name: i for i, mesh in enumerate(meshes)}
+    for v, (source, _) in enumerate(built):
+        if source in where:
+            volume_of[where[source]] = v
     skip = np.full(size[0] * size[1], -1, dtype=np.int64)
     own_hit = np.zeros(len(pix), dtype=bool)
-    for v, o in enumerate(outputs):
-        index = names.index(o["umbra_source"]) if o.get("umbra_source") in names else -1
-        sel = np.flatnonzero(band & (owner_of_pixel == index))
-        skip[pix[sel]] = v
-        if len(sel) == 0:
-            continue
-        own = faces[owners == index]
+    owner_of_band = owners[face_of_pixel[band]]
+    band = band[volume_of[owner_of_band] >= 0]
+    owner_of_band = owners[face_of_pixel[band]]
+    skip[pix[band]] = volume_of[owner_of_band]
+    # The objects' faces are runs of the merged faces (owners ascend); the tolerances
+    # take the scene's size, worked out once.
+    starts = np.searchsorted(owners, np.arange(len(meshes) + 1))
+    scale = float(np.abs(vertices).max()) + 1.0 if len(vertices) else 1.0
+    order = np.argsort(owner_of_band, kind="stable")
+    runs = np.flatnonzero(np.diff(owner_of_band[order], prepend=-1, append=-1))
+    for r0, r1 in zip(runs[:-1], runs[1:]):
+        sel = band[order[r0:r1]]
+        index = owner_of_band[order[r0]]
         to_light = light.directions_to_light(lifted[sel])
         dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
                 else np.full(len(sel), np.inf))
-        own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, own)
+        own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, faces[starts[index]:starts[index + 1]],
+                                scale=scale)
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
     shadow = (count.reshape(-1) > 0)
     shadow[pix[own_hit]] = True
     shadow &= covered
     kinds = sorted(set(used) - {"none"})
     return shadow.reshape(size[1], size[0]), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none",
-                                              "terminator": "ray", "terminator_points": int(band.sum())}
+                                              "terminator": "ray", "terminator_points": int(np.sum(amount > 0))}
 
 
 def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):

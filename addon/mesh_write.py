@@ -305,6 +305,12 @@ def point_attribute(data, name, kind, values):
                           np.ascontiguousarray(values, dtype=np.float32).ravel())
 
 
+def face_attribute(data, name, kind, values):
+    """Store ``values`` ``(faces,)`` as a FACE attribute ``name`` ('INT' or 'FLOAT') of ``data``."""
+    attr = data.attributes.get(name) or data.attributes.new(name, kind, 'FACE')
+    attr.data.foreach_set("value", np.ascontiguousarray(values, dtype=np.int32 if kind == 'INT' else np.float32))
+
+
 def dark_material(name, color):
     """A diffuse material ``name`` of ``color`` (RGBA), created or updated."""
     import bpy

@@ -193,7 +193,8 @@ def world_corner_normals(obj, depsgraph, triangles):
 
 def _corner_normals_to_world(normals, matrix):
     world = normals @ np.linalg.inv(matrix[:3, :3])
-    if np.linalg.det(matrix[:3, :3]) < 0:
+    from .core.projection import determinant
+    if determinant(matrix[:3, :3]) < 0:
         world = world[:, ::-1]  # world_mesh turns mirrored faces round
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
 
@@ -346,9 +347,9 @@ def _read_world_mesh(obj, depsgraph):
 
 
 def _to_world(positions, faces, face_edges, matrix):
-    from .core.projection import apply_homogeneous
+    from .core.projection import apply_homogeneous, determinant
     vertices = apply_homogeneous(matrix[:3], positions)
-    if np.linalg.det(matrix[:3, :3]) < 0:
+    if determinant(matrix[:3, :3]) < 0:
         # A mirroring transform turns the faces inside out; turn them back.
         faces = faces[:, ::-1]
         face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]

@@ -222,3 +222,31 @@ def test_the_far_cap_is_counted_where_the_camera_is_beyond_the_cut():
     vol = shadow_volume(cv, cf, Light.point((0.3, 0.2, 6.0)), reach=10.0, far=flat)
     far = vol.vertices[len(vol.vertices) // 2:]
     assert np.allclose(flat.heights(far[:, :3] / far[:, 3:]), 0.0)
+
+
+@pytest.mark.parametrize("light", LIGHTS + [Light.sun((0.9, 0.1, 0.35))], ids=["sun", "point", "low_sun"])
+def test_the_scene_worked_out_once_gives_each_casters_reach_and_far_plane_bit_for_bit(light):
+    """Issue 17: one VolumeScene per run instead of the scene's boxes once per caster."""
+    from addon.core.shadow_volume import VolumeScene, far_plane
+    rng = np.random.default_rng(3)
+    points = np.vstack([GROUND_V, rng.uniform(-4, 4, (40, 3)) + [0, 0, 4]])
+    normals = np.array([[0.0, 0.2, 1.0]])
+    once = VolumeScene(light, points, normals)
+    for k in range(6):
+        caster = rng.uniform(-1, 1, (30, 3)) + [k - 2.5, 0.5, 2.0]
+        reach = scene_reach(light, points, caster)
+        assert once.reach(caster) == reach and once.reach() == scene_reach(light, points)
+        plane, again = far_plane(light, points, caster, normals, reach), once.far_plane(caster, reach)
+        assert (plane is None) == (again is None)
+        if plane is not None:
+            np.testing.assert_array_equal(plane.normal, again.normal)
+            assert plane.offset == again.offset
+
+
+def test_flat_boxes_judge_as_box_normals_does():
+    from addon.core.shadow_volume import box_normals, flat_boxes
+    cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    card = cube * [2.0, 3.0, 0.0]
+    boxes = np.stack([cube, card, card + 5, cube * np.nan])
+    assert flat_boxes(boxes).tolist() == [False, True, True, False]
+    assert len(box_normals(boxes)) == 2

@@ -337,7 +337,7 @@ def test_default_export_after_shadow_volumes_leaves_the_volumes_out(bpy_module, 
     from pipeline import scenes
     scenes.load("sphere_on_plane")
     assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
-    assert any(o.name.endswith(" Volume") for o in bpy.data.objects)
+    assert any(o.get("umbra_kind") == "shadow_volume" for o in bpy.data.objects)
     doc = _default_export(bpy, tmp_path / "volumes.glb")
     assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere"]
 

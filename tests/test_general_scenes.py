@@ -237,5 +237,6 @@ def test_modifiers_are_read_at_their_render_settings_and_given_back(bpy_module, 
     # The operators read at render settings too, and give the viewport's back.
     assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
     assert loaded.levels == 1
-    volume = bpy.data.objects["Cube Volume"]
-    assert len(volume.data.polygons) > 200  # the level-2 surface's silhouette, not level 1's
+    from addon.masks import read_volumes
+    volumes = dict(read_volumes(bpy.data.objects["Umbra Volumes"], bpy.context.evaluated_depsgraph_get()))
+    assert len(volumes["Cube"].faces) > 200  # the level-2 surface's silhouette, not level 1's

@@ -11,6 +11,14 @@ def _volumes(bpy):
     return [] if coll is None else list(coll.objects)
 
 
+def _sources(obj):
+    """The caster each face of the joined volume mesh comes from."""
+    names = list(obj.data["umbra_sources"])
+    index = np.empty(len(obj.data.polygons), dtype=np.int32)
+    obj.data.attributes["umbra_source"].data.foreach_get("value", index)
+    return [names[i] for i in index]
+
+
 def _vertices(obj):
     co = np.empty(len(obj.data.vertices) * 3)
     obj.data.vertices.foreach_get("co", co)
@@ -26,14 +34,16 @@ def test_volumes_are_wire_unrendered_replaced_and_casters_untouched(bpy_module, 
     assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
     bpy.ops.umbra.shadow_volume()
     vols = _volumes(bpy)
-    # The ground is flat with everything on its lit side: it would shadow nothing.
-    assert sorted(o.name for o in vols) == ["Ball Volume"]
+    # One mesh for every volume; the ground is flat with everything on its lit side: it
+    # would shadow nothing, so every face is the ball's.
+    assert [o.name for o in vols] == ["Umbra Volumes"]
     for obj in vols:
         assert obj.display_type == 'WIRE' and obj.hide_render and obj["umbra_kind"] == "shadow_volume"
         assert np.all(np.isfinite(_vertices(obj)))
-    assert _volumes(bpy)[0].data.get("umbra_path") in ("silhouette", "open")
+    assert set(_sources(vols[0])) == {"Ball"}
+    assert list(vols[0].data["umbra_path"]) in (["silhouette"], ["open"])
     np.testing.assert_array_equal(_vertices(ball), before)
-    assert len([m for m in bpy.data.meshes if m.name.startswith("Ball Volume")]) == 1
+    assert len([m for m in bpy.data.meshes if m.name.startswith("Umbra Volumes")]) == 1
 
 
 def test_flat_caster_with_something_behind_it_gets_a_volume(bpy_module, scene):
@@ -43,7 +53,7 @@ def test_flat_caster_with_something_behind_it_gets_a_volume(bpy_module, scene):
     sb.uv_sphere(scene, "Ball", 8, 4, 0.5, (0, 0, 1))
     sb.sun(scene, "Sun", 80, 0)
     bpy.ops.umbra.shadow_volume()
-    assert sorted(o.name for o in _volumes(bpy)) == ["Ball Volume", "Shelf Volume"]
+    assert sorted(set(_sources(_volumes(bpy)[0]))) == ["Ball", "Shelf"]
 
 
 def test_volume_without_light_has_a_poll_message(bpy_module, scene):
@@ -55,14 +65,14 @@ def test_volume_without_light_has_a_poll_message(bpy_module, scene):
 
 def test_infinite_volumes_keep_points_at_infinity(bpy_module, scene):
     bpy = bpy_module
-    from addon.masks import read_volume
+    from addon.masks import read_volumes
     sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 2))
     sb.point_light(scene, "Lamp", (0.5, 0.0, 6.0))
     scene.umbra.volume_infinite = True
     bpy.ops.umbra.shadow_volume()
-    vol = read_volume(_volumes(bpy)[0], bpy.context.evaluated_depsgraph_get())
+    [(source, vol)] = read_volumes(_volumes(bpy)[0], bpy.context.evaluated_depsgraph_get())
     w = vol.vertices[:, 3]
-    assert set(np.unique(w)) == {0.0, 1.0} and vol.n_cap > 0
+    assert source == "Ball" and set(np.unique(w)) == {0.0, 1.0} and vol.n_cap > 0
 
 
 def test_render_mask_writes_the_image(bpy_module, scene):
@@ -128,3 +138,82 @@ def test_camera_inside_a_volume_against_cycles(bpy_module, scene):
     scores, params = _agreement(bpy, scene, (96, 72))
     assert "zfail" in params["count"]
     assert scores["iou"] >= 0.98, scores
+
+
+def _mixed_scene(bpy, scene, light):
+    """A closed ball, a cube, an open tilted card and a smooth noise stone over a ground."""
+    from pipeline import scan_meshes
+    sb.plane(scene, "Ground", 12.0)
+    sb.uv_sphere(scene, "Ball", 24, 12, 0.8, (-1.2, 0.3, 1.4))
+    sb.mesh_object(scene, "Card", [[0.5, -1.0, 1.6], [1.8, -1.0, 2.0], [1.8, 0.2, 2.1], [0.5, 0.2, 1.7]],
+                   [[0, 1, 2, 3]])
+    bpy.ops.mesh.primitive_cube_add(size=0.9, location=(1.4, 1.2, 0.45))
+    v, f = scan_meshes.noise_sphere_arrays(3)
+    stone = sb.mesh_object(scene, "Stone", v * 0.6 + np.array([0.0, -1.8, 0.7]), f)
+    for poly in stone.data.polygons:
+        poly.use_smooth = True
+    for obj in scene.objects:
+        obj.select_set(False)
+    if light == "sun":
+        sb.sun(scene, "Sun", 40, 25)
+    else:
+        sb.point_light(scene, "Lamp", (1.5, -2.5, 5.5))
+    sb.camera(scene, (0.5, -7.5, 5.0), (0.0, 0.0, 0.8), lens=35, size=(96, 80))
+
+
+@pytest.mark.parametrize("light", ["sun", "point"])
+def test_the_mask_counts_the_builds_arrays_the_same_as_the_mesh_read_back(bpy_module, scene, monkeypatch, light):
+    """Issue 17 item 5: the mask takes the volumes straight from the build, not from the
+    mesh written and read back; both give the same mask, bit for bit."""
+    bpy = bpy_module
+    from addon import masks
+    from addon.operators import shadow_volume as op
+    _mixed_scene(bpy, scene, light)
+    assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    reread = masks.read_volumes
+
+    def no_read(*_):
+        raise AssertionError("the mask read the volumes back from the mesh")
+    monkeypatch.setattr(masks, "read_volumes", no_read)
+    from_arrays, info = masks.shadow_volume_mask(scene, depsgraph, (96, 80))
+    assert info["terminator_points"] > 0 and 0 < from_arrays.sum() < from_arrays.size / 2
+    # Forget the build's arrays (as after opening the file again): the mesh is read back.
+    monkeypatch.setattr(masks, "read_volumes", reread)
+    monkeypatch.setitem(op._LAST, "token", None)
+    from_mesh, _ = masks.shadow_volume_mask(scene, depsgraph, (96, 80))
+    np.testing.assert_array_equal(from_arrays, from_mesh)
+    # The stone dips into the ground, so the ground gets a volume too.
+    assert [s for s, _ in reread(_volumes(bpy)[0], depsgraph)] == ["Ground", "Ball", "Card", "Cube", "Stone"]
+
+
+def test_rebuilding_replaces_the_outputs_without_growth(bpy_module, scene):
+    bpy = bpy_module
+    _mixed_scene(bpy, scene, "sun")
+    counts = []
+    for _ in range(3):
+        assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
+        counts.append((len(bpy.data.objects), len(bpy.data.meshes), len(_volumes(bpy))))
+    assert counts[0] == counts[1] == counts[2] and counts[0][2] == 1
+    # A build from a selection replaces the last build whole: the selected casters only.
+    scene.objects["Ball"].select_set(True)
+    bpy.ops.umbra.shadow_volume()
+    assert set(_sources(_volumes(bpy)[0])) == {"Ball"}
+    assert (len(bpy.data.objects), len(bpy.data.meshes)) == counts[0][:2]
+
+
+def test_a_moved_volume_mesh_is_counted_where_it_now_is(bpy_module, scene):
+    bpy = bpy_module
+    from addon import masks
+    from addon.operators import shadow_volume as op
+    _mixed_scene(bpy, scene, "sun")
+    bpy.ops.umbra.shadow_volume()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    before, _ = masks.shadow_volume_mask(scene, depsgraph, (96, 80))
+    _volumes(bpy)[0].location = (0.4, 0.0, 0.0)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    moved, _ = masks.shadow_volume_mask(scene, depsgraph, (96, 80))
+    op._LAST["token"] = None
+    reread, _ = masks.shadow_volume_mask(scene, depsgraph, (96, 80))
+    assert np.count_nonzero(moved != before) > 20
+    np.testing.assert_array_equal(moved, reread)

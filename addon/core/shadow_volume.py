@@ -46,21 +46,91 @@ class ShadowVolume:
         return np.where(w > 0, v[:, :3] / safe, v[:, :3] * reach)
 
 
+class VolumeScene:
+    """What every caster's volume of one run needs to know of the scene, worked out once
+    per run rather than once per caster (that was O(objects^2) on scenes of many
+    objects): the scene's bounds, its farthest reach along the light, and its highest
+    level along each candidate far-plane normal.  :meth:`reach` and :meth:`far_plane`
+    give what :func:`scene_reach` and :func:`far_plane` give, bit for bit.
+
+    Parameters
+    ----------
+    light : Light
+    points : (n, 3) float64
+        The scene (bounding-box corners do).
+    normals : (j, 3) float64, optional
+        More candidate far-plane normals (see :func:`far_plane`).
+    """
+
+    def __init__(self, light: Light, points, normals=(), tol: Tolerance = TOL):
+        self.light, self.tol = light, tol
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.n_points = len(points)
+        self.lo = points.min(axis=0) if len(points) else None
+        self.hi = points.max(axis=0) if len(points) else None
+        self.size = scene_scale(points)
+        along = -light.vector
+        self.along_max = float((points @ along).max()) if len(points) and light.kind == "SUN" else 0.0
+        self.farthest = float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) \
+            if light.kind != "SUN" else 0.0
+        axes = np.vstack([np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)]
+                         + ([light.vector[None]] if light.kind == "SUN" else []))
+        lengths = np.linalg.norm(axes, axis=1)
+        axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
+        # Each row of ``away`` points from the light's side to a candidate plane's far side.
+        self.away = np.vstack([axes, -axes])
+        self.level = (points @ self.away.T).max(axis=0) if len(points) else None
+
+    def reach(self, caster=None):
+        """:func:`scene_reach` of the scene for ``caster`` ``(k, 3)`` (or for none)."""
+        light, size = self.light, self.size
+        if light.kind == "SUN":
+            if caster is not None and self.n_points and len(caster):
+                along = -light.vector
+                need = self.along_max - float((np.asarray(caster, dtype=np.float64) @ along).min())
+                return max(need, 0.0) + 0.01 * size + 1e-9
+            return 1.1 * size + 1e-9
+        return 1.1 * self.farthest + 0.1 * size + 1e-9
+
+    def far_plane(self, caster, reach=None):
+        """:func:`far_plane` of the scene for ``caster`` ``(k, 3)``: a Plane or None."""
+        light, tol = self.light, self.tol
+        caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
+        if not self.n_points or not len(caster):
+            return None
+        union = np.linalg.norm(np.maximum(self.hi, caster.max(axis=0)) - np.minimum(self.lo, caster.min(axis=0)))
+        margin = 0.01 * max(float(union), 1e-30)
+        away = self.away
+        level = np.maximum(self.level, (caster @ away.T).max(axis=0)) + margin
+        depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
+        if light.kind == "SUN":
+            along = -light.vector @ away.T
+            ok = along >= _FAR_PLANE_COS
+            cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
+            baseline = None if reach is None else reach * len(caster)
+        else:
+            ray = caster - light.vector
+            dist = np.linalg.norm(ray, axis=1)
+            along = ray @ away.T
+            ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
+                & bool(np.all(dist > tol.zero))
+            cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
+            baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
+        cost = np.where(ok, cost, np.inf)
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
+            return None
+        return Plane(-away[best], -float(level[best]))
+
+
 def scene_reach(light: Light, points, caster=None):
     """A distance from the light (or, for a sun, along it) past every one of ``points``
     ``(n, 3)``.  With the ``caster``'s vertices ``(k, 3)``, a sun's reach is only as long
     as that caster needs: from its nearest vertex along the light to the farthest of
     ``points``, so its volume's sides stop where the scene does rather than a scene's
-    width beyond (less to rasterize, the same count)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    size = scene_scale(points)
-    if light.kind == "SUN":
-        if caster is not None and len(points) and len(caster):
-            along = -light.vector
-            need = float((points @ along).max() - (np.asarray(caster, dtype=np.float64) @ along).min())
-            return max(need, 0.0) + 0.01 * size + 1e-9
-        return 1.1 * size + 1e-9
-    return 1.1 * float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) + 0.1 * size + 1e-9
+    width beyond (less to rasterize, the same count).  For many casters of one scene,
+    :class:`VolumeScene` works the scene's part out once."""
+    return VolumeScene(light, points).reach(caster)
 
 
 #: A cut-off plane is only taken when the light meets it at no less than this cosine,
@@ -76,7 +146,8 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
     so the count is the same, but its sides stop at the ground under the caster instead
     of running on to the far end of the scene: far fewer fragments to count.  Candidate
     normals are the world axes, the light's direction (a sun) and ``normals`` (for
-    example a tilted ground's).
+    example a tilted ground's).  For many casters of one scene, :class:`VolumeScene`
+    works the scene's part out once.
 
     Parameters
     ----------
@@ -97,37 +168,21 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
         Its normal points to the light's side.  None when no candidate has the caster's
         every extrusion meet the plane ahead of it (a point light among the casters).
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
-    if not len(points) or not len(caster):
-        return None
-    margin = 0.01 * scene_scale(np.vstack([points, caster]))
-    axes = np.vstack([np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)]
-                     + ([light.vector[None]] if light.kind == "SUN" else []))
-    lengths = np.linalg.norm(axes, axis=1)
-    axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
-    # Each row of ``away`` points from the light's side to a candidate plane's far side.
-    away = np.vstack([axes, -axes])
-    level = np.maximum((points @ away.T).max(axis=0), (caster @ away.T).max(axis=0)) + margin
-    depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
-    if light.kind == "SUN":
-        along = -light.vector @ away.T
-        ok = along >= _FAR_PLANE_COS
-        cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
-        baseline = None if reach is None else reach * len(caster)
-    else:
-        ray = caster - light.vector
-        dist = np.linalg.norm(ray, axis=1)
-        along = ray @ away.T
-        ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
-            & bool(np.all(dist > tol.zero))
-        cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
-        baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
-    cost = np.where(ok, cost, np.inf)
-    best = int(np.argmin(cost))
-    if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
-        return None
-    return Plane(-away[best], -float(level[best]))
+    return VolumeScene(light, points, normals, tol).far_plane(caster, reach)
+
+
+def flat_boxes(boxes, tol: Tolerance = TOL):
+    """``(b,) bool``: which of the bounding boxes ``(b, 8, 3)`` are flat (see
+    :func:`box_normals`), for all boxes of a scene at once."""
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 8, 3)
+    out = np.zeros(len(boxes), dtype=bool)
+    finite = np.all(np.isfinite(boxes), axis=(1, 2))
+    if finite.any():
+        centred = boxes[finite] - boxes[finite].mean(axis=1, keepdims=True)
+        # As box_normals calls it, so both judge a box alike.
+        _, sv, _ = np.linalg.svd(centred, full_matrices=False)
+        out[finite] = sv[:, 2] <= tol.planar * np.maximum(sv[:, 0], tol.zero)
+    return out
 
 
 def box_normals(boxes, tol: Tolerance = TOL):
@@ -282,22 +337,33 @@ def _extrude_to(points, light, plane: Plane):
     return np.column_stack([points + ray * t[:, None], np.ones(len(points))])
 
 
-def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
+def near_plane_corners(camera_matrix, tol: Tolerance = TOL):
+    """World corners ``(4, 3)`` of the view's near plane (where every camera ray segment
+    starts), or None for a matrix that has none (singular, or corners at infinity)."""
+    from .projection import inverse
+    corners = np.array([[x, y, -1.0, 1.0] for x in (-1, 1) for y in (-1, 1)])
+    try:
+        world = corners @ inverse(np.asarray(camera_matrix, dtype=np.float64)).T
+    except np.linalg.LinAlgError:
+        return None
+    if np.any(np.abs(world[:, 3]) <= tol.zero):
+        return None
+    return world[:, :3] / world[:, 3:]
+
+
+def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL, near=False):
     """True when the camera sees no point of the volume's far cap in front of a scene
     point: the cap lies on its far plane, and the near plane of the view (where every
     camera ray segment starts) is on the scene's side of it, so no segment from there to
-    a scene point reaches the plane.  z-pass can then leave the far cap out."""
+    a scene point reaches the plane.  z-pass can then leave the far cap out.  ``near``:
+    :func:`near_plane_corners` of the matrix, when the caller has them already."""
     if volume.far_plane is None:
         return False
-    corners = np.array([[x, y, -1.0, 1.0] for x in (-1, 1) for y in (-1, 1)])
-    try:
-        world = corners @ np.linalg.inv(np.asarray(camera_matrix, dtype=np.float64)).T
-    except np.linalg.LinAlgError:
+    if near is False:
+        near = near_plane_corners(camera_matrix, tol)
+    if near is None:
         return False
-    if np.any(np.abs(world[:, 3]) <= tol.zero):
-        return False
-    heights = volume.far_plane.heights(world[:, :3] / world[:, 3:])
-    return bool(np.all(heights > 0))
+    return bool(np.all(volume.far_plane.heights(near) > 0))
 
 
 def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
@@ -350,6 +416,7 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
     skip = None if skip is None else np.asarray(skip, dtype=np.int64).reshape(-1)
     used, clips, parts = [], [], []
     n_points = 0
+    near = near_plane_corners(matrix, tol)
     for i, volume in enumerate(volumes):
         if volume.empty:
             used.append("none")
@@ -365,7 +432,7 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             first = volume.n_cap
             parts.append((volume.faces[:first] + n_points, i, _NEAR_CAP, np.ones(first)))
         else:
-            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol) else volume.n_cap
+            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol, near) else volume.n_cap
         # An open caster's volume has each terminator side twice (once from its light-
         # facing faces, once from the others turned round): the same triangle, drawn once
         # and counted as often as it occurs.

@@ -93,10 +93,11 @@ def smooth_surface_offset(points, corners, corner_normals, weights, ng):
     return n * h[:, None]
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL):
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None):
     """Whether the segments from ``origins`` ``(k, 3)`` towards the light (unit directions
     ``to_light`` ``(k, 3)``, lengths ``light_distance`` ``(k,)``, inf for a sun) cross any
     of ``faces`` ``(m, 3)``, both sides: :func:`addon.core.ray_query.occluded`, whose cost
-    grows with the rays plus the triangles, with no cap."""
+    grows with the rays plus the triangles, with no cap.  ``scale``: the geometry's size
+    for the tolerances (default ``max |vertices| + 1``), for callers asking per object."""
     from .ray_query import occluded as query
-    return query(origins, to_light, light_distance, vertices, faces, tol)
+    return query(origins, to_light, light_distance, vertices, faces, tol, scale)

@@ -1,10 +1,28 @@
-"""``umbra.shadow_volume``: one closed shadow-volume mesh per caster."""
+"""``umbra.shadow_volume``: the closed shadow volume of every caster, shown as one wire mesh.
+
+The volumes are computed as arrays (addon.core.shadow_volume) and kept, as they are, for
+the mask of this session (:func:`built_volumes`): the mask never reads them back from
+the mesh.  The mesh is for the user to see: one object, "Umbra Volumes", whose faces
+carry the integer face attribute ``umbra_source`` (an index into the mesh's
+``umbra_sources`` list of caster names), written in one go and replaced in one
+``batch_remove``, so a run costs the same on a scene with many casters and a long
+history.  To see one caster's volume: Edit Mode, select by the attribute (or look it up
+in the spreadsheet).
+"""
 import bpy
 
 from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster
 
 VOLUME_COLLECTION = "Umbra Volumes"
 VOLUME_KIND = "shadow_volume"
+#: The one output object (and its mesh).
+VOLUME_OBJECT = "Umbra Volumes"
+
+#: The last build's volumes as the core made them: ``(token, [(source, ShadowVolume)],
+#: (vertices, faces))``, the token also stored on the mesh it was written to.  Only the
+#: last build is kept: an older mesh (after an undo past it, or in a file opened again)
+#: is read back instead (addon.masks.read_volumes).
+_LAST = {"token": None, "volumes": [], "counts": (0, 0)}
 
 
 def volume_inputs(context):
@@ -23,6 +41,41 @@ def volume_inputs(context):
     return light, casters, ""
 
 
+def build_volumes(context, casters, light, infinite):
+    """``[(caster, (ShadowVolume, reach) or None)]``: every caster's volume, None for a
+    flat caster with nothing behind it.  The scene-wide quantities (bounds, reach, far
+    plane levels, which boxes are flat) are worked out once for all casters."""
+    import numpy as np
+
+    from .. import scene_read
+    from ..core.shadow_volume import VolumeScene, box_normals, flat_boxes, shadow_volume, shadows_nothing
+    depsgraph = context.evaluated_depsgraph_get()
+    boxes = scene_read.scene_boxes(context.scene, depsgraph)
+    names = list(boxes)
+    stack = np.array(list(boxes.values()), dtype=np.float64).reshape(-1, 8, 3)
+    scene_points = stack.reshape(-1, 3)
+    flat = flat_boxes(stack)
+    # A flat object's plane (a tilted ground) is a good place for volumes to stop.
+    scene = VolumeScene(light, scene_points, box_normals(stack[flat]))
+    index = {name: i for i, name in enumerate(names)}
+
+    def compute(caster):
+        vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
+        i = index.get(caster.name)
+        if i is None or flat[i]:
+            # Model no more than the scene needs: a flat receiver with everything on its
+            # lit side would get a volume that holds nothing.  (Only flat casters can.)
+            others = scene_points if i is None else np.delete(stack, i, axis=0).reshape(-1, 3)
+            if shadows_nothing(vertices, light, others, box=None if i is None else stack[i]):
+                return None
+        reach = scene.reach(vertices)
+        far = None if infinite else scene.far_plane(vertices, reach)
+        return shadow_volume(vertices, faces, light, reach=reach, infinite=infinite,
+                             face_edges=face_edges, far=far), reach
+
+    return per_caster(context, casters, compute)
+
+
 class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
     """Build the shadow volume of each caster: silhouette sides, near and far caps"""
 
@@ -36,46 +89,25 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
 
     @as_rendered
     def execute(self, context):
-        import numpy as np
-
         from .. import mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.shadow_volume import box_normals, far_plane, scene_reach, shadow_volume, shadows_nothing
 
         settings = context.scene.umbra
         light_obj, casters, problem = volume_inputs(context)
         if problem:
             self.report({'ERROR'}, problem)
             return {'CANCELLED'}
-        depsgraph = context.evaluated_depsgraph_get()
         try:
-            light = scene_read.light_of(light_obj, depsgraph)
-            boxes = scene_read.scene_boxes(context.scene, depsgraph)
-            scene_points = np.concatenate(list(boxes.values())) if boxes else np.zeros((0, 3))
-            # A flat object's plane (a tilted ground) is a good place for volumes to stop.
-            normals = box_normals(np.array(list(boxes.values())))
-
-            def compute(caster):
-                vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
-                others = [b for name, b in boxes.items() if name != caster.name]
-                if shadows_nothing(vertices, light, np.concatenate(others) if others else np.zeros((0, 3)),
-                                   box=boxes.get(caster.name)):
-                    # Model no more than the scene needs: a flat receiver with everything
-                    # on its lit side would get a volume that holds nothing.
-                    return None
-                reach = scene_reach(light, scene_points, vertices)
-                far = None if settings.volume_infinite else far_plane(light, scene_points, vertices, normals, reach)
-                return shadow_volume(vertices, faces, light, reach=reach, infinite=settings.volume_infinite,
-                                     face_edges=face_edges, far=far), reach
-
-            results = per_caster(context, casters, compute)
+            light = scene_read.light_of(light_obj, context.evaluated_depsgraph_get())
+            results = build_volumes(context, casters, light, settings.volume_infinite)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
 
         collection = mesh_write.output_collection(context.scene, VOLUME_COLLECTION)
-        mesh_write.remove_outputs(collection, VOLUME_KIND, {c.name for c in casters})
-        paths = []
+        # Each build replaces the last one whole (one mesh holds every caster's volume).
+        mesh_write.remove_outputs(collection, VOLUME_KIND)
+        paths, built = [], []
         for caster, result in results:
             volume, reach = result if result is not None else (None, None)
             if volume is None:
@@ -84,34 +116,91 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             if volume.empty:
                 paths.append(f"{caster.name}: no face sees the light")
                 continue
-            obj = write_volume(collection, caster.name, volume, reach)
+            built.append((caster.name, volume, reach))
+            paths.append(f"{caster.name}: {volume.path} ({volume.silhouette_edges} silhouette edges, "
+                         f"{len(volume.faces)} faces)")
+        if built:
+            obj = write_volumes(collection, built)
             obj.display_type = 'WIRE'
             obj.hide_render = True
             # A volume is a tool, not a surface: a default glTF export must not carry it
             # as a solid that hides the scene.
             mesh_write.not_exported_collection().objects.link(obj)
-            paths.append(f"{caster.name}: {volume.path} ({volume.silhouette_edges} silhouette edges, "
-                         f"{len(volume.faces)} faces)")
+        else:
+            remember([], None)
+        shown = paths if len(paths) <= 12 else paths[:12] + [f"... {len(paths) - 12} more"]
         self.report({'INFO'}, f"Shadow volumes of {len(casters)} mesh(es) from '{light_obj.name}'"
-                              f"{' to infinity' if settings.volume_infinite else ''}: " + "; ".join(paths))
+                              f"{' to infinity' if settings.volume_infinite else ''}: " + "; ".join(shown))
         return {'FINISHED'}
 
 
-def write_volume(collection, source, volume, reach):
-    """A mesh object for ``volume``: displayable positions, plus (for a volume with points
-    at infinity) the homogeneous coordinates as the attributes ``umbra_xyz``/``umbra_w``."""
+def remember(volumes, data):
+    """Keep ``volumes`` ``[(source, ShadowVolume)]`` as the last build's, tied to the mesh
+    ``data`` they were written to (None: no mesh)."""
+    import uuid
+    token = uuid.uuid4().hex
+    if data is not None:
+        data["umbra_run"] = token
+        counts = (len(data.vertices), len(data.polygons))
+    else:
+        counts = (0, 0)
+    _LAST.update(token=token, volumes=list(volumes), counts=counts)
+
+
+def built_volumes(obj):
+    """The ``[(source, ShadowVolume)]`` the output ``obj`` was written from in this
+    session, straight from the build (in world space, the object's own transform
+    applied, as when it is read back), or None when they are gone (an older build, a
+    file opened again) or its mesh no longer has their vertex and face counts."""
+    import numpy as np
+
+    from .. import scene_read
+    from ..core.shadow_volume import ShadowVolume
+    data = obj.data
+    if data is None or _LAST["token"] is None or data.get("umbra_run") != _LAST["token"]:
+        return None
+    if (len(data.vertices), len(data.polygons)) != _LAST["counts"]:
+        return None
+    matrix = scene_read.matrix_to_numpy(obj.matrix_world)
+    if np.allclose(matrix, np.eye(4)):
+        return list(_LAST["volumes"])
+    # A moved volume's far plane is not worked out again; it just goes unused.
+    return [(source, ShadowVolume(v.vertices @ matrix.T, v.faces, v.n_cap, v.path, v.silhouette_edges, None))
+            for source, v in _LAST["volumes"]]
+
+
+def write_volumes(collection, built):
+    """The one mesh object of the volumes ``built`` ``[(source, ShadowVolume, reach)]``:
+    displayable positions (points at infinity placed ``reach`` out), the FACE attribute
+    ``umbra_source`` (index into the mesh's ``umbra_sources`` names) and, per source,
+    ``umbra_n_cap``, ``umbra_path`` and ``umbra_far_plane`` (4 numbers each, the plane's
+    normal and offset; all 0 for none); for volumes with points at infinity, the
+    homogeneous coordinates as the POINT attributes ``umbra_xyz``/``umbra_w``."""
+    import numpy as np
+
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
-    import numpy as np
-    mesh = PolygonMesh(volume.finite_vertices(reach), volume.faces.reshape(-1),
-                       np.full(len(volume.faces), 3, dtype=np.int64))
-    data = mesh_write.polygon_mesh(f"{source} Volume", mesh, validate=False)
-    if np.any(volume.vertices[:, 3] != 1.0):
+    sizes_v = np.array([len(v.vertices) for _, v, _ in built], dtype=np.int64)
+    sizes_f = np.array([len(v.faces) for _, v, _ in built], dtype=np.int64)
+    offsets = np.cumsum(sizes_v) - sizes_v
+    positions = np.concatenate([v.finite_vertices(reach) for _, v, reach in built])
+    faces = np.concatenate([v.faces + o for (_, v, _), o in zip(built, offsets)])
+    mesh = PolygonMesh(positions, faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
+    data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False)
+    mesh_write.face_attribute(data, "umbra_source", 'INT', np.repeat(np.arange(len(built)), sizes_f))
+    homogeneous = np.concatenate([v.vertices for _, v, _ in built])
+    if np.any(homogeneous[:, 3] != 1.0):
         # Only points at infinity need more than the positions themselves.
-        mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', volume.vertices[:, :3])
-        mesh_write.point_attribute(data, "umbra_w", 'FLOAT', volume.vertices[:, 3])
-    data["umbra_n_cap"] = int(volume.n_cap)
-    data["umbra_path"] = volume.path
-    if volume.far_plane is not None:
-        data["umbra_far_plane"] = [*map(float, volume.far_plane.normal), float(volume.far_plane.offset)]
-    return mesh_write.link_output(collection, f"{source} Volume", data, VOLUME_KIND, source)
+        mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', homogeneous[:, :3])
+        mesh_write.point_attribute(data, "umbra_w", 'FLOAT', homogeneous[:, 3])
+    data["umbra_sources"] = [source for source, _, _ in built]
+    data["umbra_n_cap"] = [int(v.n_cap) for _, v, _ in built]
+    data["umbra_path"] = [v.path for _, v, _ in built]
+    far = np.zeros((len(built), 4))
+    for k, (_, v, _) in enumerate(built):
+        if v.far_plane is not None:
+            far[k] = [*map(float, v.far_plane.normal), float(v.far_plane.offset)]
+    data["umbra_far_plane"] = far.reshape(-1).tolist()
+    obj = mesh_write.link_output(collection, VOLUME_OBJECT, data, VOLUME_KIND, "")
+    remember([(source, v) for source, v, _ in built], data)
+    return obj
