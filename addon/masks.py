@@ -173,10 +173,15 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
         return lifted, amount
     starts = np.searchsorted(owners, np.arange(len(meshes)))
     normals = np.zeros((len(cand), 3, 3))
-    for i, obj in enumerate(meshes):
-        sel = np.flatnonzero(owners[face_of_pixel[cand]] == i)
-        if len(sel):
-            normals[sel] = scene_read.world_corner_normals(obj, depsgraph, face_of_pixel[cand[sel]] - starts[i])
+    # Only the objects that hold candidates, each once (a loop over every object, each
+    # comparing every candidate, grew with objects times pixels).
+    owner_of_cand = owners[face_of_pixel[cand]]
+    order = np.argsort(owner_of_cand, kind="stable")
+    runs = np.flatnonzero(np.diff(owner_of_cand[order], prepend=-1, append=-1))
+    for r0, r1 in zip(runs[:-1], runs[1:]):
+        sel = order[r0:r1]
+        i = owner_of_cand[sel[0]]
+        normals[sel] = scene_read.world_corner_normals(meshes[i], depsgraph, face_of_pixel[cand[sel]] - starts[i])
     # Each object has its own cutoff (its shadow_terminator_geometry_offset).
     for cutoff in np.unique(cutoffs[cand]):
         sel = cand[cutoffs[cand] == cutoff]
@@ -223,20 +228,18 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     band = band[volume_of[owner_of_band] >= 0]
     owner_of_band = owners[face_of_pixel[band]]
     skip[pix[band]] = volume_of[owner_of_band]
-    # The objects' faces are runs of the merged faces (owners ascend); the tolerances
-    # take the scene's size, worked out once.
-    starts = np.searchsorted(owners, np.arange(len(meshes) + 1))
+    # Every object's band points against its own faces, in one ray query; the tolerances
+    # take the scene's size, as they did one object at a time.
     scale = float(np.abs(vertices).max()) + 1.0 if len(vertices) else 1.0
-    order = np.argsort(owner_of_band, kind="stable")
-    runs = np.flatnonzero(np.diff(owner_of_band[order], prepend=-1, append=-1))
-    for r0, r1 in zip(runs[:-1], runs[1:]):
-        sel = band[order[r0:r1]]
-        index = owner_of_band[order[r0]]
-        to_light = light.directions_to_light(lifted[sel])
-        dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
-                else np.full(len(sel), np.inf))
-        own_hit[sel] = occluded(lifted[sel], to_light, dist, vertices, faces[starts[index]:starts[index + 1]],
-                                scale=scale)
+    if len(band):
+        own = np.zeros(len(meshes), dtype=bool)
+        own[owner_of_band] = True
+        face_ids = np.flatnonzero(own[owners])
+        to_light = light.directions_to_light(lifted[band])
+        dist = (np.linalg.norm(light.vector - lifted[band], axis=1) if light.kind == "POINT"
+                else np.full(len(band), np.inf))
+        own_hit[band] = occluded(lifted[band], to_light, dist, vertices, faces[face_ids], scale=scale,
+                                 ray_owner=owner_of_band, face_owner=owners[face_ids])
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
     shadow = (count.reshape(-1) > 0)
     shadow[pix[own_hit]] = True

@@ -26,8 +26,10 @@ def checked_matrix(name, matrix):
     if not np.all(np.isfinite(matrix)):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
+    from .core.projection import determinant
     linear = matrix[:3, :3]
-    if abs(np.linalg.det(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
+    # Closed form, not LAPACK: this runs once per object read (see projection.inverse).
+    if abs(determinant(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix
@@ -192,8 +194,8 @@ def world_corner_normals(obj, depsgraph, triangles):
 
 
 def _corner_normals_to_world(normals, matrix):
-    world = normals @ np.linalg.inv(matrix[:3, :3])
-    from .core.projection import determinant
+    from .core.projection import determinant, inverse
+    world = normals @ inverse(matrix[:3, :3])
     if determinant(matrix[:3, :3]) < 0:
         world = world[:, ::-1]  # world_mesh turns mirrored faces round
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)

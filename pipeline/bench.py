@@ -79,11 +79,29 @@ def bench(triangle_counts, size=(512, 512), out=None, methods=("ground_plane", "
 SCAN_METHODS = ("shadow_volume", "scanline", "shadow_map", "auto")
 
 
-def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, map_resolution=2048, log=print):
+def warm_up(methods, log=print):
+    """One untimed Cycles render and one untimed run of each of ``methods`` on a small
+    scene, so that what a process pays once (Cycles' device and kernels; numba's import
+    and its cached kernels) is out of both sides of every ratio that follows."""
+    import time
+
+    import bpy
+    start = time.perf_counter()
+    scene, _, sun = bench_scene(2000, (64, 64))
+    reference_and_one_render(scene, sun, (64, 64))
+    for method in methods:
+        METHODS[method](bpy.context, (64, 64))
+    log(f"warm-up (untimed, both sides): {time.perf_counter() - start:.2f} s")
+
+
+def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, map_resolution=2048, log=print,
+                warm=True):
     """The methods on the scanned-style scenes of pipeline.scan_meshes (the bunny, Spot,
     a noise-displaced stone, a subdivided Suzanne, a group of them, an arcade) at each
     square size of ``sizes``, against one Cycles 1-spp render of the same scene in the
-    same run; a scene whose model is missing gets a row saying so.  Print and return."""
+    same run; a scene whose model is missing gets a row saying so.  With ``warm`` (the
+    default) :func:`warm_up` runs first; without it, the first row of each side carries
+    the process's start-up.  Print and return."""
     import bpy
 
     from addon import scene_read
@@ -92,6 +110,8 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
 
     from . import scan_meshes
     rows = []
+    if warm:
+        warm_up(methods, log)
     log("\n".join(format_scan_table([]).splitlines()[:3]))
     for name in names or list(scan_meshes.SCAN_SCENES):
         for side in sizes:

@@ -44,6 +44,9 @@ def _parser():
                         "names, default all) at --sizes, against one Cycles 1-spp render")
     b.add_argument("--sizes", default="256,512", type=A.int_list(8, 4096, "render sizes"),
                    help="square render sizes for --scans")
+    b.add_argument("--cold", action="store_true",
+                   help="with --scans: no untimed warm-up first, so the first row carries the process's start-up "
+                        "(Cycles' device and kernels, numba's import) on both sides")
     b.add_argument("--receivers", type=A.int_list(8, 10**7, "receiver counts"), help="comma-separated receiver counts: time the polygon database's "
                                        "build and views instead (e.g. 1000,10000,50000)")
     b.add_argument("--views", type=A.bounded_int(1, 64, "views"), default=3, help="cameras per scene for --receivers")
@@ -224,7 +227,7 @@ def main(argv=None):
                 given = _listed(args.methods)
                 methods = SCAN_METHODS if given == _listed(_BENCH_METHODS) else tuple(given)
                 bench_scans(None if args.scans == "all" else args.scans.split(","), _listed(args.sizes), methods,
-                            args.out)
+                            args.out, warm=not args.cold)
                 return 0
             if args.database:
                 from .bench_database import bench_database

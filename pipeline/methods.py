@@ -128,13 +128,16 @@ def shadow_volume(context, size, views=None):
     settings = context.scene.umbra
     run = MethodRun("shadow_volume", {"infinite": bool(settings.volume_infinite),
                                       "count_setting": settings.volume_count.lower()})
+    from addon import scene_read
     _deselect_all(context.scene)
     light, _, problem = volume_inputs(context)
     if not problem:
         run.params["light"] = light.name
-    return _run_operator_method(run, context, problem, bpy.ops.umbra.shadow_volume,
-                                lambda scene, dg: shadow_volume_mask(scene, dg, size,
-                                                                     settings.volume_count.lower()), views)
+    # As umbra.render_mask does: the build and the masks share one read of the sources.
+    with scene_read.reading_once():
+        return _run_operator_method(run, context, problem, bpy.ops.umbra.shadow_volume,
+                                    lambda scene, dg: shadow_volume_mask(scene, dg, size,
+                                                                         settings.volume_count.lower()), views)
 
 
 def shadow_map(context, size, views=None):

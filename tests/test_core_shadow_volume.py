@@ -250,3 +250,15 @@ def test_flat_boxes_judge_as_box_normals_does():
     boxes = np.stack([cube, card, card + 5, cube * np.nan])
     assert flat_boxes(boxes).tolist() == [False, True, True, False]
     assert len(box_normals(boxes)) == 2
+
+
+def test_unique_rows_is_numpys_row_unique():
+    from addon.core.shadow_volume import _unique_rows
+    rng = np.random.default_rng(5)
+    faces = rng.integers(0, 4000, (3000, 3))
+    faces = np.vstack([faces, faces[:700], faces[:50]])
+    for f in (faces, faces + (1 << 21)):  # packed keys, then the row sort they stand in for
+        rows, counts = _unique_rows(f)
+        want_rows, want_counts = np.unique(f, axis=0, return_counts=True)
+        np.testing.assert_array_equal(rows, want_rows)
+        np.testing.assert_array_equal(counts, want_counts)

@@ -85,3 +85,38 @@ def test_smooth_self_shadows_match_cycles(bpy_module, tmp_path, name, kw):
     for method in ("shadow_volume", "scanline"):
         assert rows[method]["status"] == "ok" and rows[method]["iou"] >= 0.995, rows[method]
     assert rows["shadow_volume"]["params"]["terminator"] == "ray"
+
+
+@pytest.mark.parametrize("light", ["sun", "point"])
+def test_one_ray_query_with_owners_meets_what_one_query_per_owner_meets(light):
+    """The volume mask asks once for every object's self-shadow rays (each against its
+    own faces): the same answer as one call per object, which cost a call's overhead per
+    object on scenes of thousands."""
+    v, f = scan_meshes.noise_sphere_arrays(3)
+    parts_v = [v + [3.0 * k, 0.0, 0.0] for k in range(3)]
+    vertices = np.vstack(parts_v)
+    faces = np.vstack([f + k * len(v) for k in range(3)])
+    face_owner = np.repeat(np.arange(3), len(f))
+    rng = np.random.default_rng(8)
+    ray_owner = rng.integers(0, 3, 900)
+    origins = v[rng.integers(0, len(v), 900)] * 1.003 + rng.normal(scale=0.02, size=(900, 3))
+    origins += np.column_stack([3.0 * ray_owner, np.zeros(900), np.zeros(900)])
+    if light == "sun":
+        d = np.tile(np.array([0.8, -0.3, 0.5]) / np.linalg.norm([0.8, -0.3, 0.5]), (900, 1))
+        distance = np.full(900, np.inf)
+    else:
+        d = np.array([3.0, -1.0, 4.0]) - origins
+        distance = np.linalg.norm(d, axis=1)
+        d /= distance[:, None]
+    scale = float(np.abs(vertices).max()) + 1.0
+    got = ray_query.occluded(origins, d, distance, vertices, faces, scale=scale, ray_owner=ray_owner,
+                             face_owner=face_owner)
+    each = np.zeros(900, dtype=bool)
+    for k in range(3):
+        sel = ray_owner == k
+        each[sel] = ray_query.occluded(origins[sel], d[sel], distance[sel], vertices, faces[face_owner == k],
+                                       scale=scale)
+    assert 0 < got.sum() < 900
+    np.testing.assert_array_equal(got, each)
+    # Against every object's faces the rays meet more (the neighbours shadow them too).
+    assert ray_query.occluded(origins, d, distance, vertices, faces, scale=scale).sum() >= got.sum()

@@ -32,7 +32,8 @@ class _View:
     def __init__(self, origins, to_light, light_distance):
         from .geometry import Plane
         d0 = to_light[0]
-        self.parallel = bool(np.allclose(to_light, d0, atol=1e-12))
+        # np.allclose(to_light, d0, atol=1e-12), without its overhead (it is called per object).
+        self.parallel = bool(np.all(np.abs(to_light - d0) <= 1e-12 + 1e-5 * np.abs(d0)))
         axis = d0 if self.parallel else -to_light.mean(axis=0)
         self.ok = bool(np.linalg.norm(axis) > 1e-12)
         if not self.ok:
@@ -101,9 +102,10 @@ def _cell_size(view, vertices, faces, images):
     span = float(np.max(images.max(axis=0) - images.min(axis=0)))
     sample = faces[::max(1, len(faces) // _SAMPLE)]
     corners, ok = view.triangles(vertices[sample.reshape(-1)], np.arange(3 * len(sample)).reshape(-1, 3))
-    extent = np.max(corners.max(axis=1) - corners.min(axis=1), axis=1)[ok]
+    c0, c1, c2 = corners[:, 0], corners[:, 1], corners[:, 2]
+    extent = np.max(np.maximum(np.maximum(c0, c1), c2) - np.minimum(np.minimum(c0, c1), c2), axis=1)[ok]
     extent = extent[np.isfinite(extent) & (extent > 0)]
-    typical = float(np.median(extent)) if len(extent) else span
+    typical = float(np.partition(extent, len(extent) // 2)[len(extent) // 2]) if len(extent) else span
     return max(typical, span / (2.0 * np.sqrt(len(images)) + 1.0), 1e-300)
 
 
@@ -122,10 +124,11 @@ def _image(vertices, i, parallel, u, v, axis, light, front_depth):
 
 @jit.parallel_kernel
 def _cast(hit, images, origins, to_light, light_distance, order, start, glo, cell, nx, ny,
-          vertices, faces, parallel, u, v, axis, light, front_depth, clip, scale, unboxed):
+          vertices, faces, parallel, u, v, axis, light, front_depth, clip, scale, unboxed, ray_owner, face_owner):
     """Each triangle against the not yet hit points of the grid cells its image box
     covers: the point's image inside the triangle's (edges included, either winding; no
     area, no hit), then the triangle's plane met past ``clip`` and before the light.
+    Only pairs of one owner are tested (``ray_owner``, ``face_owner``).
     Triangles with a corner beside or behind the light are flagged ``unboxed``.  Chunks of
     triangles go to the threads; a point is only ever set hit, so the result does not
     depend on their order."""
@@ -181,7 +184,7 @@ def _cast(hit, images, origins, to_light, light_distance, order, start, glo, cel
                 # A column's cells are consecutive keys, so their points are one run.
                 for j in range(start[cx * ny + c0y], start[cx * ny + c1y + 1]):
                     p = order[j]
-                    if hit[p]:
+                    if hit[p] or ray_owner[p] != face_owner[f]:
                         continue
                     qx, qy = images[p, 0], images[p, 1]
                     s0 = a0 * qx + b0 * qy + e0
@@ -227,7 +230,18 @@ def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points,
         hit[point[inside]] = True
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None):
+def _every_owned_pair(hit, origins, to_light, light_distance, vertices, faces, points, face_ids, scale, tol,
+                      ray_owner, face_owner):
+    """:func:`_every_pair` of ``points`` and ``face_ids`` of one owner, owner by owner."""
+    if len(points) == 0 or len(face_ids) == 0:
+        return
+    for owner in np.intersect1d(ray_owner[points], face_owner[face_ids]):
+        _every_pair(hit, origins, to_light, light_distance, vertices, faces, points[ray_owner[points] == owner],
+                    face_ids[face_owner[face_ids] == owner], scale, tol)
+
+
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None,
+             ray_owner=None, face_owner=None):
     """Whether the segments from ``origins`` towards the light cross any triangle.
 
     Parameters
@@ -244,6 +258,10 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     scale : float, optional
         The geometry's size for the tolerances: ``max |vertices| + 1`` when not given.  A
         caller that asks once per object of one scene passes the scene's, once.
+    ray_owner, face_owner : (k,) and (m,) int64, optional
+        With both, a ray is tested only against the triangles of its own owner: one call
+        for the self-shadow rays of every object of a scene (each against its own
+        faces), without the cost of a call per object.
 
     Returns
     -------
@@ -260,17 +278,20 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     scale = float(np.abs(vertices).max()) + 1.0 if scale is None else float(scale)
+    if ray_owner is None or face_owner is None:
+        ray_owner, face_owner = np.zeros(len(origins), dtype=np.int64), np.zeros(len(faces), dtype=np.int64)
+    ray_owner = np.ascontiguousarray(ray_owner, dtype=np.int64)
+    face_owner = np.ascontiguousarray(face_owner, dtype=np.int64)
     everything = np.arange(len(faces))
     view = _View(origins, to_light, light_distance)
+    owned = (hit, origins, to_light, light_distance, vertices, faces)
     if not view.ok:
         # Rays in no common view (pointing every way at once): every ray with every face.
-        _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.arange(len(origins)), everything,
-                    scale, tol)
+        _every_owned_pair(*owned, np.arange(len(origins)), everything, scale, tol, ray_owner, face_owner)
         return hit
     images, seen = view.points(origins)
     # Rays the view cannot hold meet everything.
-    _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.flatnonzero(~seen), everything,
-                scale, tol)
+    _every_owned_pair(*owned, np.flatnonzero(~seen), everything, scale, tol, ray_owner, face_owner)
     todo = np.flatnonzero(seen)
     if len(todo) == 0:
         return hit
@@ -283,9 +304,9 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     _cast(sub, np.ascontiguousarray(images[todo]), np.ascontiguousarray(origins[todo]),
           np.ascontiguousarray(to_light[todo]), np.ascontiguousarray(light_distance[todo]), grid.order,
           grid.start, grid.lo, grid.cell, grid.nx, grid.ny, vertices, faces, view.parallel,
-          view.u, view.v, view.axis, light, front_depth, tol.clip * scale, scale, unboxed)
+          view.u, view.v, view.axis, light, front_depth, tol.clip * scale, scale, unboxed,
+          ray_owner[todo], face_owner)
     hit[todo] = sub
     # Triangles reaching beside or behind the light have no image: they meet every ray.
-    _every_pair(hit, origins, to_light, light_distance, vertices, faces, todo[~sub], np.flatnonzero(unboxed),
-                scale, tol)
+    _every_owned_pair(*owned, todo[~sub], np.flatnonzero(unboxed), scale, tol, ray_owner, face_owner)
     return hit

@@ -438,7 +438,7 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         # and counted as often as it occurs.
         rest, times = volume.faces[first:], np.ones(len(volume.faces) - first, dtype=np.int64)
         if volume.path == "open":
-            rest, times = np.unique(rest, axis=0, return_counts=True)
+            rest, times = _unique_rows(rest)
         parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
         clips.append(volume.vertices @ matrix.T)
         n_points += len(volume.vertices)
@@ -467,3 +467,15 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             count = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
     return np.rint(count).astype(np.int64).reshape(height, width), used
 
+
+
+def _unique_rows(faces):
+    """``np.unique(faces, axis=0, return_counts=True)`` for ``(f, 3)`` vertex indices: the
+    same rows in the same (sorted) order, sorted as one int64 key each when the indices
+    fit in 21 bits (a row sort is several times slower)."""
+    if len(faces) == 0 or int(faces.max()) >= 1 << 21 or int(faces.min()) < 0:
+        return np.unique(faces, axis=0, return_counts=True)
+    f = faces.astype(np.int64)
+    keys, counts = np.unique((f[:, 0] << 42) | (f[:, 1] << 21) | f[:, 2], return_counts=True)
+    mask = (1 << 21) - 1
+    return np.column_stack([keys >> 42, (keys >> 21) & mask, keys & mask]), counts

@@ -93,11 +93,13 @@ def smooth_surface_offset(points, corners, corner_normals, weights, ng):
     return n * h[:, None]
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None):
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL, scale=None,
+             ray_owner=None, face_owner=None):
     """Whether the segments from ``origins`` ``(k, 3)`` towards the light (unit directions
     ``to_light`` ``(k, 3)``, lengths ``light_distance`` ``(k,)``, inf for a sun) cross any
     of ``faces`` ``(m, 3)``, both sides: :func:`addon.core.ray_query.occluded`, whose cost
     grows with the rays plus the triangles, with no cap.  ``scale``: the geometry's size
-    for the tolerances (default ``max |vertices| + 1``), for callers asking per object."""
+    for the tolerances (default ``max |vertices| + 1``); ``ray_owner``/``face_owner``: test
+    each ray against its own owner's faces only (every object's self-shadows in one call)."""
     from .ray_query import occluded as query
-    return query(origins, to_light, light_distance, vertices, faces, tol, scale)
+    return query(origins, to_light, light_distance, vertices, faces, tol, scale, ray_owner, face_owner)
