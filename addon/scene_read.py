@@ -20,16 +20,20 @@ def matrix_to_numpy(matrix):
 def checked_matrix(name, matrix):
     """``matrix`` ``(4, 4)``, the world matrix of the object ``name``, when it is finite
     and invertible; else NonFiniteError or SingularTransformError for the user."""
+    import math
+
     from .core.errors import NonFiniteError, SingularTransformError
+    from .core.projection import determinant
     from .core.tolerance import TOL
     matrix = np.asarray(matrix, dtype=np.float64)
-    if not np.all(np.isfinite(matrix)):
+    # On 16 Python floats: this runs for every object read, where numpy's per-call cost
+    # on tiny arrays was most of the time on scenes of thousands of objects.
+    rows = matrix.tolist()
+    if not all(math.isfinite(x) for row in rows for x in row):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
-    from .core.projection import determinant
-    linear = matrix[:3, :3]
-    # Closed form, not LAPACK: this runs once per object read (see projection.inverse).
-    if abs(determinant(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
+    columns = math.prod(math.sqrt(rows[0][j] ** 2 + rows[1][j] ** 2 + rows[2][j] ** 2) for j in range(3))
+    if abs(determinant(matrix[:3, :3])) <= TOL.zero * columns:
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix

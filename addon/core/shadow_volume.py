@@ -9,7 +9,7 @@ import numpy as np
 from .errors import DegenerateInputError
 from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .raster import fragment_batches
-from .silhouette import boundary_edges, facing_sign, is_closed
+from .silhouette import boundary_edges, facing_sign
 from .tolerance import TOL, Tolerance
 
 
@@ -226,57 +226,147 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
     ShadowVolume
         Closed (every edge met once in each direction), with finite coordinates.
     """
-    vertices, faces = check_mesh(vertices, faces, "caster")
-    scale = scene_scale(vertices)
-    if not np.isfinite(reach) or reach <= 0:
+    return shadow_volumes([(vertices, faces, face_edges)], light, reach=[reach], infinite=infinite, far=[far],
+                          tol=tol)[0]
+
+
+def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, tol: Tolerance = TOL):
+    """The shadow volumes of many casters in one pass over all their faces: what
+    :func:`shadow_volume` gives for each, without its per-call cost once per caster (most
+    of the time on a scene of thousands of small objects).
+
+    Parameters
+    ----------
+    casters : list of (vertices (n, 3), faces (m, 3), face_edges (m, 3) or None)
+    light : Light
+    reach : (c,) float64
+        Each caster's reach (see :func:`shadow_volume`).
+    infinite : bool
+    far : list of (Plane or None), optional
+        Each caster's far plane.
+
+    Returns
+    -------
+    list of ShadowVolume
+        One per caster, in order.
+    """
+    c = len(casters)
+    far = [None] * c if far is None or infinite else list(far)
+    reach = np.asarray(reach, dtype=np.float64).reshape(-1)
+    if len(reach) != c or not np.all(np.isfinite(reach)) or np.any(reach <= 0):
         raise DegenerateInputError("The shadow volume's reach must be a positive distance.")
+    parts = [check_mesh(v, f, "caster") for v, f, _ in casters]
+    nv = np.array([len(v) for v, _ in parts], dtype=np.int64)
+    nf = np.array([len(f) for _, f in parts], dtype=np.int64)
+    v_start, f_start = np.cumsum(nv) - nv, np.cumsum(nf) - nf
+    vertices = np.concatenate([v for v, _ in parts]) if c else np.zeros((0, 3))
+    faces = np.concatenate([f + o for (_, f), o in zip(parts, v_start)]) if c else np.zeros((0, 3), np.int64)
+    v_owner, f_owner = np.repeat(np.arange(c), nv), np.repeat(np.arange(c), nf)
+    # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs.
+    ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
+    plain = np.zeros(len(faces), dtype=bool)
+    for k, (_, _, e) in enumerate(casters):
+        if e is None:
+            plain[f_start[k]:f_start[k] + nf[k]] = True
+        elif nf[k]:
+            e = np.asarray(e, dtype=np.int64).reshape(-1, 3)
+            ids[f_start[k]:f_start[k] + nf[k]] = e + next_id
+            next_id += int(e.max()) + 1
+    if plain.any():
+        f = faces[plain]
+        start, end = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+        key = np.minimum(start, end) * np.int64(len(vertices)) + np.maximum(start, end)
+        ids[plain] = np.unique(key, return_inverse=True)[1].reshape(-1, 3) + next_id
     keep = np.ones(len(faces), dtype=bool)
-    if light.kind == "POINT":
+    if light.kind == "POINT" and len(vertices):
         # Faces that touch the light itself have no direction to be extruded along.
-        at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale
+        lo = np.minimum.reduceat(vertices, v_start[nv > 0], axis=0)
+        hi = np.maximum.reduceat(vertices, v_start[nv > 0], axis=0)
+        scale = np.ones(c)
+        scale[nv > 0] = np.maximum(np.linalg.norm(hi - lo, axis=1), 1e-30)
+        at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale[v_owner]
         keep &= ~np.any(at_light[faces], axis=1)
-    closed = bool(keep.all()) and is_closed(faces, len(vertices), face_edges)
-    if closed and light.kind == "POINT" and winding_number(vertices, faces, light.vector) > 0.5:
-        # A point light inside a closed caster sees only the backs of its faces, and no
-        # face would be a cap.  Turned inside out, the caster is a closed surface whose
-        # faces all look at the light: its volume (the caster to its far cap) is
-        # everything outside the caster, which is what the light cannot reach.
-        faces = faces[:, ::-1]
-        face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]
+    # Closed: every kept face, and every edge met as often one way as the other.
+    forward = np.column_stack([faces[:, 0] < faces[:, 1], faces[:, 1] < faces[:, 2],
+                               faces[:, 2] < faces[:, 0]]).reshape(-1)
+    net = np.bincount(ids.reshape(-1), weights=forward * 2.0 - 1.0) if len(faces) else np.zeros(0)
+    edge_owner = np.zeros(len(net), dtype=np.int64)
+    edge_owner[ids.reshape(-1)] = np.repeat(f_owner, 3)
+    open_edges = np.bincount(edge_owner[np.abs(net) > 0.5], minlength=c)
+    dropped = np.bincount(f_owner[~keep], minlength=c)
+    closed = (open_edges == 0) & (dropped == 0)
+    if light.kind == "POINT":
+        for k in np.flatnonzero(closed & (nf > 0)):
+            sl = slice(f_start[k], f_start[k] + nf[k])
+            if winding_number(vertices, faces[sl], light.vector) > 0.5:
+                # A point light inside a closed caster sees only the backs of its faces,
+                # and no face would be a cap.  Turned inside out, the caster is a closed
+                # surface whose faces all look at the light: its volume (the caster to
+                # its far cap) is everything outside the caster, which is what the light
+                # cannot reach.
+                faces[sl] = faces[sl][:, ::-1]
+                ids[sl] = ids[sl][:, [1, 0, 2]]
     facing = facing_sign(vertices, faces, light, tol)
     facing[~keep] = 0
-    front, back = facing > 0, facing < 0
-    caps = faces[front]
-    cap_edges = None if face_edges is None else face_edges[front]
-    if not closed:
-        caps = np.concatenate([caps, faces[back][:, ::-1]])
-        if cap_edges is not None:
-            cap_edges = np.concatenate([cap_edges, face_edges[back][:, [1, 0, 2]]])
-    path = "silhouette" if closed else "open"
-    if len(caps) == 0:
-        return ShadowVolume(np.zeros((0, 4)), np.zeros((0, 3), np.int64), 0, path, 0)
-
-    rim = boundary_edges(caps, len(vertices), cap_edges)
+    front = facing > 0
+    back = (facing < 0) & ~closed[f_owner]
+    # Each caster's caps: its light-facing faces, then (open casters) the others turned round.
+    which = np.concatenate([np.flatnonzero(front), np.flatnonzero(back)])
+    group = np.concatenate([np.zeros(int(front.sum()), np.int64), np.ones(int(back.sum()), np.int64)])
+    order = np.lexsort((which, group, f_owner[which]))
+    which, group = which[order], group[order]
+    turn = group == 1
+    caps = faces[which]
+    caps[turn] = caps[turn][:, ::-1]
+    cap_ids = ids[which]
+    cap_ids[turn] = cap_ids[turn][:, [1, 0, 2]]
+    cap_owner = f_owner[which]
+    rim = boundary_edges(caps, len(vertices), cap_ids)
     used = np.zeros(len(vertices), dtype=bool)
     used[caps.reshape(-1)] = True
     index = np.cumsum(used) - 1
     near = vertices[used]
-    cut = far if far is not None and not infinite else None
-    far = _extrude(near, light, reach, infinite) if cut is None else _extrude_to(near, light, cut)
-    k = len(near)
-    homogeneous = np.concatenate([np.column_stack([near, np.ones(k)]), far])
-    caps = index[caps]
-    a, b = index[rim[:, 0]], index[rim[:, 1]]
-    # The near cap faces the light as the caster's faces do; the far cap is turned round;
-    # the side on edge a->b is the quad (b, a, a', b'), whose normal points away from the
-    # cap's interior.
-    out = np.concatenate([
-        caps,
-        caps[:, ::-1] + k,
-        np.column_stack([b, a, a + k]),
-        np.column_stack([b, a + k, b + k]),
-    ])
-    return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim), cut)
+    near_owner = v_owner[used]
+    k_of = np.bincount(near_owner, minlength=c)
+    near_start = np.cumsum(k_of) - k_of
+    far_points = np.empty((len(near), 4))
+    has_far = np.array([p is not None and not infinite for p in far], dtype=bool).reshape(-1)
+    on_plane = has_far[near_owner]
+    if (~on_plane).any():
+        sel = ~on_plane
+        far_points[sel] = _extrude(near[sel], light, reach[near_owner[sel]][:, None], infinite)
+    if on_plane.any():
+        normals = np.array([p.normal if p is not None else np.zeros(3) for p in far])
+        offsets = np.array([p.offset if p is not None else 0.0 for p in far])
+        far_points[on_plane] = _extrude_to_planes(near[on_plane], light, normals[near_owner[on_plane]],
+                                                  offsets[near_owner[on_plane]])
+    rim_owner = v_owner[rim[:, 0]] if len(rim) else np.zeros(0, np.int64)
+    # boundary_edges lists forward edges, then backward ones: each caster's, in order.
+    rim = rim[np.argsort(rim_owner, kind="stable")]
+    rim_owner = np.sort(rim_owner, kind="stable")
+    cap_bounds = np.searchsorted(cap_owner, np.arange(c + 1))
+    rim_bounds = np.searchsorted(rim_owner, np.arange(c + 1))
+    volumes = []
+    for k in range(c):
+        path = "silhouette" if closed[k] else "open"
+        ck = caps[cap_bounds[k]:cap_bounds[k + 1]]
+        if len(ck) == 0:
+            volumes.append(ShadowVolume(np.zeros((0, 4)), np.zeros((0, 3), np.int64), 0, path, 0))
+            continue
+        first, n = near_start[k], k_of[k]
+        local = index[ck] - first
+        rk = rim[rim_bounds[k]:rim_bounds[k + 1]]
+        a, b = index[rk[:, 0]] - first, index[rk[:, 1]] - first
+        homogeneous = np.concatenate([np.column_stack([near[first:first + n], np.ones(n)]),
+                                      far_points[first:first + n]])
+        # The near cap faces the light as the caster's faces do; the far cap is turned
+        # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points
+        # away from the cap's interior.
+        out = np.concatenate([local, local[:, ::-1] + n, np.column_stack([b, a, a + n]),
+                              np.column_stack([b, a + n, b + n])])
+        volumes.append(ShadowVolume(homogeneous, out.astype(np.int64), len(local), path, len(rk),
+                                    far[k] if has_far[k] else None))
+    return volumes
 
 
 def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = TOL):
@@ -314,6 +404,8 @@ def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = T
 
 
 def _extrude(points, light, reach, infinite):
+    """``points`` ``(k, 3)`` moved away from the light by ``reach`` (a number, or ``(k, 1)``
+    one per point), or to infinity: homogeneous ``(k, 4)``."""
     if light.kind == "SUN":
         away = np.broadcast_to(-light.vector, points.shape)
         if infinite:
@@ -330,10 +422,17 @@ def _extrude(points, light, reach, infinite):
 
 def _extrude_to(points, light, plane: Plane):
     """``points`` moved away from the light until they meet ``plane``, homogeneous ``(k, 4)``."""
-    heights = plane.heights(points)
+    return _extrude_to_planes(points, light, np.broadcast_to(plane.normal, points.shape),
+                              np.full(len(points), plane.offset))
+
+
+def _extrude_to_planes(points, light, normals, offsets):
+    """``points`` ``(k, 3)`` moved away from the light until each meets its plane
+    (``normals`` ``(k, 3)``, ``offsets`` ``(k,)``), homogeneous ``(k, 4)``."""
+    heights = np.einsum("ij,ij->i", points, normals) - offsets
     ray = -np.broadcast_to(light.vector, points.shape) if light.kind == "SUN" else points - light.vector
     # far_plane keeps the light at a real angle to the plane, so this never divides by ~0.
-    t = np.maximum(heights, 0.0) / np.maximum(-(ray @ plane.normal), 1e-300)
+    t = np.maximum(heights, 0.0) / np.maximum(-np.einsum("ij,ij->i", ray, normals), 1e-300)
     return np.column_stack([points + ray * t[:, None], np.ones(len(points))])
 
 

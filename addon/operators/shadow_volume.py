@@ -44,11 +44,12 @@ def volume_inputs(context):
 def build_volumes(context, casters, light, infinite):
     """``[(caster, (ShadowVolume, reach) or None)]``: every caster's volume, None for a
     flat caster with nothing behind it.  The scene-wide quantities (bounds, reach, far
-    plane levels, which boxes are flat) are worked out once for all casters."""
+    plane levels, which boxes are flat) are worked out once for all casters, and the
+    volumes of all casters are built in one pass (addon.core.shadow_volume.shadow_volumes)."""
     import numpy as np
 
     from .. import scene_read
-    from ..core.shadow_volume import VolumeScene, box_normals, flat_boxes, shadow_volume, shadows_nothing
+    from ..core.shadow_volume import VolumeScene, box_normals, flat_boxes, shadow_volumes, shadows_nothing
     depsgraph = context.evaluated_depsgraph_get()
     boxes = scene_read.scene_boxes(context.scene, depsgraph)
     names = list(boxes)
@@ -59,7 +60,7 @@ def build_volumes(context, casters, light, infinite):
     scene = VolumeScene(light, scene_points, box_normals(stack[flat]))
     index = {name: i for i, name in enumerate(names)}
 
-    def compute(caster):
+    def prepare(caster):
         vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
         i = index.get(caster.name)
         if i is None or flat[i]:
@@ -70,10 +71,13 @@ def build_volumes(context, casters, light, infinite):
                 return None
         reach = scene.reach(vertices)
         far = None if infinite else scene.far_plane(vertices, reach)
-        return shadow_volume(vertices, faces, light, reach=reach, infinite=infinite,
-                             face_edges=face_edges, far=far), reach
+        return (vertices, faces, face_edges), reach, far
 
-    return per_caster(context, casters, compute)
+    prepared = per_caster(context, casters, prepare)
+    todo = [p for _, p in prepared if p is not None]
+    volumes = iter(shadow_volumes([p[0] for p in todo], light, reach=[p[1] for p in todo], infinite=infinite,
+                                  far=[p[2] for p in todo]))
+    return [(caster, None if p is None else (next(volumes), p[1])) for caster, p in prepared]
 
 
 class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
