@@ -95,8 +95,11 @@ def _reset_peak():
         return False
 
 
-def run_row(label, method, repeats):
+def run_row(label, method, repeats, reruns=0):
     """The child's work: build, reference, then the method and one Cycles render in turn.
+    With ``reruns`` above ``repeats``, the method then runs on alone (no Cycles between)
+    to ``reruns`` runs in all, and the row gets every run's seconds (``runs``) and the
+    second's and the last's over the first's (``rerun_growth``): re-runs must not grow.
 
     Prints JSON lines: ``{"event": "cycles", ...}`` after the reference and
     ``{"event": "start"}`` and ``{"event": "stop"}`` round each method run (the parent's
@@ -124,14 +127,17 @@ def run_row(label, method, repeats):
     _emit(event="cycles", seconds=timings[0], scene_build=build)
     rss = _memory_kb("VmRSS")
     exact_peak = _reset_peak()
-    best, run = None, None
-    for _ in range(repeats):
+    best, run, runs = None, None, []
+    for k in range(max(repeats, reruns)):
         _emit(event="start")
         run = RUNNERS[method](bpy.context, size)
         _emit(event="stop")
         if run.status != "ok":
             break
         seconds = run.seconds_build + run.seconds_mask
+        runs.append(seconds)
+        if k >= repeats:
+            continue
         if best is None or seconds < best[0]:
             best = (seconds, run.seconds_build, run.seconds_mask)
         again = []
@@ -145,6 +151,9 @@ def run_row(label, method, repeats):
         row.update(seconds=round(best[0], 4), seconds_build=round(best[1], 4), seconds_mask=round(best[2], 4),
                    ratio=round(best[0] / min(cycles), 3),
                    iou=round(compare_masks(run.shadow, reference.shadow, reference.domain)["iou"], 5))
+        if reruns > repeats:
+            row["runs"] = [round(s, 4) for s in runs]
+            row["rerun_growth"] = {str(n): round(runs[n - 1] / runs[0], 3) for n in (2, len(runs)) if n <= len(runs)}
     else:
         row["reason"] = run.reason
     _emit(event="row", **row)
@@ -159,9 +168,9 @@ def _emit(**fields):
     print("UMBRA_SCALE " + json.dumps(fields), flush=True)
 
 
-def _child(label, method, repeats, budget_s, memory_mb, log):
+def _child(label, method, repeats, budget_s, memory_mb, log, reruns=0):
     """Run one row in a subprocess under the budgets; returns its row dict."""
-    cmd = [sys.executable, "-m", "pipeline.bench_scale", "--row", label, method, str(repeats)]
+    cmd = [sys.executable, "-m", "pipeline.bench_scale", "--row", label, method, str(repeats), str(reruns)]
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     sel = selectors.DefaultSelector()
@@ -207,9 +216,10 @@ def _rss_mb(pid):
 
 
 def bench_scale(quick=False, rows=None, methods=METHODS, repeats=2, budget_s=120.0, memory_mb=6144,
-                out="out/bench_scale", log=print):
+                out="out/bench_scale", log=print, reruns=0):
     """Run the grid (``quick``: :data:`QUICK`; ``rows``: labels, which win), print the table, write
-    ``scale.json`` and the log-log charts into ``out``; returns the rows."""
+    ``scale.json`` and the log-log charts into ``out``; returns the rows.  ``reruns``: see
+    :func:`run_row` (each row's re-runs are printed after it)."""
     known = [g[0] for g in GRID]
     labels = rows or [g for g in known if not quick or g in QUICK]
     unknown = [r for r in labels if r not in known]
@@ -220,8 +230,10 @@ def bench_scale(quick=False, rows=None, methods=METHODS, repeats=2, budget_s=120
         for method in methods:
             log(f"[{i + 1}/{len(labels)}] {label}: {method} ...")
             start = time.perf_counter()
-            results.append(_child(label, method, repeats, budget_s, memory_mb, log))
+            results.append(_child(label, method, repeats, budget_s, memory_mb, log, reruns))
             log(f"  {time.perf_counter() - start:.0f} s wall: " + format_table(results[-1:]).splitlines()[-1])
+            if results[-1].get("runs"):
+                log("  " + format_reruns(results[-1]))
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "scale.json"), "w", encoding="utf-8") as f:
         json.dump(results, f, indent=2)
@@ -243,6 +255,16 @@ def format_table(rows):
         lines.append(f"{r['row']:<17}{r['method']:<15}{r['triangles']:>10}{r['objects']:>8}{r['seconds']:>9.3f}"
                      f"{cyc}{r['ratio']:>12.2f}{r['iou']:>8.4f}{r['added_peak_mb']:>10.0f}")
     return "\n".join(lines)
+
+
+def format_reruns(row):
+    """``runs: 1st 1.20 s, 2nd 1.22 s (x1.02), 10th 1.25 s (x1.04)`` for a row with ``runs``."""
+    runs = row["runs"]
+    parts = [f"1st {runs[0]:.3f} s"]
+    for n in sorted({2, len(runs)}):
+        if 1 < n <= len(runs):
+            parts.append(f"{n}{'nd' if n == 2 else 'th'} {runs[n - 1]:.3f} s (x{runs[n - 1] / runs[0]:.2f})")
+    return "runs: " + ", ".join(parts)
 
 
 def scale_charts(rows, out):
@@ -275,4 +297,4 @@ def scale_charts(rows, out):
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--row"]:
-        run_row(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+        run_row(sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5]) if len(sys.argv) > 5 else 0)

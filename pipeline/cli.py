@@ -65,6 +65,9 @@ def _parser():
     b.add_argument("--quick", action="store_true", help="with --scale: one row of each shape")
     b.add_argument("--budget", type=A.positive_float, default=120.0, help="with --scale: seconds a row may run")
     b.add_argument("--scale-rows", help="with --scale: the grid's rows to run, ';'-separated labels")
+    b.add_argument("--reruns", type=A.bounded_int(0, 100, "re-runs"), default=0,
+                   help="with --scale: run each method this many times in all (one Cycles render after each of "
+                        "the first 2, as without it) and print the second and last run against the first")
     b.add_argument("--scale-methods", default="ground_plane,shadow_volume,shadow_map,scanline,polygon_db",
                    type=A.name_list(A.methods_known, "method(s)"),
                    help="with --scale: comma-separated method names")
@@ -216,7 +219,7 @@ def main(argv=None):
                 from .bench_scale import bench_scale
                 bench_scale(args.quick, args.scale_rows.split(";") if args.scale_rows else None,
                             tuple(_listed(args.scale_methods)), budget_s=args.budget,
-                            out=args.out or "out/bench_scale")
+                            out=args.out or "out/bench_scale", reruns=args.reruns)
                 return 0
             if args.receivers:
                 bench_polygon_db(args.receivers, tuple(args.resolution),

@@ -35,3 +35,9 @@ def test_the_grid_is_the_issues_and_unknown_rows_are_refused():
     assert {g[3] for g in GRID if g[1] == "objects"} == {2_000, 5_000, 10_000, 20_000}
     with pytest.raises(ValueError, match="unknown rows"):
         bench_scale(rows=["sphere 7M"])
+
+
+def test_reruns_are_printed_against_the_first_run():
+    from pipeline.bench_scale import format_reruns
+    line = format_reruns({"runs": [1.0, 1.05, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.2]})
+    assert line == "runs: 1st 1.000 s, 2nd 1.050 s (x1.05), 10th 1.200 s (x1.20)"

@@ -40,10 +40,15 @@ class ShadowVolume:
 
     def finite_vertices(self, reach):
         """Cartesian points ``(k, 3)``, points at infinity placed ``reach`` along their direction."""
-        v = self.vertices
-        w = v[:, 3:4]
-        safe = np.where(w > 0, w, 1.0)
-        return np.where(w > 0, v[:, :3] / safe, v[:, :3] * reach)
+        return finite_points(self.vertices, reach)
+
+
+def finite_points(vertices, reach):
+    """Cartesian points ``(k, 3)`` of homogeneous ``vertices`` ``(k, 4)``, points at
+    infinity placed ``reach`` (a number, or ``(k, 1)``) along their direction."""
+    w = vertices[:, 3:4]
+    safe = np.where(w > 0, w, 1.0)
+    return np.where(w > 0, vertices[:, :3] / safe, vertices[:, :3] * reach)
 
 
 class VolumeScene:

@@ -184,15 +184,16 @@ def write_volumes(collection, built):
 
     from .. import mesh_write
     from ..core.ground_shadow import PolygonMesh
+    from ..core.shadow_volume import finite_points
     sizes_v = np.array([len(v.vertices) for _, v, _ in built], dtype=np.int64)
     sizes_f = np.array([len(v.faces) for _, v, _ in built], dtype=np.int64)
     offsets = np.cumsum(sizes_v) - sizes_v
-    positions = np.concatenate([v.finite_vertices(reach) for _, v, reach in built])
-    faces = np.concatenate([v.faces + o for (_, v, _), o in zip(built, offsets)])
+    homogeneous = np.concatenate([v.vertices for _, v, _ in built])
+    positions = finite_points(homogeneous, np.repeat([reach for _, _, reach in built], sizes_v)[:, None])
+    faces = np.concatenate([v.faces for _, v, _ in built]) + np.repeat(offsets, sizes_f)[:, None]
     mesh = PolygonMesh(positions, faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
     data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False)
     mesh_write.face_attribute(data, "umbra_source", 'INT', np.repeat(np.arange(len(built)), sizes_f))
-    homogeneous = np.concatenate([v.vertices for _, v, _ in built])
     if np.any(homogeneous[:, 3] != 1.0):
         # Only points at infinity need more than the positions themselves.
         mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', homogeneous[:, :3])
