@@ -1,6 +1,7 @@
 """Which faces see the light, and the outline (silhouette and border) of those faces."""
 import numpy as np
 
+from . import jit
 from .geometry import Light
 from .tolerance import TOL, Tolerance
 
@@ -21,18 +22,39 @@ def facing_sign(vertices, faces, light: Light, tol: Tolerance = TOL):
         (cosine), -1 where it points away by as much, 0 otherwise: faces edge-on to the
         light project to no area, so leaving them out changes no shadow.
     """
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    normals = np.cross(b - a, c - a)
-    if light.kind == "SUN":
-        cos = normals @ light.vector
-        scale = np.einsum("ij,ij->i", normals, normals)
-    else:
-        to_light = light.vector - (a + b + c) / 3.0
-        cos = np.einsum("ij,ij->i", normals, to_light)
-        scale = np.einsum("ij,ij->i", normals, normals) * np.einsum("ij,ij->i", to_light, to_light)
-    # Compare squares, cos^2 > facing^2 |n|^2 |l|^2, to avoid square roots over every face.
-    strong = cos * cos > (tol.facing * tol.facing) * np.maximum(scale, tol.zero)
-    return (np.sign(cos) * strong).astype(np.int8)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    out = np.empty(len(faces), dtype=np.int8)
+    jit.set_threads()
+    _facing(vertices, faces, light.kind == "SUN", np.asarray(light.vector, dtype=np.float64),
+            tol.facing * tol.facing, tol.zero, out)
+    return out
+
+
+@jit.parallel_kernel
+def _facing(vertices, faces, sun, light, facing2, zero, out):
+    """facing_sign's loop: one face at a time, with numpy's arithmetic written out (the
+    cross product as np.cross forms it), so no (m, 3) temporaries are made."""
+    for i in jit.prange(len(faces)):
+        i0, i1, i2 = faces[i, 0], faces[i, 1], faces[i, 2]
+        ax, ay, az = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+        ux, uy, uz = vertices[i1, 0] - ax, vertices[i1, 1] - ay, vertices[i1, 2] - az
+        wx, wy, wz = vertices[i2, 0] - ax, vertices[i2, 1] - ay, vertices[i2, 2] - az
+        nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        if sun:
+            cos = nx * light[0] + ny * light[1] + nz * light[2]
+            scale = nx * nx + ny * ny + nz * nz
+        else:
+            lx = light[0] - (ax + vertices[i1, 0] + vertices[i2, 0]) / 3.0
+            ly = light[1] - (ay + vertices[i1, 1] + vertices[i2, 1]) / 3.0
+            lz = light[2] - (az + vertices[i1, 2] + vertices[i2, 2]) / 3.0
+            cos = nx * lx + ny * ly + nz * lz
+            scale = (nx * nx + ny * ny + nz * nz) * (lx * lx + ly * ly + lz * lz)
+        # Compare squares, cos^2 > facing^2 |n|^2 |l|^2, to avoid square roots over every face.
+        if cos * cos > facing2 * max(scale, zero):
+            out[i] = 1 if cos > 0 else (-1 if cos < 0 else 0)
+        else:
+            out[i] = 0
 
 
 def boundary_edges(faces, n_vertices, face_edges=None):
