@@ -106,8 +106,9 @@ class VolumeScene:
         union = np.linalg.norm(np.maximum(self.hi, caster.max(axis=0)) - np.minimum(self.lo, caster.min(axis=0)))
         margin = 0.01 * max(float(union), 1e-30)
         away = self.away
-        level = np.maximum(self.level, (caster @ away.T).max(axis=0)) + margin
-        depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
+        along_away = caster @ away.T
+        level = np.maximum(self.level, along_away.max(axis=0)) + margin
+        depth = level[None, :] - along_away  # (k, c): each vertex's height above each plane
         if light.kind == "SUN":
             along = -light.vector @ away.T
             ok = along >= _FAR_PLANE_COS
