@@ -262,3 +262,33 @@ def test_unique_rows_is_numpys_row_unique():
         want_rows, want_counts = np.unique(f, axis=0, return_counts=True)
         np.testing.assert_array_equal(rows, want_rows)
         np.testing.assert_array_equal(counts, want_counts)
+
+
+@pytest.mark.parametrize("light", LIGHTS + [Light.point((0.5, 0.3, 1.6))], ids=["sun", "point", "point_inside"])
+@pytest.mark.parametrize("infinite", [False, True])
+def test_many_casters_in_one_pass_are_each_casters_own_volume(light, infinite):
+    """Issue 17: shadow_volumes builds every caster at once; each volume is the one
+    shadow_volume builds for that caster alone, bit for bit (closed, open, with and
+    without Blender's edge ids, a point light inside a closed caster, far planes)."""
+    from addon.core.shadow_volume import far_plane, shadow_volumes
+    sv, sf = uv_sphere_arrays(24, 12, 1.0, (0.5, 0.3, 1.6))
+    cv, cf = cube_arrays(1.2, (-1.5, 1.0, 2.4))
+    card_v = np.array([[-1, -1, 3], [1, -1, 3.2], [1, 1, 3.1], [-1, 1, 3.0]], float)
+    card_f = np.array([[0, 1, 2], [0, 2, 3]])
+
+    def edge_ids(f):
+        start, end = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+        key = np.minimum(start, end) * 100000 + np.maximum(start, end)
+        return np.unique(key, return_inverse=True)[1].reshape(-1, 3)
+    casters = [(sv, sf, None), (cv, cf, edge_ids(cf)), (card_v, card_f, None), (sv, sf[: len(sf) // 2], edge_ids(sf[: len(sf) // 2]))]
+    points = np.vstack([GROUND_V, sv, cv, card_v])
+    reach = [scene_reach(light, points, v) for v, _, _ in casters]
+    far = [None if infinite else far_plane(light, points, v, reach=r) for (v, _, _), r in zip(casters, reach)]
+    together = shadow_volumes(casters, light, reach=reach, infinite=infinite, far=far)
+    for (v, f, e), r, p, got in zip(casters, reach, far, together):
+        alone = shadow_volume(v, f, light, reach=r, infinite=infinite, face_edges=e, far=p)
+        np.testing.assert_array_equal(got.vertices, alone.vertices)
+        np.testing.assert_array_equal(got.faces, alone.faces)
+        assert (got.n_cap, got.path, got.silhouette_edges) == (alone.n_cap, alone.path, alone.silhouette_edges)
+        assert got.far_plane is alone.far_plane
+    assert {v.path for v in together} == {"silhouette", "open"}

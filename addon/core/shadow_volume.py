@@ -319,8 +319,10 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     # Each caster's caps: its light-facing faces, then (open casters) the others turned round.
     which = np.concatenate([np.flatnonzero(front), np.flatnonzero(back)])
     group = np.concatenate([np.zeros(int(front.sum()), np.int64), np.ones(int(back.sum()), np.int64)])
-    order = np.lexsort((which, group, f_owner[which]))
-    which, group = which[order], group[order]
+    if c > 1:
+        # (One caster's are in that order already: front faces, then back, each ascending.)
+        order = np.lexsort((which, group, f_owner[which]))
+        which, group = which[order], group[order]
     turn = group == 1
     caps = faces[which]
     caps[turn] = caps[turn][:, ::-1]
@@ -471,14 +473,16 @@ def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL, ne
     return bool(np.all(volume.far_plane.heights(near) > 0))
 
 
-def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
+def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL, clip=None):
     """True when z-pass could miscount: some of the volume lies at or behind the camera's
-    near plane (the camera may be inside it, or the near plane cuts it).
+    near plane (the camera may be inside it, or the near plane cuts it).  ``clip``: the
+    volume's vertices in clip space, when the caller has them already.
 
     If every vertex is in front of the near plane, so is the whole volume (it lies in the
     convex hull of its vertices), the eye is outside it and z-pass sees every entry.
     """
-    clip = volume.vertices @ np.asarray(camera_matrix, dtype=np.float64).T
+    if clip is None:
+        clip = volume.vertices @ np.asarray(camera_matrix, dtype=np.float64).T
     return bool(np.any(clip[:, 2] + clip[:, 3] <= tol.zero))
 
 
@@ -526,7 +530,8 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         if volume.empty:
             used.append("none")
             continue
-        how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol) else "zpass")
+        clip = volume.vertices @ matrix.T
+        how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol, clip) else "zpass")
         used.append(how)
         # The near cap is the caster's own light-facing surface, which the camera sees
         # (or sees something nearer than): it is never in front of the visible point.  So
@@ -545,7 +550,7 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         if volume.path == "open":
             rest, times = _unique_rows(rest)
         parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
-        clips.append(volume.vertices @ matrix.T)
+        clips.append(clip)
         n_points += len(volume.vertices)
     count = np.zeros(width * height)
     if parts:
