@@ -20,14 +20,20 @@ def matrix_to_numpy(matrix):
 def checked_matrix(name, matrix):
     """``matrix`` ``(4, 4)``, the world matrix of the object ``name``, when it is finite
     and invertible; else NonFiniteError or SingularTransformError for the user."""
+    import math
+
     from .core.errors import NonFiniteError, SingularTransformError
+    from .core.projection import determinant
     from .core.tolerance import TOL
     matrix = np.asarray(matrix, dtype=np.float64)
-    if not np.all(np.isfinite(matrix)):
+    # On 16 Python floats: this runs for every object read, where numpy's per-call cost
+    # on tiny arrays was most of the time on scenes of thousands of objects.
+    rows = matrix.tolist()
+    if not all(math.isfinite(x) for row in rows for x in row):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
-    linear = matrix[:3, :3]
-    if abs(np.linalg.det(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
+    columns = math.prod(math.sqrt(rows[0][j] ** 2 + rows[1][j] ** 2 + rows[2][j] ** 2) for j in range(3))
+    if abs(determinant(matrix[:3, :3])) <= TOL.zero * columns:
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix
@@ -192,8 +198,9 @@ def world_corner_normals(obj, depsgraph, triangles):
 
 
 def _corner_normals_to_world(normals, matrix):
-    world = normals @ np.linalg.inv(matrix[:3, :3])
-    if np.linalg.det(matrix[:3, :3]) < 0:
+    from .core.projection import determinant, inverse
+    world = normals @ inverse(matrix[:3, :3])
+    if determinant(matrix[:3, :3]) < 0:
         world = world[:, ::-1]  # world_mesh turns mirrored faces round
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
 
@@ -382,9 +389,9 @@ def _read_world_mesh(obj, depsgraph):
 
 
 def _to_world(positions, faces, face_edges, matrix):
-    from .core.projection import apply_homogeneous
+    from .core.projection import apply_homogeneous, determinant
     vertices = apply_homogeneous(matrix[:3], positions)
-    if np.linalg.det(matrix[:3, :3]) < 0:
+    if determinant(matrix[:3, :3]) < 0:
         # A mirroring transform turns the faces inside out; turn them back.
         faces = faces[:, ::-1]
         face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]

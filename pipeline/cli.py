@@ -44,6 +44,9 @@ def _parser():
                         "names, default all) at --sizes, against one Cycles 1-spp render")
     b.add_argument("--sizes", default="256,512", type=A.int_list(8, 4096, "render sizes"),
                    help="square render sizes for --scans")
+    b.add_argument("--cold", action="store_true",
+                   help="with --scans: no untimed warm-up first, so the first row carries the process's start-up "
+                        "(Cycles' device and kernels, numba's import) on both sides")
     b.add_argument("--receivers", type=A.int_list(8, 10**7, "receiver counts"), help="comma-separated receiver counts: time the polygon database's "
                                        "build and views instead (e.g. 1000,10000,50000)")
     b.add_argument("--views", type=A.bounded_int(1, 64, "views"), default=3, help="cameras per scene for --receivers")
@@ -62,6 +65,9 @@ def _parser():
     b.add_argument("--quick", action="store_true", help="with --scale: one row of each shape")
     b.add_argument("--budget", type=A.positive_float, default=120.0, help="with --scale: seconds a row may run")
     b.add_argument("--scale-rows", help="with --scale: the grid's rows to run, ';'-separated labels")
+    b.add_argument("--reruns", type=A.bounded_int(0, 100, "re-runs"), default=0,
+                   help="with --scale: run each method this many times in all (one Cycles render after each of "
+                        "the first 2, as without it) and print the second and last run against the first")
     b.add_argument("--scale-methods", default="ground_plane,shadow_volume,shadow_map,scanline,polygon_db",
                    type=A.name_list(A.methods_known, "method(s)"),
                    help="with --scale: comma-separated method names")
@@ -213,7 +219,7 @@ def main(argv=None):
                 from .bench_scale import bench_scale
                 bench_scale(args.quick, args.scale_rows.split(";") if args.scale_rows else None,
                             tuple(_listed(args.scale_methods)), budget_s=args.budget,
-                            out=args.out or "out/bench_scale")
+                            out=args.out or "out/bench_scale", reruns=args.reruns)
                 return 0
             if args.receivers:
                 bench_polygon_db(args.receivers, tuple(args.resolution),
@@ -224,7 +230,7 @@ def main(argv=None):
                 given = _listed(args.methods)
                 methods = SCAN_METHODS if given == _listed(_BENCH_METHODS) else tuple(given)
                 bench_scans(None if args.scans == "all" else args.scans.split(","), _listed(args.sizes), methods,
-                            args.out)
+                            args.out, warm=not args.cold)
                 return 0
             if args.database:
                 from .bench_database import bench_database

@@ -222,3 +222,73 @@ def test_the_far_cap_is_counted_where_the_camera_is_beyond_the_cut():
     vol = shadow_volume(cv, cf, Light.point((0.3, 0.2, 6.0)), reach=10.0, far=flat)
     far = vol.vertices[len(vol.vertices) // 2:]
     assert np.allclose(flat.heights(far[:, :3] / far[:, 3:]), 0.0)
+
+
+@pytest.mark.parametrize("light", LIGHTS + [Light.sun((0.9, 0.1, 0.35))], ids=["sun", "point", "low_sun"])
+def test_the_scene_worked_out_once_gives_each_casters_reach_and_far_plane_bit_for_bit(light):
+    """Issue 17: one VolumeScene per run instead of the scene's boxes once per caster."""
+    from addon.core.shadow_volume import VolumeScene, far_plane
+    rng = np.random.default_rng(3)
+    points = np.vstack([GROUND_V, rng.uniform(-4, 4, (40, 3)) + [0, 0, 4]])
+    normals = np.array([[0.0, 0.2, 1.0]])
+    once = VolumeScene(light, points, normals)
+    for k in range(6):
+        caster = rng.uniform(-1, 1, (30, 3)) + [k - 2.5, 0.5, 2.0]
+        reach = scene_reach(light, points, caster)
+        assert once.reach(caster) == reach and once.reach() == scene_reach(light, points)
+        plane, again = far_plane(light, points, caster, normals, reach), once.far_plane(caster, reach)
+        assert (plane is None) == (again is None)
+        if plane is not None:
+            np.testing.assert_array_equal(plane.normal, again.normal)
+            assert plane.offset == again.offset
+
+
+def test_flat_boxes_judge_as_box_normals_does():
+    from addon.core.shadow_volume import box_normals, flat_boxes
+    cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    card = cube * [2.0, 3.0, 0.0]
+    boxes = np.stack([cube, card, card + 5, cube * np.nan])
+    assert flat_boxes(boxes).tolist() == [False, True, True, False]
+    assert len(box_normals(boxes)) == 2
+
+
+def test_unique_rows_is_numpys_row_unique():
+    from addon.core.shadow_volume import _unique_rows
+    rng = np.random.default_rng(5)
+    faces = rng.integers(0, 4000, (3000, 3))
+    faces = np.vstack([faces, faces[:700], faces[:50]])
+    for f in (faces, faces + (1 << 21)):  # packed keys, then the row sort they stand in for
+        rows, counts = _unique_rows(f)
+        want_rows, want_counts = np.unique(f, axis=0, return_counts=True)
+        np.testing.assert_array_equal(rows, want_rows)
+        np.testing.assert_array_equal(counts, want_counts)
+
+
+@pytest.mark.parametrize("light", LIGHTS + [Light.point((0.5, 0.3, 1.6))], ids=["sun", "point", "point_inside"])
+@pytest.mark.parametrize("infinite", [False, True])
+def test_many_casters_in_one_pass_are_each_casters_own_volume(light, infinite):
+    """Issue 17: shadow_volumes builds every caster at once; each volume is the one
+    shadow_volume builds for that caster alone, bit for bit (closed, open, with and
+    without Blender's edge ids, a point light inside a closed caster, far planes)."""
+    from addon.core.shadow_volume import far_plane, shadow_volumes
+    sv, sf = uv_sphere_arrays(24, 12, 1.0, (0.5, 0.3, 1.6))
+    cv, cf = cube_arrays(1.2, (-1.5, 1.0, 2.4))
+    card_v = np.array([[-1, -1, 3], [1, -1, 3.2], [1, 1, 3.1], [-1, 1, 3.0]], float)
+    card_f = np.array([[0, 1, 2], [0, 2, 3]])
+
+    def edge_ids(f):
+        start, end = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+        key = np.minimum(start, end) * 100000 + np.maximum(start, end)
+        return np.unique(key, return_inverse=True)[1].reshape(-1, 3)
+    casters = [(sv, sf, None), (cv, cf, edge_ids(cf)), (card_v, card_f, None), (sv, sf[: len(sf) // 2], edge_ids(sf[: len(sf) // 2]))]
+    points = np.vstack([GROUND_V, sv, cv, card_v])
+    reach = [scene_reach(light, points, v) for v, _, _ in casters]
+    far = [None if infinite else far_plane(light, points, v, reach=r) for (v, _, _), r in zip(casters, reach)]
+    together = shadow_volumes(casters, light, reach=reach, infinite=infinite, far=far)
+    for (v, f, e), r, p, got in zip(casters, reach, far, together):
+        alone = shadow_volume(v, f, light, reach=r, infinite=infinite, face_edges=e, far=p)
+        np.testing.assert_array_equal(got.vertices, alone.vertices)
+        np.testing.assert_array_equal(got.faces, alone.faces)
+        assert (got.n_cap, got.path, got.silhouette_edges) == (alone.n_cap, alone.path, alone.silhouette_edges)
+        assert got.far_plane is alone.far_plane
+    assert {v.path for v in together} == {"silhouette", "open"}

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import DegenerateInputError
 from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .raster import fragment_batches
-from .silhouette import boundary_edges, facing_sign, is_closed
+from .silhouette import boundary_edges, facing_sign
 from .tolerance import TOL, Tolerance
 
 
@@ -40,10 +40,93 @@ class ShadowVolume:
 
     def finite_vertices(self, reach):
         """Cartesian points ``(k, 3)``, points at infinity placed ``reach`` along their direction."""
-        v = self.vertices
-        w = v[:, 3:4]
-        safe = np.where(w > 0, w, 1.0)
-        return np.where(w > 0, v[:, :3] / safe, v[:, :3] * reach)
+        return finite_points(self.vertices, reach)
+
+
+def finite_points(vertices, reach):
+    """Cartesian points ``(k, 3)`` of homogeneous ``vertices`` ``(k, 4)``, points at
+    infinity placed ``reach`` (a number, or ``(k, 1)``) along their direction."""
+    w = vertices[:, 3:4]
+    safe = np.where(w > 0, w, 1.0)
+    return np.where(w > 0, vertices[:, :3] / safe, vertices[:, :3] * reach)
+
+
+class VolumeScene:
+    """What every caster's volume of one run needs to know of the scene, worked out once
+    per run rather than once per caster (that was O(objects^2) on scenes of many
+    objects): the scene's bounds, its farthest reach along the light, and its highest
+    level along each candidate far-plane normal.  :meth:`reach` and :meth:`far_plane`
+    give what :func:`scene_reach` and :func:`far_plane` give, bit for bit.
+
+    Parameters
+    ----------
+    light : Light
+    points : (n, 3) float64
+        The scene (bounding-box corners do).
+    normals : (j, 3) float64, optional
+        More candidate far-plane normals (see :func:`far_plane`).
+    """
+
+    def __init__(self, light: Light, points, normals=(), tol: Tolerance = TOL):
+        self.light, self.tol = light, tol
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.n_points = len(points)
+        self.lo = points.min(axis=0) if len(points) else None
+        self.hi = points.max(axis=0) if len(points) else None
+        self.size = scene_scale(points)
+        along = -light.vector
+        self.along_max = float((points @ along).max()) if len(points) and light.kind == "SUN" else 0.0
+        self.farthest = float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) \
+            if light.kind != "SUN" else 0.0
+        axes = np.vstack([np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)]
+                         + ([light.vector[None]] if light.kind == "SUN" else []))
+        lengths = np.linalg.norm(axes, axis=1)
+        axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
+        # Each row of ``away`` points from the light's side to a candidate plane's far side.
+        self.away = np.vstack([axes, -axes])
+        self.level = (points @ self.away.T).max(axis=0) if len(points) else None
+
+    def reach(self, caster=None):
+        """:func:`scene_reach` of the scene for ``caster`` ``(k, 3)`` (or for none)."""
+        light, size = self.light, self.size
+        if light.kind == "SUN":
+            if caster is not None and self.n_points and len(caster):
+                along = -light.vector
+                need = self.along_max - float((np.asarray(caster, dtype=np.float64) @ along).min())
+                return max(need, 0.0) + 0.01 * size + 1e-9
+            return 1.1 * size + 1e-9
+        return 1.1 * self.farthest + 0.1 * size + 1e-9
+
+    def far_plane(self, caster, reach=None):
+        """:func:`far_plane` of the scene for ``caster`` ``(k, 3)``: a Plane or None."""
+        light, tol = self.light, self.tol
+        caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
+        if not self.n_points or not len(caster):
+            return None
+        union = np.linalg.norm(np.maximum(self.hi, caster.max(axis=0)) - np.minimum(self.lo, caster.min(axis=0)))
+        margin = 0.01 * max(float(union), 1e-30)
+        away = self.away
+        along_away = caster @ away.T
+        level = np.maximum(self.level, along_away.max(axis=0)) + margin
+        depth = level[None, :] - along_away  # (k, c): each vertex's height above each plane
+        if light.kind == "SUN":
+            along = -light.vector @ away.T
+            ok = along >= _FAR_PLANE_COS
+            cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
+            baseline = None if reach is None else reach * len(caster)
+        else:
+            ray = caster - light.vector
+            dist = np.linalg.norm(ray, axis=1)
+            along = ray @ away.T
+            ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
+                & bool(np.all(dist > tol.zero))
+            cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
+            baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
+        cost = np.where(ok, cost, np.inf)
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
+            return None
+        return Plane(-away[best], -float(level[best]))
 
 
 def scene_reach(light: Light, points, caster=None):
@@ -51,16 +134,9 @@ def scene_reach(light: Light, points, caster=None):
     ``(n, 3)``.  With the ``caster``'s vertices ``(k, 3)``, a sun's reach is only as long
     as that caster needs: from its nearest vertex along the light to the farthest of
     ``points``, so its volume's sides stop where the scene does rather than a scene's
-    width beyond (less to rasterize, the same count)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    size = scene_scale(points)
-    if light.kind == "SUN":
-        if caster is not None and len(points) and len(caster):
-            along = -light.vector
-            need = float((points @ along).max() - (np.asarray(caster, dtype=np.float64) @ along).min())
-            return max(need, 0.0) + 0.01 * size + 1e-9
-        return 1.1 * size + 1e-9
-    return 1.1 * float(np.linalg.norm(points - light.vector, axis=1).max(initial=0.0)) + 0.1 * size + 1e-9
+    width beyond (less to rasterize, the same count).  For many casters of one scene,
+    :class:`VolumeScene` works the scene's part out once."""
+    return VolumeScene(light, points).reach(caster)
 
 
 #: A cut-off plane is only taken when the light meets it at no less than this cosine,
@@ -76,7 +152,8 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
     so the count is the same, but its sides stop at the ground under the caster instead
     of running on to the far end of the scene: far fewer fragments to count.  Candidate
     normals are the world axes, the light's direction (a sun) and ``normals`` (for
-    example a tilted ground's).
+    example a tilted ground's).  For many casters of one scene, :class:`VolumeScene`
+    works the scene's part out once.
 
     Parameters
     ----------
@@ -97,37 +174,21 @@ def far_plane(light: Light, points, caster, normals=(), reach=None, tol: Toleran
         Its normal points to the light's side.  None when no candidate has the caster's
         every extrusion meet the plane ahead of it (a point light among the casters).
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
-    if not len(points) or not len(caster):
-        return None
-    margin = 0.01 * scene_scale(np.vstack([points, caster]))
-    axes = np.vstack([np.eye(3), np.asarray(normals, dtype=np.float64).reshape(-1, 3)]
-                     + ([light.vector[None]] if light.kind == "SUN" else []))
-    lengths = np.linalg.norm(axes, axis=1)
-    axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
-    # Each row of ``away`` points from the light's side to a candidate plane's far side.
-    away = np.vstack([axes, -axes])
-    level = np.maximum((points @ away.T).max(axis=0), (caster @ away.T).max(axis=0)) + margin
-    depth = level[None, :] - caster @ away.T  # (k, c): each vertex's height above each plane
-    if light.kind == "SUN":
-        along = -light.vector @ away.T
-        ok = along >= _FAR_PLANE_COS
-        cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
-        baseline = None if reach is None else reach * len(caster)
-    else:
-        ray = caster - light.vector
-        dist = np.linalg.norm(ray, axis=1)
-        along = ray @ away.T
-        ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
-            & bool(np.all(dist > tol.zero))
-        cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
-        baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
-    cost = np.where(ok, cost, np.inf)
-    best = int(np.argmin(cost))
-    if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
-        return None
-    return Plane(-away[best], -float(level[best]))
+    return VolumeScene(light, points, normals, tol).far_plane(caster, reach)
+
+
+def flat_boxes(boxes, tol: Tolerance = TOL):
+    """``(b,) bool``: which of the bounding boxes ``(b, 8, 3)`` are flat (see
+    :func:`box_normals`), for all boxes of a scene at once."""
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 8, 3)
+    out = np.zeros(len(boxes), dtype=bool)
+    finite = np.all(np.isfinite(boxes), axis=(1, 2))
+    if finite.any():
+        centred = boxes[finite] - boxes[finite].mean(axis=1, keepdims=True)
+        # As box_normals calls it, so both judge a box alike.
+        _, sv, _ = np.linalg.svd(centred, full_matrices=False)
+        out[finite] = sv[:, 2] <= tol.planar * np.maximum(sv[:, 0], tol.zero)
+    return out
 
 
 def box_normals(boxes, tol: Tolerance = TOL):
@@ -171,57 +232,149 @@ def shadow_volume(vertices, faces, light: Light, *, reach, infinite=False, face_
     ShadowVolume
         Closed (every edge met once in each direction), with finite coordinates.
     """
-    vertices, faces = check_mesh(vertices, faces, "caster")
-    scale = scene_scale(vertices)
-    if not np.isfinite(reach) or reach <= 0:
+    return shadow_volumes([(vertices, faces, face_edges)], light, reach=[reach], infinite=infinite, far=[far],
+                          tol=tol)[0]
+
+
+def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, tol: Tolerance = TOL):
+    """The shadow volumes of many casters in one pass over all their faces: what
+    :func:`shadow_volume` gives for each, without its per-call cost once per caster (most
+    of the time on a scene of thousands of small objects).
+
+    Parameters
+    ----------
+    casters : list of (vertices (n, 3), faces (m, 3), face_edges (m, 3) or None)
+    light : Light
+    reach : (c,) float64
+        Each caster's reach (see :func:`shadow_volume`).
+    infinite : bool
+    far : list of (Plane or None), optional
+        Each caster's far plane.
+
+    Returns
+    -------
+    list of ShadowVolume
+        One per caster, in order.
+    """
+    c = len(casters)
+    far = [None] * c if far is None or infinite else list(far)
+    reach = np.asarray(reach, dtype=np.float64).reshape(-1)
+    if len(reach) != c or not np.all(np.isfinite(reach)) or np.any(reach <= 0):
         raise DegenerateInputError("The shadow volume's reach must be a positive distance.")
+    parts = [check_mesh(v, f, "caster") for v, f, _ in casters]
+    nv = np.array([len(v) for v, _ in parts], dtype=np.int64)
+    nf = np.array([len(f) for _, f in parts], dtype=np.int64)
+    v_start, f_start = np.cumsum(nv) - nv, np.cumsum(nf) - nf
+    vertices = np.concatenate([v for v, _ in parts]) if c else np.zeros((0, 3))
+    faces = np.concatenate([f + o for (_, f), o in zip(parts, v_start)]) if c else np.zeros((0, 3), np.int64)
+    v_owner, f_owner = np.repeat(np.arange(c), nv), np.repeat(np.arange(c), nf)
+    # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs.
+    ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
+    plain = np.zeros(len(faces), dtype=bool)
+    for k, (_, _, e) in enumerate(casters):
+        if e is None:
+            plain[f_start[k]:f_start[k] + nf[k]] = True
+        elif nf[k]:
+            e = np.asarray(e, dtype=np.int64).reshape(-1, 3)
+            ids[f_start[k]:f_start[k] + nf[k]] = e + next_id
+            next_id += int(e.max()) + 1
+    if plain.any():
+        f = faces[plain]
+        start, end = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+        key = np.minimum(start, end) * np.int64(len(vertices)) + np.maximum(start, end)
+        ids[plain] = np.unique(key, return_inverse=True)[1].reshape(-1, 3) + next_id
     keep = np.ones(len(faces), dtype=bool)
-    if light.kind == "POINT":
+    if light.kind == "POINT" and len(vertices):
         # Faces that touch the light itself have no direction to be extruded along.
-        at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale
+        lo = np.minimum.reduceat(vertices, v_start[nv > 0], axis=0)
+        hi = np.maximum.reduceat(vertices, v_start[nv > 0], axis=0)
+        scale = np.ones(c)
+        scale[nv > 0] = np.maximum(np.linalg.norm(hi - lo, axis=1), 1e-30)
+        at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale[v_owner]
         keep &= ~np.any(at_light[faces], axis=1)
-    closed = bool(keep.all()) and is_closed(faces, len(vertices), face_edges)
-    if closed and light.kind == "POINT" and winding_number(vertices, faces, light.vector) > 0.5:
-        # A point light inside a closed caster sees only the backs of its faces, and no
-        # face would be a cap.  Turned inside out, the caster is a closed surface whose
-        # faces all look at the light: its volume (the caster to its far cap) is
-        # everything outside the caster, which is what the light cannot reach.
-        faces = faces[:, ::-1]
-        face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]
+    # Closed: every kept face, and every edge met as often one way as the other.
+    forward = np.column_stack([faces[:, 0] < faces[:, 1], faces[:, 1] < faces[:, 2],
+                               faces[:, 2] < faces[:, 0]]).reshape(-1)
+    net = np.bincount(ids.reshape(-1), weights=forward * 2.0 - 1.0) if len(faces) else np.zeros(0)
+    edge_owner = np.zeros(len(net), dtype=np.int64)
+    edge_owner[ids.reshape(-1)] = np.repeat(f_owner, 3)
+    open_edges = np.bincount(edge_owner[np.abs(net) > 0.5], minlength=c)
+    dropped = np.bincount(f_owner[~keep], minlength=c)
+    closed = (open_edges == 0) & (dropped == 0)
+    if light.kind == "POINT":
+        for k in np.flatnonzero(closed & (nf > 0)):
+            sl = slice(f_start[k], f_start[k] + nf[k])
+            if winding_number(vertices, faces[sl], light.vector) > 0.5:
+                # A point light inside a closed caster sees only the backs of its faces,
+                # and no face would be a cap.  Turned inside out, the caster is a closed
+                # surface whose faces all look at the light: its volume (the caster to
+                # its far cap) is everything outside the caster, which is what the light
+                # cannot reach.
+                faces[sl] = faces[sl][:, ::-1]
+                ids[sl] = ids[sl][:, [1, 0, 2]]
     facing = facing_sign(vertices, faces, light, tol)
     facing[~keep] = 0
-    front, back = facing > 0, facing < 0
-    caps = faces[front]
-    cap_edges = None if face_edges is None else face_edges[front]
-    if not closed:
-        caps = np.concatenate([caps, faces[back][:, ::-1]])
-        if cap_edges is not None:
-            cap_edges = np.concatenate([cap_edges, face_edges[back][:, [1, 0, 2]]])
-    path = "silhouette" if closed else "open"
-    if len(caps) == 0:
-        return ShadowVolume(np.zeros((0, 4)), np.zeros((0, 3), np.int64), 0, path, 0)
-
-    rim = boundary_edges(caps, len(vertices), cap_edges)
+    front = facing > 0
+    back = (facing < 0) & ~closed[f_owner]
+    # Each caster's caps: its light-facing faces, then (open casters) the others turned round.
+    which = np.concatenate([np.flatnonzero(front), np.flatnonzero(back)])
+    group = np.concatenate([np.zeros(int(front.sum()), np.int64), np.ones(int(back.sum()), np.int64)])
+    if c > 1:
+        # (One caster's are in that order already: front faces, then back, each ascending.)
+        order = np.lexsort((which, group, f_owner[which]))
+        which, group = which[order], group[order]
+    turn = group == 1
+    caps = faces[which]
+    caps[turn] = caps[turn][:, ::-1]
+    cap_ids = ids[which]
+    cap_ids[turn] = cap_ids[turn][:, [1, 0, 2]]
+    cap_owner = f_owner[which]
+    rim = boundary_edges(caps, len(vertices), cap_ids)
     used = np.zeros(len(vertices), dtype=bool)
     used[caps.reshape(-1)] = True
     index = np.cumsum(used) - 1
     near = vertices[used]
-    cut = far if far is not None and not infinite else None
-    far = _extrude(near, light, reach, infinite) if cut is None else _extrude_to(near, light, cut)
-    k = len(near)
-    homogeneous = np.concatenate([np.column_stack([near, np.ones(k)]), far])
-    caps = index[caps]
-    a, b = index[rim[:, 0]], index[rim[:, 1]]
-    # The near cap faces the light as the caster's faces do; the far cap is turned round;
-    # the side on edge a->b is the quad (b, a, a', b'), whose normal points away from the
-    # cap's interior.
-    out = np.concatenate([
-        caps,
-        caps[:, ::-1] + k,
-        np.column_stack([b, a, a + k]),
-        np.column_stack([b, a + k, b + k]),
-    ])
-    return ShadowVolume(homogeneous, out.astype(np.int64), len(caps), path, len(rim), cut)
+    near_owner = v_owner[used]
+    k_of = np.bincount(near_owner, minlength=c)
+    near_start = np.cumsum(k_of) - k_of
+    far_points = np.empty((len(near), 4))
+    has_far = np.array([p is not None and not infinite for p in far], dtype=bool).reshape(-1)
+    on_plane = has_far[near_owner]
+    if (~on_plane).any():
+        sel = ~on_plane
+        far_points[sel] = _extrude(near[sel], light, reach[near_owner[sel]][:, None], infinite)
+    if on_plane.any():
+        normals = np.array([p.normal if p is not None else np.zeros(3) for p in far])
+        offsets = np.array([p.offset if p is not None else 0.0 for p in far])
+        far_points[on_plane] = _extrude_to_planes(near[on_plane], light, normals[near_owner[on_plane]],
+                                                  offsets[near_owner[on_plane]])
+    rim_owner = v_owner[rim[:, 0]] if len(rim) else np.zeros(0, np.int64)
+    # boundary_edges lists forward edges, then backward ones: each caster's, in order.
+    rim = rim[np.argsort(rim_owner, kind="stable")]
+    rim_owner = np.sort(rim_owner, kind="stable")
+    cap_bounds = np.searchsorted(cap_owner, np.arange(c + 1))
+    rim_bounds = np.searchsorted(rim_owner, np.arange(c + 1))
+    volumes = []
+    for k in range(c):
+        path = "silhouette" if closed[k] else "open"
+        ck = caps[cap_bounds[k]:cap_bounds[k + 1]]
+        if len(ck) == 0:
+            volumes.append(ShadowVolume(np.zeros((0, 4)), np.zeros((0, 3), np.int64), 0, path, 0))
+            continue
+        first, n = near_start[k], k_of[k]
+        local = index[ck] - first
+        rk = rim[rim_bounds[k]:rim_bounds[k + 1]]
+        a, b = index[rk[:, 0]] - first, index[rk[:, 1]] - first
+        homogeneous = np.concatenate([np.column_stack([near[first:first + n], np.ones(n)]),
+                                      far_points[first:first + n]])
+        # The near cap faces the light as the caster's faces do; the far cap is turned
+        # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points
+        # away from the cap's interior.
+        out = np.concatenate([local, local[:, ::-1] + n, np.column_stack([b, a, a + n]),
+                              np.column_stack([b, a + n, b + n])])
+        volumes.append(ShadowVolume(homogeneous, out.astype(np.int64), len(local), path, len(rk),
+                                    far[k] if has_far[k] else None))
+    return volumes
 
 
 def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = TOL):
@@ -259,6 +412,8 @@ def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = T
 
 
 def _extrude(points, light, reach, infinite):
+    """``points`` ``(k, 3)`` moved away from the light by ``reach`` (a number, or ``(k, 1)``
+    one per point), or to infinity: homogeneous ``(k, 4)``."""
     if light.kind == "SUN":
         away = np.broadcast_to(-light.vector, points.shape)
         if infinite:
@@ -275,39 +430,59 @@ def _extrude(points, light, reach, infinite):
 
 def _extrude_to(points, light, plane: Plane):
     """``points`` moved away from the light until they meet ``plane``, homogeneous ``(k, 4)``."""
-    heights = plane.heights(points)
+    return _extrude_to_planes(points, light, np.broadcast_to(plane.normal, points.shape),
+                              np.full(len(points), plane.offset))
+
+
+def _extrude_to_planes(points, light, normals, offsets):
+    """``points`` ``(k, 3)`` moved away from the light until each meets its plane
+    (``normals`` ``(k, 3)``, ``offsets`` ``(k,)``), homogeneous ``(k, 4)``."""
+    heights = np.einsum("ij,ij->i", points, normals) - offsets
     ray = -np.broadcast_to(light.vector, points.shape) if light.kind == "SUN" else points - light.vector
     # far_plane keeps the light at a real angle to the plane, so this never divides by ~0.
-    t = np.maximum(heights, 0.0) / np.maximum(-(ray @ plane.normal), 1e-300)
+    t = np.maximum(heights, 0.0) / np.maximum(-np.einsum("ij,ij->i", ray, normals), 1e-300)
     return np.column_stack([points + ray * t[:, None], np.ones(len(points))])
 
 
-def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
+def near_plane_corners(camera_matrix, tol: Tolerance = TOL):
+    """World corners ``(4, 3)`` of the view's near plane (where every camera ray segment
+    starts), or None for a matrix that has none (singular, or corners at infinity)."""
+    from .projection import inverse
+    corners = np.array([[x, y, -1.0, 1.0] for x in (-1, 1) for y in (-1, 1)])
+    try:
+        world = corners @ inverse(np.asarray(camera_matrix, dtype=np.float64)).T
+    except np.linalg.LinAlgError:
+        return None
+    if np.any(np.abs(world[:, 3]) <= tol.zero):
+        return None
+    return world[:, :3] / world[:, 3:]
+
+
+def far_cap_hidden(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL, near=False):
     """True when the camera sees no point of the volume's far cap in front of a scene
     point: the cap lies on its far plane, and the near plane of the view (where every
     camera ray segment starts) is on the scene's side of it, so no segment from there to
-    a scene point reaches the plane.  z-pass can then leave the far cap out."""
+    a scene point reaches the plane.  z-pass can then leave the far cap out.  ``near``:
+    :func:`near_plane_corners` of the matrix, when the caller has them already."""
     if volume.far_plane is None:
         return False
-    corners = np.array([[x, y, -1.0, 1.0] for x in (-1, 1) for y in (-1, 1)])
-    try:
-        world = corners @ np.linalg.inv(np.asarray(camera_matrix, dtype=np.float64)).T
-    except np.linalg.LinAlgError:
+    if near is False:
+        near = near_plane_corners(camera_matrix, tol)
+    if near is None:
         return False
-    if np.any(np.abs(world[:, 3]) <= tol.zero):
-        return False
-    heights = volume.far_plane.heights(world[:, :3] / world[:, 3:])
-    return bool(np.all(heights > 0))
+    return bool(np.all(volume.far_plane.heights(near) > 0))
 
 
-def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL):
+def needs_zfail(volume: ShadowVolume, camera_matrix, tol: Tolerance = TOL, clip=None):
     """True when z-pass could miscount: some of the volume lies at or behind the camera's
-    near plane (the camera may be inside it, or the near plane cuts it).
+    near plane (the camera may be inside it, or the near plane cuts it).  ``clip``: the
+    volume's vertices in clip space, when the caller has them already.
 
     If every vertex is in front of the near plane, so is the whole volume (it lies in the
     convex hull of its vertices), the eye is outside it and z-pass sees every entry.
     """
-    clip = volume.vertices @ np.asarray(camera_matrix, dtype=np.float64).T
+    if clip is None:
+        clip = volume.vertices @ np.asarray(camera_matrix, dtype=np.float64).T
     return bool(np.any(clip[:, 2] + clip[:, 3] <= tol.zero))
 
 
@@ -350,11 +525,13 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
     skip = None if skip is None else np.asarray(skip, dtype=np.int64).reshape(-1)
     used, clips, parts = [], [], []
     n_points = 0
+    near = near_plane_corners(matrix, tol)
     for i, volume in enumerate(volumes):
         if volume.empty:
             used.append("none")
             continue
-        how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol) else "zpass")
+        clip = volume.vertices @ matrix.T
+        how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol, clip) else "zpass")
         used.append(how)
         # The near cap is the caster's own light-facing surface, which the camera sees
         # (or sees something nearer than): it is never in front of the visible point.  So
@@ -365,15 +542,15 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             first = volume.n_cap
             parts.append((volume.faces[:first] + n_points, i, _NEAR_CAP, np.ones(first)))
         else:
-            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol) else volume.n_cap
+            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol, near) else volume.n_cap
         # An open caster's volume has each terminator side twice (once from its light-
         # facing faces, once from the others turned round): the same triangle, drawn once
         # and counted as often as it occurs.
         rest, times = volume.faces[first:], np.ones(len(volume.faces) - first, dtype=np.int64)
         if volume.path == "open":
-            rest, times = np.unique(rest, axis=0, return_counts=True)
+            rest, times = _unique_rows(rest)
         parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
-        clips.append(volume.vertices @ matrix.T)
+        clips.append(clip)
         n_points += len(volume.vertices)
     count = np.zeros(width * height)
     if parts:
@@ -400,3 +577,15 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             count = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
     return np.rint(count).astype(np.int64).reshape(height, width), used
 
+
+
+def _unique_rows(faces):
+    """``np.unique(faces, axis=0, return_counts=True)`` for ``(f, 3)`` vertex indices: the
+    same rows in the same (sorted) order, sorted as one int64 key each when the indices
+    fit in 21 bits (a row sort is several times slower)."""
+    if len(faces) == 0 or int(faces.max()) >= 1 << 21 or int(faces.min()) < 0:
+        return np.unique(faces, axis=0, return_counts=True)
+    f = faces.astype(np.int64)
+    keys, counts = np.unique((f[:, 0] << 42) | (f[:, 1] << 21) | f[:, 2], return_counts=True)
+    mask = (1 << 21) - 1
+    return np.column_stack([keys >> 42, (keys >> 21) & mask, keys & mask]), counts
