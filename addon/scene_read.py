@@ -222,6 +222,10 @@ def _evaluated_mesh(evaluated):
         evaluated.to_mesh_clear()
 
 
+#: :func:`_evaluated_mesh` for the operators that read a source's faces.
+evaluated_mesh = _evaluated_mesh
+
+
 def _surfaces(obj, depsgraph):
     """``(mesh, matrix (4, 4))`` of what a render shows of ``obj``: its own evaluated
     surface (where shown), then each mesh instance it places.  Each mesh is valid only

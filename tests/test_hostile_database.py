@@ -65,3 +65,93 @@ def test_flipped_normals_shade_by_the_light_not_by_the_winding(bpy_module, scene
     sb.sun(scene, "Sun", 50.0, 20.0)
     sb.camera(scene, (3, -6, 4), (0, 0, 1.0), size=(64, 48))
     assert _database_iou(bpy, scene, tmp_path, "flipped") >= 0.99
+
+
+def _label(bpy, scene, body, extrude):
+    curve = bpy.data.curves.new("Label", 'FONT')
+    curve.body, curve.extrude = body, extrude
+    obj = bpy.data.objects.new("Label", curve)
+    scene.collection.objects.link(obj)
+    obj.location, obj.rotation_euler = (-1.5, 0, 0.5), (1.2, 0, 0.3)
+    return obj
+
+
+def test_a_text_objects_shadows_on_its_own_letters_are_cut(bpy_module, scene, tmp_path):
+    # Issue 16 item 9.  Was 0.94 on "Umbra": a text (like any curve) cast shadows in the
+    # database but was never cut as a receiver, so its letters' shadows on their own
+    # walls and caps stayed lit; volumes and scan-line scored 1.0.
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    _label(bpy, scene, "Umbra", 0.2)
+    sb.sun(scene, "Sun", 40.0, 30.0)
+    sb.camera(scene, (1, -6, 4), (0, 0, 0.6), size=(128, 96))
+    ious = _ious(bpy, scene, tmp_path, "text", ["polygon_db", "shadow_volume"])
+    assert ious["shadow_volume"] >= 0.99, ious
+    assert ious["polygon_db"] >= 0.99, ious
+
+
+def test_the_database_cuts_a_text_into_fragments_with_its_materials(bpy_module, scene):
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    label = _label(bpy, scene, "Ub", 0.2)
+    red = bpy.data.materials.new("Red")
+    label.data.materials.append(red)
+    sb.sun(scene, "Sun", 40.0, 30.0)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    out = [o for o in bpy.data.collections["Umbra Polygon DB"].objects if o.get("umbra_source") == "Label"]
+    assert len(out) == 1 and label.hide_render
+    from addon.database_view import face_lit
+    lit = face_lit(out[0], bpy.context.evaluated_depsgraph_get())
+    assert lit.any() and (~lit).any()  # its letters shadow themselves
+    assert [m.name for m in out[0].data.materials] == ["Red", "Red (Umbra shaded)"]
+    # The walls were smooth-shaded in the text; their fragments are too.
+    smooth = np.empty(len(out[0].data.polygons), dtype=bool)
+    out[0].data.polygons.foreach_get("use_smooth", smooth)
+    assert smooth.any() and not smooth.all()
+
+
+def test_a_closed_surface_split_along_its_edges_is_closed_to_the_light():
+    # A text's caps and walls (and any mesh split along sharp edges or seams) share
+    # positions, not vertices: it was taken as open, so its back faces shadowed it
+    # again under its front faces' shadows, which then could not merge.
+    from addon.core.closed_objects import closed_objects
+    from addon.core.geometry import Light
+    from tests.helpers import cube_arrays
+    v, f = cube_arrays(1.0, (0, 0, 1))
+    split_v, split_f = v[f].reshape(-1, 3), np.arange(3 * len(f)).reshape(-1, 3)
+    closed, outward = closed_objects(split_v, split_f, np.zeros(len(split_f), dtype=np.int64),
+                                     Light.sun([0.3, 0.2, 1.0]))
+    assert closed.tolist() == [True] and outward.tolist() == [1.0]
+    # Gapped by a hair it is open again: only shared positions count.
+    split_v[0] += 1e-9
+    assert closed_objects(split_v, split_f, np.zeros(len(split_f), dtype=np.int64),
+                          Light.sun([0.3, 0.2, 1.0]))[0].tolist() == [False]
+
+
+def test_shadows_that_reach_across_a_receiver_do_not_split_it_into_thousands_of_cells():
+    # Long slivers fanned across a receiver follow every split into all four children:
+    # the quadtree grew to 4^7 cells times the shadows (gigabytes on a text's walls).
+    # Cells are split only where that lowers the work, and the cut is the same.
+    from addon.core import batch_clip as bc
+    from addon.core.shadow_units import cell_units
+    from addon.core.tolerance import TOL
+    base = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
+    count = np.array([4])
+    angles = np.linspace(0.05, 1.5, 200)
+    tip = np.array([-0.5, -0.5])
+    far = tip + 4.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    shadows = np.stack([np.broadcast_to(tip, far.shape), far, far + 0.004 * np.stack(
+        [-np.sin(angles), np.cos(angles)], axis=1)], axis=1)
+    unit = np.zeros(len(shadows), dtype=np.int64)
+    u_pts, u_cnt, u_receiver, u_shadows, u_unit = cell_units(base, count, shadows, unit, TOL)
+    assert len(u_shadows) <= 4 * len(shadows), len(u_shadows)
+    (lp, lc, _), (sp, sc, _) = bc.split_units(u_pts, u_cnt, u_shadows, u_unit, TOL.fragment_area)
+    (lp0, lc0, _), (sp0, sc0, _) = bc.split_units(base, count, shadows, unit, TOL.fragment_area)
+    shadowed, shadowed0 = _area(sp, sc), _area(sp0, sc0)
+    assert 0.1 < shadowed < 0.9 and abs(shadowed - shadowed0) < 1e-9, (shadowed, shadowed0)
+    assert abs(_area(lp, lc) + shadowed - 1.0) < 1e-9
+
+
+def _area(flat, count):
+    from addon.core.polygon2d import signed_area
+    return sum(signed_area(p) for p in np.split(flat, np.cumsum(count)[:-1])) if len(count) else 0.0

@@ -29,7 +29,12 @@ def closed_objects(vertices, faces, owners, light: Light, tol: Tolerance = TOL):
     n_objects = int(owners.max()) + 1 if len(owners) else 0
     order = np.argsort(owners, kind="stable")
     bounds = np.searchsorted(owners[order], np.arange(n_objects + 1))
-    closed = np.array([is_closed(faces[order[bounds[o]:bounds[o + 1]]], len(vertices))
+    # Closed as the light sees it: corners at the same point are one, though the mesh
+    # keeps them apart (Blender splits a text's caps from its side walls, and any mesh
+    # along its sharp edges or UV seams); no ray passes between them.
+    points, welded = np.unique(vertices, axis=0, return_inverse=True)
+    welded = welded.reshape(-1)[faces]
+    closed = np.array([is_closed(welded[order[bounds[o]:bounds[o + 1]]], len(points))
                        for o in range(n_objects)], dtype=bool)
     outward = np.ones(n_objects)
     if not closed.any():

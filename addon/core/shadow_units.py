@@ -151,7 +151,8 @@ def cell_units(base, base_count, shadows, shadow_unit, tol):
     that many shadows' boxes meet a cell (up to :data:`CELL_DEPTH` times), each cell
     meeting only the shadows over it, so a piece is cut by a few dozen shadows rather
     than by every shadow of a ground (see :func:`split_in_cells`; the grid's cuts are
-    closed again by the mesh's T-junction repair).
+    closed again by the mesh's T-junction repair).  A cell is split only where that
+    lowers the work (see the loop): not where its shadows reach across it.
 
     Returns ``(points, count, receiver of each unit, shadows, unit of each shadow)``.
     """
@@ -172,37 +173,56 @@ def cell_units(base, base_count, shadows, shadow_unit, tol):
         pair_shadow = np.flatnonzero(~keep)
         pair_cell = slot[shadow_unit[pair_shadow]]
         s_lo, s_hi = shadows.min(axis=1), shadows.max(axis=1)
-        for _ in range(CELL_DEPTH):
-            split = np.bincount(pair_cell, minlength=len(lo)) > CELL_SHADOWS
+        final = np.zeros(len(lo), dtype=bool)
+        depth = 0
+        while depth < CELL_DEPTH:
+            count = np.bincount(pair_cell, minlength=len(lo))
+            split = (count > CELL_SHADOWS) & ~final
             if not split.any():
                 break
-            stay = np.flatnonzero(~split)
             parent = np.flatnonzero(split)
             mid = 0.5 * (lo[parent] + hi[parent])
-            new_lo, new_hi, new_receiver = [lo[stay]], [hi[stay]], [receiver[stay]]
-            index = np.full(len(lo), -1, dtype=np.int64)
-            index[stay] = np.arange(len(stay))
-            moved_shadow, moved_cell = [pair_shadow[~split[pair_cell]]], [index[pair_cell[~split[pair_cell]]]]
             child_index = np.full(len(lo), -1, dtype=np.int64)
             child_index[parent] = np.arange(len(parent))
             inner = split[pair_cell]
             p_shadow, p_parent = pair_shadow[inner], child_index[pair_cell[inner]]
-            first = len(stay)
+            quadrants = []
             for q in range(4):
                 right, top = q & 1, q >> 1
                 c_lo = np.stack([np.where(right, mid[:, 0], lo[parent, 0]),
                                  np.where(top, mid[:, 1], lo[parent, 1])], axis=1)
                 c_hi = np.stack([np.where(right, hi[parent, 0], mid[:, 0]),
                                  np.where(top, hi[parent, 1], mid[:, 1])], axis=1)
+                meets = np.all(s_lo[p_shadow] < c_hi[p_parent], axis=1) & np.all(s_hi[p_shadow] > c_lo[p_parent],
+                                                                                   axis=1)
+                quadrants.append((c_lo, c_hi, meets))
+            # A split pays only where the children's work (shadows x shadows, as a cut
+            # goes) is less than the cell's: shadows that reach across the cell (long
+            # slivers, the overlapping shadows of a text's letters on their own walls)
+            # follow it into every child, and splitting those cells again and again
+            # multiplied the pairs by up to four at each level, to gigabytes.  Such a
+            # cell is cut as it is.
+            work = sum(np.bincount(p_parent[m], minlength=len(parent)) ** 2 for _, _, m in quadrants)
+            pays = work < count[parent] ** 2
+            if not pays.all():
+                final[parent[~pays]] = True
+                continue
+            stay = np.flatnonzero(~split)
+            new_lo, new_hi, new_receiver = [lo[stay]], [hi[stay]], [receiver[stay]]
+            index = np.full(len(lo), -1, dtype=np.int64)
+            index[stay] = np.arange(len(stay))
+            moved_shadow, moved_cell = [pair_shadow[~split[pair_cell]]], [index[pair_cell[~split[pair_cell]]]]
+            first = len(stay)
+            for q, (c_lo, c_hi, meets) in enumerate(quadrants):
                 new_lo.append(c_lo)
                 new_hi.append(c_hi)
                 new_receiver.append(receiver[parent])
-                meets = np.all(s_lo[p_shadow] < c_hi[p_parent], axis=1) & np.all(s_hi[p_shadow] > c_lo[p_parent],
-                                                                                   axis=1)
                 moved_shadow.append(p_shadow[meets])
                 moved_cell.append(first + q * len(parent) + p_parent[meets])
             lo, hi, receiver = np.concatenate(new_lo), np.concatenate(new_hi), np.concatenate(new_receiver)
             pair_shadow, pair_cell = np.concatenate(moved_shadow), np.concatenate(moved_cell)
+            final = np.concatenate([final[stay], np.zeros(4 * len(parent), dtype=bool)])
+            depth += 1
         rect = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi, np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
         piece, count = bc.to_convex(base[receiver], base_count[receiver], rect)
         limits = tol.fragment_area * np.abs(bc.areas(base[receiver], base_count[receiver]))

@@ -37,12 +37,16 @@ def hidden_sources():
 
 
 def _receivers(context):
+    """The objects to cut: the selected ones with a surface, or every one a render shows.
+    Curves, surfaces, metaballs and text receive as meshes do: they cast shadows in the
+    database, so they must be cut by theirs too (a text left uncut kept its letters'
+    shadows on themselves lit)."""
     from .. import scene_read
     selected = [o for o in context.selected_objects
-                if o.type == 'MESH' and not scene_read.is_umbra_output(o)]
+                if o.type in scene_read.GEOMETRY_TYPES and not scene_read.is_umbra_output(o)]
     if selected:
         return selected
-    shown = [o for o in scene_read.render_meshes(context.scene) if o.type == 'MESH']
+    shown = [o for o in scene_read.render_meshes(context.scene) if o.type in scene_read.GEOMETRY_TYPES]
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
@@ -226,14 +230,20 @@ def _carried_attributes(mesh, polygon):
 
 
 def source_faces(obj, depsgraph):
-    """The :class:`SourceFaces` of a mesh object, None for other types and instancers."""
+    """The :class:`SourceFaces` of an object with a surface (a mesh, or a curve, surface,
+    metaball or text through its evaluated mesh), None for instancers."""
     from .. import scene_read
     evaluated = obj.evaluated_get(depsgraph)
     # An instancer's triangles are its instances' too, which its own mesh does not hold.
-    if evaluated.type != 'MESH' or scene_read.places_instances(obj, depsgraph) \
+    if evaluated.type not in scene_read.GEOMETRY_TYPES or scene_read.places_instances(obj, depsgraph) \
             or not scene_read.own_surface_shown(obj):
         return None
-    mesh = evaluated.data
+    with scene_read.evaluated_mesh(evaluated) as mesh:
+        return _source_faces(mesh, evaluated)
+
+
+def _source_faces(mesh, evaluated):
+    from .. import scene_read
     corners = scene_read.triangle_corners(mesh)
     polygon = scene_read.triangle_polygons(mesh, corners)
     if np.linalg.det(np.array(evaluated.matrix_world)[:3, :3]) < 0:
