@@ -38,6 +38,38 @@ def test_ray_query_meets_what_every_pair_meets(light):
     np.testing.assert_array_equal(got, _every_pair(origins, d, distance, v, f))
 
 
+@pytest.mark.parametrize("light", ["sun", "point"])
+def test_ray_query_lists_its_candidate_pairs_in_bounded_batches(light, monkeypatch):
+    # Issue 13: about 11,000 rays on a text scene listed every candidate pair at once and
+    # grew to some 22 GB.  With a bound of a few pairs per batch the answer is brute
+    # force's, and no batch passes the bound (a ray with more candidates comes alone).
+    v, f = scan_meshes.noise_sphere_arrays(3)
+    rng = np.random.default_rng(5)
+    origins = v[rng.integers(0, len(v), 400)] * 1.003 + rng.normal(scale=0.02, size=(400, 3))
+    if light == "sun":
+        d = np.tile(np.array([0.3, -0.4, 0.8]) / np.linalg.norm([0.3, -0.4, 0.8]), (len(origins), 1))
+        distance = np.full(len(origins), np.inf)
+    else:
+        d = np.array([2.0, -1.0, 1.5]) - origins
+        distance = np.linalg.norm(d, axis=1)
+        d /= distance[:, None]
+    batches = []
+    real = ray_query._test_pairs
+
+    def counted(hit, images, o, t, dist, tris, point, face, scale, tol):
+        batches.append((len(point), len(np.unique(point))))
+        return real(hit, images, o, t, dist, tris, point, face, scale, tol)
+    monkeypatch.setattr(ray_query, "_test_pairs", counted)
+    got = ray_query.occluded(origins, d, distance, v, f, pairs_per_batch=8)
+    assert 0 < got.sum() < len(origins)
+    np.testing.assert_array_equal(got, _every_pair(origins, d, distance, v, f))
+    assert len(batches) > 50
+    assert all(pairs <= 8 or rays == 1 for pairs, rays in batches)
+    # The default bound gives the same answer.
+    batches.clear()
+    np.testing.assert_array_equal(ray_query.occluded(origins, d, distance, v, f), got)
+
+
 def test_ray_query_segments_stop_at_the_light_and_skip_their_start():
     roof_v = np.array([[-1, -1, 2], [1, -1, 2], [1, 1, 2], [-1, 1, 2]], float)
     roof_f = np.array([[0, 1, 2], [0, 2, 3]])

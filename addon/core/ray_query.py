@@ -21,6 +21,11 @@ _LEVEL_RATIO = 4.0
 #: bounds the memory, not the work.
 _POINT_CHUNK = 1 << 16
 _PAIR_CHUNK = 1 << 21
+#: The most (ray, triangle) candidate pairs listed at once: the rays of a block are
+#: taken in batches whose candidates stay under it (a ray with more goes alone).  Each
+#: pair costs a few dozen bytes while listed, so this holds the lists to some hundred MB
+#: whatever the scene: without it, rays through a crowded cell listed every pair at once.
+PAIRS_PER_BATCH = 1 << 22
 
 
 class _View:
@@ -87,16 +92,27 @@ class _Level:
         order = np.argsort(keys, kind="stable")
         self.keys, self.ids = keys[order], ids[rep[order]]
 
-    def pairs(self, images):
-        """``(point, triangle)`` index pairs: each point with the triangles of its cell."""
+    def pairs(self, images, limit=PAIRS_PER_BATCH):
+        """``(point, triangle)`` index pairs, each point with the triangles of its cell, in
+        batches of at most ``limit`` pairs (a point with more comes alone): a generator."""
         c = np.floor((images - self.origin) / self.cell).astype(np.int64)
         inside = np.all((c >= 0) & (c < self.shape), axis=1)
         key = c[:, 0] * self.shape[1] + c[:, 1]
         start = np.searchsorted(self.keys, key, side="left")
         count = np.where(inside, np.searchsorted(self.keys, key, side="right") - start, 0)
-        point = np.repeat(np.arange(len(images)), count)
-        pick = np.repeat(start - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
-        return point, self.ids[pick]
+        # Cut the points where the running total of pairs passes another ``limit``.
+        total = np.cumsum(count)
+        cuts = [0]
+        while cuts[-1] < len(images):
+            base = total[cuts[-1] - 1] if cuts[-1] else 0
+            cuts.append(max(int(np.searchsorted(total, base + limit, side="right")), cuts[-1] + 1))
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            n = count[a:b]
+            if not n.any():
+                continue
+            point = np.repeat(np.arange(a, b), n)
+            pick = np.repeat(start[a:b] - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+            yield point, self.ids[pick]
 
 
 def _grid(points_img, lo, hi, ids):
@@ -181,11 +197,13 @@ def _mt_hits(origins, to_light, light_distance, vertices, faces, point, face, sc
     return ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > tol.clip * scale) & (t < light_distance[point])
 
 
-def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points, face_ids, scale, tol):
-    """Test each of ``points`` against each of ``face_ids`` (Moller-Trumbore), in chunks."""
+def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points, face_ids, scale, tol,
+                limit=_PAIR_CHUNK):
+    """Test each of ``points`` against each of ``face_ids`` (Moller-Trumbore), in chunks
+    of at most ``limit`` pairs (or one point)."""
     if len(points) == 0 or len(face_ids) == 0:
         return
-    step = max(1, _PAIR_CHUNK // len(face_ids))
+    step = max(1, min(_PAIR_CHUNK, limit) // len(face_ids))
     for s in range(0, len(points), step):
         block = points[s:s + step]
         point = np.repeat(block, len(face_ids))
@@ -194,7 +212,8 @@ def _every_pair(hit, origins, to_light, light_distance, vertices, faces, points,
         hit[point[inside]] = True
 
 
-def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL):
+def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance = TOL,
+             pairs_per_batch=PAIRS_PER_BATCH):
     """Whether the segments from ``origins`` towards the light cross any triangle.
 
     Parameters
@@ -207,6 +226,9 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
         Segment lengths (inf for a sun).
     vertices : (n, 3) float64
     faces : (m, 3) int64
+    pairs_per_batch : int
+        The most candidate pairs listed at once (:data:`PAIRS_PER_BATCH`): the memory
+        bound, which leaves the answer and the work as they are.
 
     Returns
     -------
@@ -228,18 +250,19 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
     if not view.ok:
         # Rays in no common view (pointing every way at once): every ray with every face.
         _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.arange(len(origins)), everything,
-                    scale, tol)
+                    scale, tol, pairs_per_batch)
         return hit
     images, seen = view.points(origins)
     corners, boxed = view.triangles(vertices, faces)
     lo, hi = corners.min(axis=1), corners.max(axis=1)
     # Rays the view cannot hold, and triangles reaching beside the light, meet everything.
     _every_pair(hit, origins, to_light, light_distance, vertices, faces, np.flatnonzero(~seen), everything,
-                scale, tol)
+                scale, tol, pairs_per_batch)
     todo = np.flatnonzero(seen)
     if len(todo) == 0:
         return hit
-    _every_pair(hit, origins, to_light, light_distance, vertices, faces, todo, np.flatnonzero(~boxed), scale, tol)
+    _every_pair(hit, origins, to_light, light_distance, vertices, faces, todo, np.flatnonzero(~boxed), scale, tol,
+                pairs_per_batch)
     p_lo, p_hi = images[todo].min(axis=0), images[todo].max(axis=0)
     near = boxed & np.all(hi >= p_lo, axis=1) & np.all(lo <= p_hi, axis=1)
     ids = np.flatnonzero(near)
@@ -253,6 +276,6 @@ def occluded(origins, to_light, light_distance, vertices, faces, tol: Tolerance 
             block = block[~hit[block]]  # a ray that met one triangle is done
             if len(block) == 0:
                 continue
-            point, face = level.pairs(images[block])
-            _test_pairs(hit, images, origins, to_light, light_distance, tris, block[point], face, scale, tol)
+            for point, face in level.pairs(images[block], pairs_per_batch):
+                _test_pairs(hit, images, origins, to_light, light_distance, tris, block[point], face, scale, tol)
     return hit
