@@ -155,3 +155,34 @@ def test_shadows_that_reach_across_a_receiver_do_not_split_it_into_thousands_of_
 def _area(flat, count):
     from addon.core.polygon2d import signed_area
     return sum(signed_area(p) for p in np.split(flat, np.cumsum(count)[:-1])) if len(count) else 0.0
+
+
+def test_a_rebuild_over_the_memory_budget_leaves_the_earlier_database_as_it_was(bpy_module, scene):
+    # Issue 14 item 4: the refusal came after the earlier database was removed, so a
+    # refused rebuild lost it and showed its sources again.  Now it is refused first.
+    bpy = bpy_module
+    from addon.core import polygon_db
+    from addon.operators.polygon_db import DB_KIND, STOOD_IN
+    ground = sb.plane(scene, "Ground", 8.0)
+    ball = sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 60.0, 10.0)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+
+    def state():
+        outputs = sorted((o.name, len(o.data.polygons)) for o in bpy.data.objects if o.get("umbra_kind") == DB_KIND)
+        sources = {o.name: (o.hide_render, o.hide_get(), dict(o[STOOD_IN]) if STOOD_IN in o.keys() else None,
+                            [c.name for c in o.users_collection]) for o in (ground, ball)}
+        return outputs, sources
+    before = state()
+    assert len(before[0]) == 2 and all(s[0] and s[2] for s in before[1].values())
+    old = polygon_db.BYTES_PER_TRIANGLE
+    try:
+        polygon_db.BYTES_PER_TRIANGLE = 10 ** 9
+        with pytest.raises(RuntimeError, match="memory budget"):
+            bpy.ops.umbra.polygon_db()
+    finally:
+        polygon_db.BYTES_PER_TRIANGLE = old
+    assert state() == before
+    # And a rebuild within the budget replaces it as before.
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    assert len(state()[0]) == 2 and ball.hide_render

@@ -255,8 +255,10 @@ def test_a_scene_over_the_memory_budget_is_refused_before_any_cut(bpy_module, sc
             bpy.ops.umbra.polygon_db()
     finally:
         polygon_db.BYTES_PER_TRIANGLE = old
-    # Refused before any cut: no source is left hidden behind a database that was not built.
-    assert not ball.hide_render and not ground.hide_render
+    # Refused before anything changed: the first database still stands in for its
+    # sources (see test_hostile_database for the whole state).
+    assert ball.hide_render and ground.hide_render
+    assert len(bpy.data.collections["Umbra Polygon DB"].objects) == 2
 
 
 def test_fragment_meshes_hold_no_zero_area_triangles(bpy_module, scene):

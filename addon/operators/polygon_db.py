@@ -384,13 +384,16 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         from ..core.silhouette import is_closed
         scene = context.scene
         receivers = _receivers(context)
-        remove_database(scene)
         depsgraph = context.evaluated_depsgraph_get()
         wm = context.window_manager
         start = time.perf_counter()
         progress = BuildProgress(wm, start)
         try:
+            # Read and weighed with an earlier database still in place (it reads as the
+            # scene: its hidden sources count, its fragments do not), so a refusal leaves
+            # that database, and what it hid, as they were.
             light, vertices, faces, owners, pairs = masks.scanline_preprocess(scene, depsgraph)
+            meshes = scene_read.render_meshes(scene)
             progress("light-space index", 0.05)
             need = estimated_bytes(len(faces), pairs.size)
             budget = scene.umbra.polygon_db_memory_gb * 1e9
@@ -400,7 +403,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
                                        f"budget of {budget / 1e9:.1f} GB: raise Memory Budget in the Shadow "
                                        "Polygon Database panel, or select fewer receivers")
                 return {'CANCELLED'}
-            meshes = scene_read.render_meshes(scene)
+            remove_database(scene)
+            depsgraph = context.evaluated_depsgraph_get()
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
             faces_of = np.flatnonzero(np.isin(owners, wanted))
