@@ -186,3 +186,23 @@ def test_a_rebuild_over_the_memory_budget_leaves_the_earlier_database_as_it_was(
     # And a rebuild within the budget replaces it as before.
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     assert len(state()[0]) == 2 and ball.hide_render
+
+
+def test_a_collection_instances_shadows_on_itself_are_cut(bpy_module, scene, tmp_path):
+    # Was 0.78: a collection instance (an empty) cast shadows in the database but was
+    # not cut, so its parts' shadows on each other stayed lit.
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    parts = bpy.data.collections.new("Parts")
+    scene.collection.children.link(parts)
+    for obj in (sb.uv_sphere(scene, "Ball", 16, 8, 0.5, (0, 0, 1.6)),
+                sb.uv_sphere(scene, "Post", 16, 8, 0.8, (0.2, 0.1, 0.5))):
+        scene.collection.objects.unlink(obj)
+        parts.objects.link(obj)
+    scene.view_layers[0].layer_collection.children["Parts"].exclude = True
+    empty = bpy.data.objects.new("Inst", None)
+    empty.instance_type, empty.instance_collection = 'COLLECTION', parts
+    scene.collection.objects.link(empty)
+    sb.sun(scene, "Sun", 50.0, 30.0)
+    sb.camera(scene, (2, -6, 4), (0, 0, 0.8), size=(96, 72))
+    assert _database_iou(bpy, scene, tmp_path, "instance") >= 0.99

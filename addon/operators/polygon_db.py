@@ -37,16 +37,16 @@ def hidden_sources():
 
 
 def _receivers(context):
-    """The objects to cut: the selected ones with a surface, or every one a render shows.
-    Curves, surfaces, metaballs and text receive as meshes do: they cast shadows in the
-    database, so they must be cut by theirs too (a text left uncut kept its letters'
-    shadows on themselves lit)."""
+    """The objects to cut: the selected ones with a surface or instances, or every one a
+    render shows.  Curves, surfaces, metaballs, text and instancers (a collection
+    instance) receive as meshes do: they cast shadows in the database, so they must be
+    cut by theirs too (a text left uncut kept its letters' shadows on themselves lit)."""
     from .. import scene_read
-    selected = [o for o in context.selected_objects
-                if o.type in scene_read.GEOMETRY_TYPES and not scene_read.is_umbra_output(o)]
+    selected = [o for o in context.selected_objects if (o.type in scene_read.GEOMETRY_TYPES or scene_read.instancer(o))
+                and not scene_read.is_umbra_output(o)]
     if selected:
         return selected
-    shown = [o for o in scene_read.render_meshes(context.scene) if o.type in scene_read.GEOMETRY_TYPES]
+    shown = scene_read.render_meshes(context.scene)
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
