@@ -243,6 +243,7 @@ def source_faces(obj, depsgraph):
 
 
 def _source_faces(mesh, evaluated):
+    """:func:`source_faces` of the evaluated object's ``mesh``, read while it lives."""
     from .. import scene_read
     corners = scene_read.triangle_corners(mesh)
     polygon = scene_read.triangle_polygons(mesh, corners)
