@@ -206,3 +206,20 @@ def test_a_collection_instances_shadows_on_itself_are_cut(bpy_module, scene, tmp
     sb.sun(scene, "Sun", 50.0, 30.0)
     sb.camera(scene, (2, -6, 4), (0, 0, 0.8), size=(96, 72))
     assert _database_iou(bpy, scene, tmp_path, "instance") >= 0.99
+
+
+def test_fragments_that_meet_a_vertex_twice_are_left_out_of_the_mesh():
+    # A bevelled text's fragments held a triangle whose two corners clean_polygons had
+    # merged; Blender crashed setting custom normals on it.  A corner repeating the one
+    # before it goes, a face of under three corners goes, the data follow.
+    from addon.core.ground_shadow import PolygonMesh
+    from addon.operators.polygon_db import _without_repeated_corners
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    corners = np.array([0, 1, 2, 0, 2, 2, 1, 1, 2, 3, 2, 3, 0])
+    sizes = np.array([3, 3, 4, 3])  # fine; meets 2 twice (no area); a quad repeating 1; fine
+    ids = np.arange(len(corners))
+    clean, kept, (i, j, t) = _without_repeated_corners(PolygonMesh(v, corners, sizes), np.arange(4),
+                                                     (ids, ids + 100, ids * 0.0))
+    assert clean.sizes.tolist() == [3, 3, 3] and kept.tolist() == [0, 2, 3]
+    assert clean.corners.tolist() == [0, 1, 2, 1, 2, 3, 2, 3, 0]
+    assert i.tolist() == [0, 1, 2, 6, 8, 9, 10, 11, 12] and (j == i + 100).all()

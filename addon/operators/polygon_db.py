@@ -281,6 +281,34 @@ def _write_carried(data, fmesh, source):
         attr.data.foreach_set(prop, values[fmesh.face].astype(dtype).ravel())
 
 
+def _without_repeated_corners(clean, kept, corner_data):
+    """The cleaned fragments with no face meeting one vertex twice (clean_polygons can
+    merge two corners of a face): a corner repeating the one before it is left out, and
+    a face left with under three corners, or still meeting a vertex twice, is dropped
+    (it has no area); per-face and per-corner data follow.  Blender takes such a face as
+    an invalid mesh, and setting custom normals on it crashed Blender (a bevelled text)."""
+    from ..core.ground_shadow import PolygonMesh
+    i, j, t = corner_data
+    corners, sizes = clean.corners, clean.sizes
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(owner)) - starts[owner]
+    again = corners == corners[starts[owner] + (local - 1) % sizes[owner]]
+    if not again.any():
+        return clean, kept, corner_data
+    again &= np.bincount(owner, weights=~again, minlength=len(sizes))[owner] > 0  # keep one of an all-same face
+    corners, owner, i, j, t = corners[~again], owner[~again], i[~again], j[~again], t[~again]
+    sizes = np.bincount(owner, minlength=len(sizes))
+    starts = np.cumsum(sizes) - sizes
+    local = np.arange(len(owner)) - starts[owner]
+    bad = sizes < 3
+    for k in range(1, int(sizes.max(initial=1))):
+        same = (corners == corners[starts[owner] + (local + k) % np.maximum(sizes[owner], 1)]) & (k < sizes[owner])
+        bad[owner[same]] = True
+    keep = ~bad[owner]
+    return (PolygonMesh(clean.vertices, corners[keep], sizes[~bad]), kept[~bad], (i[keep], j[keep], t[keep]))
+
+
 def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=None):
     """A new object in ``collection`` for the fragments ``fmesh`` of ``obj``, whose
     ``fmesh.face`` number the triangles within ``obj``.
@@ -294,6 +322,7 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=No
     from ..core.ground_shadow import PolygonMesh
     # No face of no area reaches the file; the per-face and per-corner data follow.
     clean, kept, (i, j, t) = mesh_write.clean_polygons(PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes))
+    clean, kept, (i, j, t) = _without_repeated_corners(clean, kept, (i, j, t))
     weights = fmesh.weights[i] * (1.0 - t)[:, None] + fmesh.weights[j] * t[:, None]
     fmesh = SimpleNamespace(vertices=clean.vertices, corners=clean.corners, sizes=clean.sizes, n_faces=clean.n_faces,
                             face=fmesh.face[kept], lit=fmesh.lit[kept], weights=weights)
