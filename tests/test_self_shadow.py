@@ -38,6 +38,40 @@ def test_ray_query_meets_what_every_pair_meets(light):
     np.testing.assert_array_equal(got, _every_pair(origins, d, distance, v, f))
 
 
+@pytest.mark.parametrize("light", ["sun", "point"])
+def test_ray_query_memory_does_not_grow_with_its_candidate_pairs(light):
+    # Issue 13: about 11,000 rays on a text scene listed every candidate (ray, triangle)
+    # pair at once and grew to some 22 GB.  Here 3,000 rays rise through 400 stacked
+    # sheets, 1.2 M candidate pairs (406 MB at peak when they were listed): the query must
+    # answer as brute force does with a small fraction of that (numpy reports its arrays to
+    # tracemalloc).
+    import tracemalloc
+    rng = np.random.default_rng(7)
+    sheets = 400
+    z = np.repeat(np.linspace(1.0, 5.0, sheets), 4)
+    square = np.array([[-2, -2], [2, -2], [2, 2], [-2, 2]], float)
+    v = np.column_stack([np.tile(square, (sheets, 1)), z])
+    f = (np.arange(sheets)[:, None, None] * 4 + np.array([[0, 1, 2], [0, 2, 3]])).reshape(-1, 3)
+    origins = np.column_stack([rng.uniform(-1.5, 1.5, (3000, 2)), np.zeros(3000)])
+    if light == "sun":
+        d = np.tile([0.0, 0.0, 1.0], (len(origins), 1))
+        distance = np.full(len(origins), np.inf)
+    else:
+        d = np.array([0.0, 0.0, 3.0]) - origins  # the light between the sheets
+        distance = np.linalg.norm(d, axis=1)
+        d /= distance[:, None]
+    ray_query.occluded(origins[:10], d[:10], distance[:10], v, f)  # kernels loaded first
+    tracemalloc.start()
+    try:
+        got = ray_query.occluded(origins, d, distance, v, f)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert got.all()
+    assert peak < 20e6, f"{peak / 1e6:.0f} MB for 1.2 M candidate pairs"
+    np.testing.assert_array_equal(got[:200], _every_pair(origins[:200], d[:200], distance[:200], v, f))
+
+
 def test_ray_query_segments_stop_at_the_light_and_skip_their_start():
     roof_v = np.array([[-1, -1, 2], [1, -1, 2], [1, 1, 2], [-1, 1, 2]], float)
     roof_f = np.array([[0, 1, 2], [0, 2, 3]])

@@ -37,12 +37,16 @@ def hidden_sources():
 
 
 def _receivers(context):
+    """The objects to cut: the selected ones with a surface or instances, or every one a
+    render shows.  Curves, surfaces, metaballs, text and instancers (a collection
+    instance) receive as meshes do: they cast shadows in the database, so they must be
+    cut by theirs too (a text left uncut kept its letters' shadows on themselves lit)."""
     from .. import scene_read
-    selected = [o for o in context.selected_objects
-                if o.type == 'MESH' and not scene_read.is_umbra_output(o)]
+    selected = [o for o in context.selected_objects if (o.type in scene_read.GEOMETRY_TYPES or scene_read.instancer(o))
+                and not scene_read.is_umbra_output(o)]
     if selected:
         return selected
-    shown = [o for o in scene_read.render_meshes(context.scene) if o.type == 'MESH']
+    shown = scene_read.render_meshes(context.scene)
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
@@ -226,14 +230,21 @@ def _carried_attributes(mesh, polygon):
 
 
 def source_faces(obj, depsgraph):
-    """The :class:`SourceFaces` of a mesh object, None for other types and instancers."""
+    """The :class:`SourceFaces` of an object with a surface (a mesh, or a curve, surface,
+    metaball or text through its evaluated mesh), None for instancers."""
     from .. import scene_read
     evaluated = obj.evaluated_get(depsgraph)
     # An instancer's triangles are its instances' too, which its own mesh does not hold.
-    if evaluated.type != 'MESH' or scene_read.places_instances(obj, depsgraph) \
+    if evaluated.type not in scene_read.GEOMETRY_TYPES or scene_read.places_instances(obj, depsgraph) \
             or not scene_read.own_surface_shown(obj):
         return None
-    mesh = evaluated.data
+    with scene_read.evaluated_mesh(evaluated) as mesh:
+        return _source_faces(mesh, evaluated)
+
+
+def _source_faces(mesh, evaluated):
+    """:func:`source_faces` of the evaluated object's ``mesh``, read while it lives."""
+    from .. import scene_read
     corners = scene_read.triangle_corners(mesh)
     polygon = scene_read.triangle_polygons(mesh, corners)
     if np.linalg.det(np.array(evaluated.matrix_world)[:3, :3]) < 0:
@@ -270,6 +281,34 @@ def _write_carried(data, fmesh, source):
         attr.data.foreach_set(prop, values[fmesh.face].astype(dtype).ravel())
 
 
+def _without_repeated_corners(clean, kept, corner_data):
+    """The cleaned fragments with no face meeting one vertex twice (clean_polygons can
+    merge two corners of a face): a corner repeating the one before it is left out, and
+    a face left with under three corners, or still meeting a vertex twice, is dropped
+    (it has no area); per-face and per-corner data follow.  Blender takes such a face as
+    an invalid mesh, and setting custom normals on it crashed Blender (a bevelled text)."""
+    from ..core.ground_shadow import PolygonMesh
+    i, j, t = corner_data
+    corners, sizes = clean.corners, clean.sizes
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(len(sizes)), sizes)
+    local = np.arange(len(owner)) - starts[owner]
+    again = corners == corners[starts[owner] + (local - 1) % sizes[owner]]
+    if not again.any():
+        return clean, kept, corner_data
+    again &= np.bincount(owner, weights=~again, minlength=len(sizes))[owner] > 0  # keep one of an all-same face
+    corners, owner, i, j, t = corners[~again], owner[~again], i[~again], j[~again], t[~again]
+    sizes = np.bincount(owner, minlength=len(sizes))
+    starts = np.cumsum(sizes) - sizes
+    local = np.arange(len(owner)) - starts[owner]
+    bad = sizes < 3
+    for k in range(1, int(sizes.max(initial=1))):
+        same = (corners == corners[starts[owner] + (local + k) % np.maximum(sizes[owner], 1)]) & (k < sizes[owner])
+        bad[owner[same]] = True
+    keep = ~bad[owner]
+    return (PolygonMesh(clean.vertices, corners[keep], sizes[~bad]), kept[~bad], (i[keep], j[keep], t[keep]))
+
+
 def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=None):
     """A new object in ``collection`` for the fragments ``fmesh`` of ``obj``, whose
     ``fmesh.face`` number the triangles within ``obj``.
@@ -283,6 +322,7 @@ def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=No
     from ..core.ground_shadow import PolygonMesh
     # No face of no area reaches the file; the per-face and per-corner data follow.
     clean, kept, (i, j, t) = mesh_write.clean_polygons(PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes))
+    clean, kept, (i, j, t) = _without_repeated_corners(clean, kept, (i, j, t))
     weights = fmesh.weights[i] * (1.0 - t)[:, None] + fmesh.weights[j] * t[:, None]
     fmesh = SimpleNamespace(vertices=clean.vertices, corners=clean.corners, sizes=clean.sizes, n_faces=clean.n_faces,
                             face=fmesh.face[kept], lit=fmesh.lit[kept], weights=weights)
@@ -374,13 +414,16 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
         from ..core.silhouette import is_closed
         scene = context.scene
         receivers = _receivers(context)
-        remove_database(scene)
         depsgraph = context.evaluated_depsgraph_get()
         wm = context.window_manager
         start = time.perf_counter()
         progress = BuildProgress(wm, start)
         try:
+            # Read and weighed with an earlier database still in place (it reads as the
+            # scene: its hidden sources count, its fragments do not), so a refusal leaves
+            # that database, and what it hid, as they were.
             light, vertices, faces, owners, pairs = masks.scanline_preprocess(scene, depsgraph)
+            meshes = scene_read.render_meshes(scene)
             progress("light-space index", 0.05)
             need = estimated_bytes(len(faces), pairs.size)
             budget = scene.umbra.polygon_db_memory_gb * 1e9
@@ -390,7 +433,8 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
                                        f"budget of {budget / 1e9:.1f} GB: raise Memory Budget in the Shadow "
                                        "Polygon Database panel, or select fewer receivers")
                 return {'CANCELLED'}
-            meshes = scene_read.render_meshes(scene)
+            remove_database(scene)
+            depsgraph = context.evaluated_depsgraph_get()
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
             faces_of = np.flatnonzero(np.isin(owners, wanted))
