@@ -146,3 +146,86 @@ def test_core_imports_no_bpy():
     code = ("import sys; import addon.core.ground_shadow, addon.core.raster, addon.core.metrics; "
             "assert 'bpy' not in sys.modules and 'mathutils' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _floor_behind_the_camera():
+    """A dense sphere over a floor of large quads that runs from behind a perspective
+    camera to far ahead: the faces that cross the near plane fill the image's lower part,
+    cut into pieces with one or two corners in front."""
+    from addon.core.raster import to_clip
+    from pipeline.scene_build import uv_sphere_arrays
+    v, f = uv_sphere_arrays(64, 32, 1.0, (0, 0, 1.2))
+    n = 2
+    xs = np.linspace(-10, 10, n + 1)
+    gx, gy = np.meshgrid(xs, xs)
+    floor = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    k = np.arange(n * n)
+    a = (k // n) * (n + 1) + k % n
+    quads = np.column_stack([a, a + 1, a + n + 2, a + n + 1])
+    grid = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    faces = np.vstack([f, len(v) + grid])
+    vertices = np.vstack([v, floor])
+    near, far = 0.1, 50.0
+    proj = np.array([[1.2, 0, 0, 0], [0, 1.2, 0, 0],
+                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
+    view = np.array([[1, 0, 0, 0], [0, 0.6, 0.8, -2.0], [0, -0.8, 0.6, -3.5], [0, 0, 0, 1]], float)
+    return to_clip(proj @ view, vertices), faces
+
+
+def _concatenated_view(clip, faces, width, height):
+    """The rasterizer's input as it was built before the near plane's pieces became a
+    part of their own: the whole faces copied out, the pieces' vertices appended."""
+    from addon.core import raster
+    from addon.core.tolerance import TOL
+    n = len(clip)
+    vx, vy, vz = np.empty(n), np.empty(n), np.empty(n)
+    raster._project(clip, width, height, TOL.zero, True, vx, vy, vz, np.empty(n, dtype=bool))
+    front = (clip[:, 2] + clip[:, 3] >= 0) & (clip[:, 3] > TOL.zero)
+    whole = front[faces].all(axis=1)
+    tri, sub = raster.clip_near(clip, faces[~whole])
+    ok = np.all(tri[:, :, 3] > TOL.zero, axis=1)
+    tri = np.ascontiguousarray(tri[ok].reshape(-1, 4))
+    face_id = np.concatenate([np.flatnonzero(whole), np.flatnonzero(~whole)[sub[ok]]])
+    tris = np.concatenate([faces[whole], n + np.arange(len(tri)).reshape(-1, 3)])
+    extra = [np.empty(len(tri)) for _ in range(3)]
+    raster._project(tri, width, height, TOL.zero, True, *extra, np.empty(len(tri), dtype=bool))
+    vx, vy, vz = (np.concatenate([a, b]) for a, b in zip((vx, vy, vz), extra))
+    row0, row1 = np.empty(len(tris), np.int64), np.empty(len(tris), np.int64)
+    front_face = np.empty(len(tris), dtype=bool)
+    raster._cull(vx, vy, tris, width, height, TOL.zero, row0, row1, front_face)
+    # How many faces cross the near plane and how many of their pieces cover a pixel.
+    pieces = int((row0[int(whole.sum()):] >= 0).sum())
+    return vx, vy, vz, tris, face_id, row0, row1, front_face, (int((~whole).sum()), pieces)
+
+
+def test_faces_across_the_near_plane_give_the_bits_of_one_concatenated_list():
+    from addon.core import raster
+    from addon.core.raster import depth_map, fragment_batches
+    clip, faces = _floor_behind_the_camera()
+    for width, height in ((96, 64), (160, 160)):
+        vx, vy, vz, tris, face_id, row0, row1, front, crossing = _concatenated_view(clip, faces, width, height)
+        assert crossing[0] >= 4 and crossing[1] >= 4  # the case under test: pieces on screen
+        live = np.flatnonzero(row0 >= 0)
+        for want_face in (True, False):
+            zbuf = np.full(width * height, np.inf)
+            fbuf = np.full(width * height if want_face else 1, -1, dtype=np.int64)
+            raster._zbuffer_bands(vx, vy, vz, tris, face_id, live, row0, row1, 1, width, height, want_face,
+                                  zbuf, fbuf)
+            if want_face:
+                r = rasterize(clip, faces, width, height)
+                np.testing.assert_array_equal(r.face.reshape(-1), fbuf)
+                zbuf[fbuf < 0] = 1.0
+                np.testing.assert_array_equal(r.depth.reshape(-1), zbuf)
+            else:
+                np.testing.assert_array_equal(depth_map(clip, faces, width, height).reshape(-1), zbuf)
+        # The fragment stream, in the same order.
+        count = np.zeros(len(live), dtype=np.int64)
+        raster._span_pixels(vx, vy, vz, tris, live, row0, row1, width, count, count[:0], count[:0], count[:0],
+                            np.empty(0))
+        offset = np.cumsum(count) - count
+        pix, tri, z = (np.empty(int(count.sum()), dtype=t) for t in (np.int64, np.int64, np.float64))
+        raster._span_pixels(vx, vy, vz, tris, live, row0, row1, width, count, offset, pix, tri, z)
+        got = [np.concatenate(p) for p in zip(*fragment_batches(clip, faces, width, height, far_clip=False))]
+        ok = z >= -1.0
+        for mine, want in zip(got, (pix[ok], z[ok], face_id[tri[ok]], front[tri[ok]])):
+            np.testing.assert_array_equal(mine, want)

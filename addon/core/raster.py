@@ -112,14 +112,13 @@ def depth_map(clip, faces, width, height, tol: Tolerance = TOL):
 def _zbuffer(clip, faces, width, height, want_face, tol):
     zbuf = np.full(width * height, np.inf)
     fbuf = np.full(width * height if want_face else 1, -1, dtype=np.int64)
-    view = _live_triangles(clip, faces, width, height, tol)
-    if view is not None:
-        vx, vy, vz, faces, face_id, row0, row1, _ = view
-        # Bands of rows, a few per thread so that a scene bunched in one part of the
-        # image still spreads; each pixel belongs to one band and sees the triangles in
-        # their input order, so the result does not depend on the number of bands.
-        threads = jit.set_threads()
-        n_bands = int(min(height, 1 if threads == 1 else 4 * threads))
+    # Bands of rows, a few per thread so that a scene bunched in one part of the image
+    # still spreads; each pixel belongs to one band and sees the triangles in their input
+    # order (the whole faces, then the near plane's pieces), so the result does not
+    # depend on the number of bands.
+    threads = jit.set_threads()
+    n_bands = int(min(height, 1 if threads == 1 else 4 * threads))
+    for vx, vy, vz, faces, face_id, row0, row1, _ in _live_triangles(clip, faces, width, height, tol):
         _zbuffer_bands(vx, vy, vz, faces, face_id, np.flatnonzero(row0 >= 0), row0, row1, n_bands,
                        width, height, want_face, zbuf, fbuf)
     return zbuf, (fbuf if want_face else None)
@@ -149,19 +148,20 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
     front : (k,) bool
         True where the face is counter-clockwise on screen (OpenGL's front face).
     """
-    view = _live_triangles(clip, faces, width, height, tol)
-    if view is None:
-        return
-    vx, vy, vz, faces, face_id, row0, row1, front = view
+    jit.set_threads()
+    for part in _live_triangles(clip, faces, width, height, tol):
+        yield from _part_batches(*part, width, 1.0 if far_clip else np.inf)
+
+
+def _part_batches(vx, vy, vz, faces, face_id, row0, row1, front, width, z_max):
+    """:func:`fragment_batches` of one part of :func:`_live_triangles`."""
     live = np.flatnonzero(row0 >= 0)
     if len(live) == 0:
         return
-    jit.set_threads()
     count = np.zeros(len(live), dtype=np.int64)
     _span_pixels(vx, vy, vz, faces, live, row0, row1, width, count, count[:0], count[:0],
                  count[:0], np.empty(0))
     ends = np.cumsum(count)
-    z_max = 1.0 if far_clip else np.inf
     # Batches of triangles whose spans add up to about _BATCH pixels bound the memory.
     cuts = np.searchsorted(ends, np.arange(_BATCH, ends[-1], _BATCH), side="right")
     for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(live)]])):
@@ -180,26 +180,26 @@ def fragment_batches(clip, faces, width, height, far_clip=True, tol: Tolerance =
 
 
 def _live_triangles(clip, faces, width, height, tol):
-    """The screen-space view and, per triangle, the clipped rows it covers.
+    """The screen-space view in parts and, per triangle, the clipped rows it covers.
 
-    Returns ``(vx, vy, vz, faces, face_id, row0, row1, front)`` (see
-    :func:`_screen_vertices`; ``row0``, ``row1`` ``(t,) int64`` with -1 for a triangle
-    that holds no pixel centre, ``front`` ``(t,) bool``), or None when nothing is in front.
+    Returns a list of ``(vx, vy, vz, faces, face_id, row0, row1, front)``, one per part
+    of :func:`_screen_parts` (``row0``, ``row1`` ``(t,) int64`` with -1 for a triangle
+    that holds no pixel centre, ``front`` ``(t,) bool``); empty when nothing is in front.
+    Drawn part after part, the triangles keep the order of one concatenated list.
     """
     clip = np.ascontiguousarray(clip, dtype=np.float64)
     faces = np.ascontiguousarray(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
     if len(faces) == 0:
-        return None
-    screen = _screen_vertices(clip, faces, width, height, tol)
-    if screen is None:
-        return None
-    vx, vy, vz, faces, face_id = screen
-    row0 = np.empty(len(faces), dtype=np.int64)
-    row1 = np.empty(len(faces), dtype=np.int64)
-    front = np.empty(len(faces), dtype=np.bool_)
+        return []
+    out = []
     jit.set_threads()
-    _cull(vx, vy, faces, width, height, tol.zero, row0, row1, front)
-    return vx, vy, vz, faces, face_id, row0, row1, front
+    for vx, vy, vz, part, face_id in _screen_parts(clip, faces, width, height, tol):
+        row0 = np.empty(len(part), dtype=np.int64)
+        row1 = np.empty(len(part), dtype=np.int64)
+        front = np.empty(len(part), dtype=np.bool_)
+        _cull(vx, vy, part, width, height, tol.zero, row0, row1, front)
+        out.append((vx, vy, vz, part, face_id, row0, row1, front))
+    return out
 
 
 # The kernels.  Fill rule: a pixel centre (col, row) is covered when ymin <= row < ymax on
@@ -331,47 +331,72 @@ def _span_pixels(vx, vy, vz, faces, tris, row0, row1, width, count, offset, pix,
             count[j] = k
 
 
-def _screen_vertices(clip, faces, width, height, tol):
-    """Screen positions of the vertices, with faces cut by the near plane.
+def _screen_parts(clip, faces, width, height, tol):
+    """Screen positions of the vertices, in up to two parts: the input faces in place,
+    then the pieces of those cut by the near plane.
 
-    Returns ``(vx, vy, vz, faces, face_id)``: pixel x and y (pixel centres on integers)
+    Returns ``[(vx, vy, vz, faces, face_id)]``: pixel x and y (pixel centres on integers)
     and NDC z of each vertex ``(n',)``, triangles ``(t, 3)`` indexing them, and the input
-    face of each triangle ``(t,)``; or None when nothing is in front of the near plane.
-    Faces across the near plane are cut in clip space and their pieces get vertices of
-    their own, appended after the input's.
+    face of each triangle ``(t,)``.  The first part is the input's own vertices and faces
+    (no copy of them): a face across the near plane stays in it but has a vertex at NaN,
+    which the cull drops.  The second (only where some face crosses the near plane) holds
+    those faces' pieces, cut in clip space, with vertices of their own.  Drawn in this
+    order, the triangles are the whole faces in input order, then the pieces.
     """
     vx, vy, vz = np.empty(len(clip)), np.empty(len(clip)), np.empty(len(clip))
     front = np.empty(len(clip), dtype=np.bool_)
-    whole = np.empty(len(faces), dtype=np.bool_)
     jit.set_threads()
     _project(clip, width, height, tol.zero, False, vx, vy, vz, front)
+    parts = [(vx, vy, vz, faces, np.arange(len(faces)))]
+    if front.all():
+        return parts
+    whole = np.empty(len(faces), dtype=np.bool_)
     _all_front(faces, front, whole)
-    face_id = np.arange(len(faces))
-    if not whole.all():
-        tri, sub = clip_near(clip, faces[~whole])
-        ok = np.all(tri[:, :, 3] > tol.zero, axis=1)
-        tri = np.ascontiguousarray(tri[ok].reshape(-1, 4))
-        face_id = np.concatenate([face_id[whole], np.flatnonzero(~whole)[sub[ok]]])
-        faces = np.concatenate([faces[whole], len(clip) + np.arange(len(tri)).reshape(-1, 3)])
+    crossing = np.flatnonzero(~whole)
+    tri, sub = clip_near(clip, faces[crossing])
+    ok = np.all(tri[:, :, 3] > tol.zero, axis=1)
+    tri = np.ascontiguousarray(tri[ok].reshape(-1, 4))
+    if len(tri):
         extra = [np.empty(len(tri)) for _ in range(3)]
         # The cut pieces' corners are in front by construction, whatever rounding says.
         _project(tri, width, height, tol.zero, True, *extra, np.empty(len(tri), dtype=np.bool_))
-        vx, vy, vz = (np.concatenate([a, b]) for a, b in zip((vx, vy, vz), extra))
-    if len(faces) == 0:
+        parts.append((*extra, np.arange(len(tri)).reshape(-1, 3), crossing[sub[ok]]))
+    return parts
+
+
+def _screen_vertices(clip, faces, width, height, tol):
+    """:func:`_screen_parts` as one list: ``(vx, vy, vz, faces, face_id)`` with the faces
+    across the near plane left out and their pieces' vertices appended after the
+    input's, or None when nothing is in front of the near plane.  For the scan-line
+    renderer, whose edge table takes one list."""
+    parts = _screen_parts(clip, faces, width, height, tol)
+    vx, vy, vz, whole, face_id = parts[0]
+    if len(parts) > 1 or not np.isfinite(vx).all():
+        keep = np.isfinite(vx[whole]).all(axis=1)
+        whole, face_id = whole[keep], face_id[keep]
+    if len(parts) > 1:
+        px, py, pz, pieces, piece_id = parts[1]
+        whole = np.concatenate([whole, len(vx) + pieces])
+        face_id = np.concatenate([face_id, piece_id])
+        vx, vy, vz = (np.concatenate([a, b]) for a, b in zip((vx, vy, vz), (px, py, pz)))
+    if len(whole) == 0:
         return None
-    return vx, vy, vz, faces, face_id
+    return vx, vy, vz, whole, face_id
 
 
 @jit.parallel_kernel
 def _project(clip, width, height, zero, cut, vx, vy, vz, front):
     """Pixel x, y and NDC z of clip-space points, and whether each is in front of the
-    near plane with ``w > zero`` (points behind it get their coordinates as if ``w = 1``);
-    ``cut``: every point counts as in front."""
+    near plane with ``w > zero`` (points behind it get NaN, so that every face that
+    uses one is culled); ``cut``: every point counts as in front."""
     for i in jit.prange(len(clip)):
         w = clip[i, 3]
         front[i] = cut or (clip[i, 2] + w >= 0 and w > zero)
         if not front[i]:
-            w = 1.0
+            vx[i] = np.nan
+            vy[i] = np.nan
+            vz[i] = np.nan
+            continue
         vx[i] = (clip[i, 0] / w * 0.5 + 0.5) * width - 0.5
         vy[i] = (0.5 - clip[i, 1] / w * 0.5) * height - 0.5
         vz[i] = clip[i, 2] / w
