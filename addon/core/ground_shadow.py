@@ -262,6 +262,9 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
         _check_grazing(plane, light, vertices[used], horizon_limit_deg)
 
     mesh, reason = _outline_mesh(lit, lit_edges, coords, len(vertices), max_outline_edges, eps, tol)
+    if mesh is None and reason in (_PINCH, _CROSSES):
+        mesh = _outline_without_slivers(lit, lit_edges, coords, vertices, max_outline_edges, eps, tol)
+        reason = reason if mesh is None else ""
     mode = "outline"
     if mesh is None:
         mode = "faces"
@@ -275,6 +278,35 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     return GroundShadow(mesh, mode, n_faces, reason, n_clipped, closed)
 
 
+_PINCH = "the outline pinches (non-manifold or open caster)"
+_CROSSES = "the projected outline crosses itself"
+
+
+def _outline_without_slivers(lit, lit_edges, coords, vertices, max_edges, eps, tol):
+    """The outline of the light-facing faces less those whose shadow is narrower than
+    float32 can hold where the shadow is written, or None.
+
+    Near a dense smooth caster's terminator, faces seen almost edge-on have shadows
+    thinner than the rounding of the caster's own float32 vertices, which turns some of
+    them the wrong way: the outline then folds over itself at that scale, or pinches
+    where it cannot be untangled.  Such a shadow is narrower than one float32 step of
+    the mesh it would be written to (``mesh_write.clean_polygons`` drops faces that
+    thin as having no area), so leaving those faces out changes no written shadow.
+    """
+    tri = coords[lit]
+    area2 = _cross(tri[:, 0], tri[:, 1], tri[:, 2])
+    longest = np.sqrt(np.max([np.einsum("ij,ij->i", d, d) for d in
+                              (tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2])], axis=0))
+    reach = max(float(np.abs(coords).max(initial=0.0)), float(np.abs(vertices).max(initial=0.0)))
+    floor = 8.0 * float(np.finfo(np.float32).eps) * reach
+    wide = area2 > floor * longest
+    if wide.all():
+        return None
+    mesh, _ = _outline_mesh(lit[wide], None if lit_edges is None else lit_edges[wide], coords, len(coords),
+                            max_edges, eps, tol)
+    return mesh
+
+
 def _outline_mesh(lit, lit_edges, coords, n_vertices, max_edges, eps, tol):
     """One polygon per outline loop, or (None, reason) where that would not be exact.
 
@@ -286,9 +318,11 @@ def _outline_mesh(lit, lit_edges, coords, n_vertices, max_edges, eps, tol):
     edges = boundary_edges(lit, n_vertices, lit_edges)
     if len(edges) > max_edges:
         return None, f"the outline has {len(edges)} edges, more than {max_edges} to check"
-    loops = chain_loops(edges, n_vertices)
+    # Parts of the outline that touch at a corner (a dense mesh's terminator meets itself
+    # where faces turn to the light corner to corner) are loops of their own.
+    loops = chain_loops(edges, n_vertices, coords)
     if loops is None:
-        return None, "the outline pinches (non-manifold or open caster)"
+        return None, _PINCH
     polys = []
     for loop in loops:
         poly = drop_repeated_corners(coords[loop], eps)
@@ -298,7 +332,7 @@ def _outline_mesh(lit, lit_edges, coords, n_vertices, max_edges, eps, tol):
         if area < 0:
             return None, "the outline has a hole (a loop turning clockwise)"
         if not is_simple(poly, tol):
-            return None, "the projected outline crosses itself"
+            return None, _CROSSES
         polys.append(poly)
     if not polys:
         return PolygonMesh(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64)), ""

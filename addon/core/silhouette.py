@@ -94,12 +94,18 @@ def is_closed(faces, n_vertices, face_edges=None):
     return not np.any(np.abs(net) > 0.5)
 
 
-def chain_loops(edges, n_vertices):
+def chain_loops(edges, n_vertices, coords=None):
     """Chain directed edges ``(e, 2)`` into closed loops of vertex indices.
 
     Returns a list of ``(k,) int64`` arrays, or None when some vertex has other than
     one incoming and one outgoing edge (a pinch or an open chain), where loops are not
-    well defined.
+    well defined.  Given ``coords`` ``(n, 2)``, the edges' vertices in a plane where the
+    edges' region lies on their left (a counter-clockwise outline), a pinch (a vertex
+    with as many edges in as out, more than one of each: two parts of the region that
+    touch at a corner) is resolved instead: each edge in goes on along the edge out
+    that bounds the same corner of the region, the first one clockwise from it, so
+    that each loop goes round one part and none crosses itself there.  None still
+    where that is not well defined (an open chain, edges of no length in the plane).
     """
     if len(edges) == 0:
         return []
@@ -107,7 +113,10 @@ def chain_loops(edges, n_vertices):
     in_degree = np.bincount(edges[:, 1], minlength=n_vertices)
     used = (out_degree > 0) | (in_degree > 0)
     if np.any(out_degree[used] != 1) or np.any(in_degree[used] != 1):
-        return None
+        if coords is None or np.any(out_degree != in_degree):
+            return None
+        following = _pinch_successors(edges, out_degree, coords)
+        return None if following is None else _edge_loops(edges, following)
     successor = np.full(n_vertices, -1, dtype=np.int64)
     successor[edges[:, 0]] = edges[:, 1]
     seen = np.zeros(n_vertices, dtype=bool)
@@ -121,5 +130,49 @@ def chain_loops(edges, n_vertices):
             seen[v] = True
             loop.append(v)
             v = successor[v]
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
+
+
+def _pinch_successors(edges, out_degree, coords):
+    """``(e,) int64``: the edge that follows each edge (see :func:`chain_loops`), or None."""
+    order = np.argsort(edges[:, 0], kind="stable")
+    first = np.concatenate([[0], np.cumsum(out_degree)])
+    following = order[first[edges[:, 1]]]  # the one edge out, where there is one
+    pinch = np.flatnonzero(out_degree[edges[:, 1]] > 1)
+    coords = np.asarray(coords, dtype=np.float64)
+    two_pi = 2.0 * np.pi
+    for v in np.unique(edges[pinch, 1]):
+        ins = pinch[edges[pinch, 1] == v]
+        outs = order[first[v]:first[v + 1]]
+        d_in, d_out = coords[edges[ins, 0]] - coords[v], coords[edges[outs, 1]] - coords[v]
+        if not (np.all(np.any(d_in != 0, axis=1)) and np.all(np.any(d_out != 0, axis=1))):
+            return None
+        a_in, a_out = np.arctan2(d_in[:, 1], d_in[:, 0]), np.arctan2(d_out[:, 1], d_out[:, 0])
+        turn = np.mod(a_in[:, None] - a_out[None, :], two_pi)
+        if np.any(turn == 0.0):
+            return None  # an edge in along an edge out: which corner is which is not defined
+        pick = np.argmin(turn, axis=1)
+        if len(np.unique(pick)) != len(pick):
+            return None
+        following[ins] = outs[pick]
+    return following
+
+
+def _edge_loops(edges, following):
+    """Loops of vertex indices from each edge's successor ``following`` ``(e,)``."""
+    seen = np.zeros(len(edges), dtype=bool)
+    loops = []
+    for start in range(len(edges)):
+        if seen[start]:
+            continue
+        loop = []
+        e = start
+        while not seen[e]:
+            seen[e] = True
+            loop.append(edges[e, 0])
+            e = following[e]
+        if e != start:
+            return None
         loops.append(np.array(loop, dtype=np.int64))
     return loops
