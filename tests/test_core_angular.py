@@ -76,3 +76,65 @@ def test_pairs_of_flattens_each_receivers_candidates():
     assert receiver.tolist() == [2, 2, 2, 0, 0]
     assert shadower.tolist() == [0, 1, 4, 1, 2]
     assert [len(x) for x in pairs.pairs_of(np.zeros(0, np.int64))] == [0, 0]
+
+
+def _brute_pairs(bounds):
+    """Every (shadowed, shadower) pair whose bounds overlap (with the copies across
+    +-pi) and whose shadower comes nearer the light than the shadowed goes far."""
+    m = len(bounds.lo)
+    lo, hi, plo, phi, ids = bounds.lo, bounds.hi, bounds.psi_lo, bounds.psi_hi, np.arange(m)
+    if bounds.periodic:
+        up, down = hi > np.pi, lo < -np.pi
+        lo = np.concatenate([lo, lo[up] - 2 * np.pi, lo[down] + 2 * np.pi])
+        hi = np.concatenate([hi, hi[up] - 2 * np.pi, hi[down] + 2 * np.pi])
+        plo, phi = (np.concatenate([p, p[up], p[down]]) for p in (plo, phi))
+        ids = np.concatenate([ids, ids[up], ids[down]])
+    overlap = (lo[:, None] <= hi[None]) & (lo[None] <= hi[:, None]) & (plo[:, None] <= phi[None]) \
+        & (plo[None] <= phi[:, None])
+    i, j = np.nonzero(overlap)
+    a, b = ids[i], ids[j]
+    keep = (a != b) & (bounds.near[b] < bounds.far[a])
+    key = np.unique(a[keep] * m + b[keep])
+    return key // m, key % m
+
+
+def test_pairs_are_exactly_the_overlapping_bounds_in_order_for_any_light():
+    # Small and large triangles (a ground under everything spans many cells), polygons
+    # across theta = +-pi and around the poles of a point light inside the cloud.
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(-2, 2, (300, 3))
+    v = (centres[:, None] + rng.normal(0, 0.15, (300, 3, 3))).reshape(-1, 3)
+    f = np.arange(len(v)).reshape(-1, 3)
+    ground = np.array([[-9, -9, -3], [9, -9, -3], [9, 9, -3], [-9, 9, -3]], float)
+    v = np.vstack([v, ground])
+    f = np.vstack([f, len(v) - 4 + np.array([[0, 1, 2], [0, 2, 3]])])
+    for light in (Light.sun(np.array([0.3, -0.2, 0.93])), Light.point(np.array([0.1, 0.2, 0.3])),
+                  Light.point(np.array([1.0, -1.0, 8.0]))):
+        bounds = angular_bounds(v, f, light)
+        pairs = shadow_pairs(bounds)
+        shadowed, shadower = _brute_pairs(bounds)
+        assert pairs.size == len(shadower) > 0
+        np.testing.assert_array_equal(pairs.start, np.searchsorted(shadowed, np.arange(len(f) + 1)))
+        np.testing.assert_array_equal(pairs.shadowers, shadower)
+
+
+def test_pairs_take_memory_of_the_order_of_their_output():
+    # The pairs were once deduplicated through every candidate key at once (6.5 GB
+    # added at a million triangles); their working memory now stays within a few times
+    # the output's.  numpy's allocations are traced, the compiled kernel allocates per
+    # thread one mark per polygon, which is less than the output here.
+    import tracemalloc
+
+    from pipeline.scene_build import uv_sphere_arrays
+    v, f = uv_sphere_arrays(220, 110, 1.0, (0, 0, 1.5))
+    light = Light.sun(np.array([0.63, -0.11, 0.77]))
+    shadow_pairs(angular_bounds(v[:30], f[:5], light))  # the kernel loaded before tracing
+    bounds = angular_bounds(v, f, light)
+    tracemalloc.start()
+    try:
+        pairs = shadow_pairs(bounds)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    output = (pairs.size + len(f) + 1) * 8
+    assert pairs.size > 10 * len(f) and peak < 6 * output

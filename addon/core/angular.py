@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import jit
 from .geometry import Light, check_mesh, scene_scale
 from .tolerance import TOL, Tolerance
 
@@ -166,42 +167,92 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
     y0, y1 = np.floor((plo - plo.min()) / cell).astype(np.int64), np.floor((phi - plo.min()) / cell).astype(np.int64)
     nx, ny = x1 - x0 + 1, y1 - y0 + 1
     big = nx * ny > max_cells
-    a_parts, b_parts = [], []
-    # Small intervals: one entry per covered cell, then every pair within a cell.
+    # The grid only finds candidates: the pairs are exactly the overlapping bounds (two
+    # intervals that overlap share a cell).  Small intervals are entered in each cell
+    # they cover, as (cell key, interval) sorted by key; large ones stay out of it and
+    # are tested against every interval directly.
     small = np.flatnonzero(~big)
     cells_per = (nx * ny)[small]
     entry = np.repeat(small, cells_per)
     k = np.arange(len(entry)) - np.repeat(np.cumsum(cells_per) - cells_per, cells_per)
-    cx = x0[entry] + k % nx[entry]
-    cy = y0[entry] + k // nx[entry]
-    key = cx * (int(y1.max()) + 1) + cy
+    span = int(y1.max()) + 1
+    key = (x0[entry] + k % nx[entry]) * span + y0[entry] + k // nx[entry]
     order = np.argsort(key, kind="stable")
     key, entry = key[order], entry[order]
-    group_start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    group_size = np.diff(np.r_[group_start, len(key)])
-    end_of = np.repeat(group_start + group_size, group_size)
-    after = end_of - np.arange(len(key)) - 1
-    first = np.repeat(np.arange(len(key)), after)
-    second = first + 1 + (np.arange(int(after.sum())) - np.repeat(np.cumsum(after) - after, after))
-    a_parts.append(entry[first])
-    b_parts.append(entry[second])
-    # Large intervals: against every interval directly.
-    for i in np.flatnonzero(big):
-        others = np.flatnonzero((lo <= hi[i]) & (lo[i] <= hi) & (plo <= phi[i]) & (plo[i] <= phi))
-        a_parts.append(np.full(len(others), i))
-        b_parts.append(others)
-    ea, eb = np.concatenate(a_parts), np.concatenate(b_parts)
-    # Entries sharing a cell may still not overlap; test the bounds themselves.
-    keep = (lo[ea] <= hi[eb]) & (lo[eb] <= hi[ea]) & (plo[ea] <= phi[eb]) & (plo[eb] <= phi[ea])
-    a, b = ids[ea[keep]], ids[eb[keep]]
-    keep = a != b
-    a, b = a[keep], b[keep]
-    # Both directions: b may shadow a when b comes nearer than a goes far, and vice versa.
-    ab = bounds.near[b] < bounds.far[a]
-    ba = bounds.near[a] < bounds.far[b]
-    shadowed = np.concatenate([a[ab], b[ba]])
-    shadower = np.concatenate([b[ab], a[ba]])
-    pair_key = np.unique(shadowed * m + shadower)
-    shadowed, shadower = pair_key // m, pair_key % m
-    start = np.searchsorted(shadowed, np.arange(m + 1))
+    del order, k
+    cell_key = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    cell_start = np.append(cell_key, len(key)).astype(np.int64)
+    cell_key = key[cell_key]
+    del key
+    # Each polygon's intervals (itself and its copies across +-pi).
+    by_poly = np.argsort(ids, kind="stable")
+    poly_start = np.searchsorted(ids[by_poly], np.arange(m + 1)).astype(np.int64)
+    near, far = np.ascontiguousarray(bounds.near, dtype=np.float64), np.ascontiguousarray(bounds.far, dtype=np.float64)
+    ids = ids.astype(np.int64)
+    # The cells' entries carry their own bounds, so a cell is read in one sweep.
+    cells = np.stack([lo[entry], hi[entry], plo[entry], phi[entry], near[ids[entry]]])
+    args = (lo, hi, plo, phi, ids, big, np.flatnonzero(big), x0, x1, y0, y1, span,
+            cell_key, cell_start, cells, ids[entry], by_poly.astype(np.int64), poly_start, near, far)
+    jit.set_threads()
+    chunks = max(1, min(m, 64 * jit.thread_count()))
+    count = np.zeros(m, dtype=np.int64)
+    _pairs(*args, chunks, count, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    start = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
+    shadower = np.empty(int(start[-1]), dtype=np.int64)
+    _pairs(*args, chunks, count, start, shadower)
     return ShadowPairs(start, shadower)
+
+
+@jit.parallel_kernel
+def _pairs(lo, hi, plo, phi, ids, big, bigs, x0, x1, y0, y1, span, cell_key, cell_start, cells, cell_id, by_poly,
+           poly_start, near, far, chunks, count, start, shadower):
+    """Per polygon ``a``, the polygons ``b != a`` with an interval whose bounds overlap one
+    of ``a``'s and that come nearer the light than ``a`` goes far: counted into
+    ``count[a]`` when ``shadower`` is empty, else written sorted from ``start[a]``.
+    Polygons are split into ``chunks`` runs, each with its own marks."""
+    m = len(poly_start) - 1
+    fill = len(shadower) > 0
+    size = (m + chunks - 1) // chunks
+    for c in jit.prange(chunks):
+        mark = np.full(m, -1, dtype=np.int64)
+        for a in range(c * size, min((c + 1) * size, m)):
+            n = 0
+            at = start[a] if fill else 0
+            for t in range(poly_start[a], poly_start[a + 1]):
+                i = by_poly[t]
+                if big[i]:
+                    # Against every interval.
+                    for j in range(len(lo)):
+                        b = ids[j]
+                        if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
+                                and b != a and near[b] < far[a] and mark[b] != a:
+                            mark[b] = a
+                            if fill:
+                                shadower[at + n] = b
+                            n += 1
+                    continue
+                # Against the large intervals, then those that share one of its cells.
+                for j in bigs:
+                    b = ids[j]
+                    if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
+                            and b != a and near[b] < far[a] and mark[b] != a:
+                        mark[b] = a
+                        if fill:
+                            shadower[at + n] = b
+                        n += 1
+                li, hi_i, pli, phi_i, far_a = lo[i], hi[i], plo[i], phi[i], far[a]
+                for cx in range(x0[i], x1[i] + 1):
+                    for cy in range(y0[i], y1[i] + 1):
+                        g = np.searchsorted(cell_key, cx * span + cy)
+                        for e in range(cell_start[g], cell_start[g + 1]):
+                            b = cell_id[e]
+                            if li <= cells[1, e] and cells[0, e] <= hi_i and pli <= cells[3, e] \
+                                    and cells[2, e] <= phi_i and cells[4, e] < far_a and b != a and mark[b] != a:
+                                mark[b] = a
+                                if fill:
+                                    shadower[at + n] = b
+                                n += 1
+            if fill:
+                shadower[at:at + n].sort()
+            else:
+                count[a] = n
