@@ -36,7 +36,10 @@ def ground_plane_mask(scene, depsgraph, size=None):
     """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene."""
     from .operators.ground_shadow import SHADOW_KIND
     refuse_camera_inside(scene, depsgraph, "the ground-plane mask")
-    shadows = [o for o in _outputs(SHADOW_KIND) if o.name in scene.objects]
+    # One set of the scene's names: `name in scene.objects` walks the scene's objects
+    # each time, which made this quadratic in the number of casters.
+    in_scene = {o.name for o in scene.objects}
+    shadows = [o for o in _outputs(SHADOW_KIND) if o.name in in_scene]
     objects = scene_read.camera_meshes(scene) + shadows
     _, owner = camera_raster(scene, depsgraph, objects, size)
     return owner >= len(objects) - len(shadows), {}
@@ -113,36 +116,66 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     the points plus the triangles)."""
     from .core.terminator import terminator_offset
     lifted, amount = points.copy(), np.zeros(len(points))
-    # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
-    # the geometric normal within the cutoff of the horizon): find those first, cheaply.
-    tri = vertices[faces[face_of_pixel]]
-    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
-    to_light = light.directions_to_light(points)
     # Flat-shaded objects have nothing to lift (their smooth normals are the face normals).
     cutoffs = np.array([compat.terminator_offset(obj) if _smooth(obj) else 0.0 for obj in meshes])
-    cutoffs = cutoffs[owners[face_of_pixel]] if len(meshes) else np.zeros(len(points))
-    # A face turned away from the light can still be lit by its smooth normals, which lean
-    # from the face normal by at most the angle between neighbouring faces: well within
-    # 60 degrees on any mesh meant to look smooth.
+    if not len(meshes) or not (cutoffs > 0).any():
+        return lifted, amount
+    # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
+    # the geometric normal within the cutoff of the horizon).  A face turned away from
+    # the light can still be lit by its smooth normals, which lean from the face normal
+    # by at most the angle between neighbouring faces: well within 60 degrees on any mesh
+    # meant to look smooth.  That test is per point; each face the pixels show is tested
+    # first, with the most its points' directions to the light can differ from its
+    # centre's (none for a sun), so only the pixels of faces that may pass are tested.
+    shown = np.zeros(len(faces), dtype=bool)
+    shown[face_of_pixel] = True
+    seen = np.flatnonzero(shown & (cutoffs[owners] > 0))
+    tri = vertices[faces[seen]]
+    ng = _unit_normals(tri)
+    centre = tri.mean(axis=1)
+    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(centre))
+    slack = 0.0
+    if light.kind != "SUN":
+        # |u(p) - u(c)| <= 2 |p - c| / |L - c| for unit vectors u(x) towards L.
+        radius = 1.01 * np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1) + 1e-12
+        dist = np.linalg.norm(light.vector - centre, axis=1)
+        slack = np.where(dist > 2 * radius, 2 * radius / np.maximum(dist, 1e-300), np.inf)
+    c = cutoffs[owners[seen]]
+    maybe = np.zeros(len(faces), dtype=bool)
+    maybe[seen] = (np.abs(ngl) < c + 0.05 + slack) | ((ngl - slack < 0) & (ngl + slack > -0.5))
+    pix = np.flatnonzero(maybe[face_of_pixel])
+    tri = vertices[faces[face_of_pixel[pix]]]
+    ng = _unit_normals(tri)
+    to_light = light.directions_to_light(points[pix])
+    cut = cutoffs[owners[face_of_pixel[pix]]]
     ngl = np.einsum("ij,ij->i", ng, to_light)
-    near = (np.abs(ngl) < cutoffs + 0.05) | ((ngl < 0) & (ngl > -0.5))
-    near &= cutoffs > 0
-    cand = np.flatnonzero(near)
+    near = ((np.abs(ngl) < cut + 0.05) | ((ngl < 0) & (ngl > -0.5))) & (cut > 0)
+    cand = pix[near]
     if len(cand) == 0:
         return lifted, amount
+    tri, to_light = tri[near], to_light[near]
     starts = np.searchsorted(owners, np.arange(len(meshes)))
     normals = np.zeros((len(cand), 3, 3))
-    for i, obj in enumerate(meshes):
-        sel = np.flatnonzero(owners[face_of_pixel[cand]] == i)
-        if len(sel):
-            normals[sel] = scene_read.world_corner_normals(obj, depsgraph, face_of_pixel[cand[sel]] - starts[i])
+    # Corner normals of the objects that hold candidates only, each object's at once.
+    own = owners[face_of_pixel[cand]]
+    order = np.argsort(own, kind="stable")
+    held, first = np.unique(own[order], return_index=True)
+    for i, lo, hi in zip(held, first, np.append(first[1:], len(order))):
+        sel = order[lo:hi]
+        normals[sel] = scene_read.world_corner_normals(meshes[i], depsgraph, face_of_pixel[cand[sel]] - starts[i])
     # Each object has its own cutoff (its shadow_terminator_geometry_offset).
-    for cutoff in np.unique(cutoffs[cand]):
-        sel = cand[cutoffs[cand] == cutoff]
-        sub = np.flatnonzero(cutoffs[cand] == cutoff)
-        lifted[sel], amount[sel] = terminator_offset(points[sel], tri[sel], normals[sub], to_light[sel], cutoff)
+    cand_cut = cutoffs[owners[face_of_pixel[cand]]]
+    for cutoff in np.unique(cand_cut):
+        sub = np.flatnonzero(cand_cut == cutoff)
+        sel = cand[sub]
+        lifted[sel], amount[sel] = terminator_offset(points[sel], tri[sub], normals[sub], to_light[sub], cutoff)
     return lifted, amount
+
+
+def _unit_normals(tri):
+    """Unit geometric normals ``(k, 3)`` of triangles ``(k, 3, 3)``."""
+    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return ng / np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
 
 
 def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):

@@ -36,12 +36,18 @@ def outputs_of(kind, sources=None):
     their collection was deleted): the bookkeeping is on the objects themselves.  Only
     those of the ``sources`` names when given, and always those whose source is gone."""
     import bpy
-    found = []
+    found, names = [], None
     for obj in bpy.data.objects:
         if obj.get("umbra_kind") != kind:
             continue
         source = obj.get("umbra_source", "")
-        if sources is None or source in sources or source not in bpy.data.objects:
+        if sources is None or source in sources:
+            found.append(obj)
+            continue
+        # One set of names for all: a name lookup in bpy.data.objects per output made
+        # replacing outputs quadratic in their number.
+        names = {o.name for o in bpy.data.objects} if names is None else names
+        if source not in names:
             found.append(obj)
     return found
 

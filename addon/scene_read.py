@@ -206,7 +206,8 @@ def _mesh_corner_normals(mesh, triangles=None):
         corners = corners[triangles]
     normals = np.empty(len(mesh.loops) * 3, dtype=np.float32)
     mesh.corner_normals.foreach_get("vector", normals)
-    return normals.reshape(-1, 3).astype(np.float64)[corners]
+    # Only the corners asked for go to float64.
+    return normals.reshape(-1, 3)[corners].astype(np.float64)
 
 
 @contextlib.contextmanager
@@ -513,6 +514,10 @@ def flat_upward_plane(obj, depsgraph):
     from .core.errors import UmbraError
     from .core.geometry import fit_plane
     from .core.tolerance import TOL
+    store = reading_once._store
+    key = ("flat", obj.as_pointer())
+    if store is not None and not is_umbra_output(obj) and key in store:
+        return store[key]
     evaluated = obj.evaluated_get(depsgraph)
     positions = _attribute(evaluated.data, "position", np.float32, 3) if evaluated.type == 'MESH' else None
     if positions is not None:
@@ -526,18 +531,32 @@ def flat_upward_plane(obj, depsgraph):
         sample = positions[:: max(1, len(positions) // 256)].astype(np.float64)
         centre = sample.mean(axis=0)
         normal = np.linalg.svd(sample - centre, full_matrices=False)[2][2]
-        size = float(np.linalg.norm(np.ptp(positions, axis=0)))
+        # The extent from the bounding box (the vertices' own), and the sample alone
+        # rejects a curved caster (the plane must hold it too) before any pass over every
+        # vertex.
+        box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
+        limit = 10 * TOL.planar * max(float(np.linalg.norm(box.max(axis=0) - box.min(axis=0))), 1e-30)
+        if np.abs((sample - centre) @ normal).max() > limit:
+            return _remember(store, key, obj, None)
         heights = positions @ normal.astype(np.float32) - np.float32(centre @ normal)
-        if np.abs(heights).max() > 10 * TOL.planar * max(size, 1e-30):
-            return None
+        if np.abs(heights).max() > limit:
+            return _remember(store, key, obj, None)
     vertices, faces = world_triangles(obj, depsgraph)
     if len(faces) == 0:
-        return None
+        return _remember(store, key, obj, None)
     try:
         plane = fit_plane(vertices[np.unique(faces)], up=_mean_normal(vertices, faces))
     except UmbraError:
-        return None
-    return plane if plane.normal[2] > 1e-6 else None
+        return _remember(store, key, obj, None)
+    return _remember(store, key, obj, plane if plane.normal[2] > 1e-6 else None)
+
+
+def _remember(store, key, obj, value):
+    """``value``, kept in the :class:`reading_once` store (when a block is open) for the
+    next asker about the same source object."""
+    if store is not None and not is_umbra_output(obj):
+        store[key] = value
+    return value
 
 
 def _mean_normal(vertices, faces):

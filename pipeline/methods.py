@@ -4,6 +4,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from addon.scene_read import reading_once
+
 
 @dataclass
 class MethodRun:
@@ -115,8 +117,11 @@ def ground_plane(context, size, views=None):
     light, ground, _, problem = ground_inputs(context)
     if not problem:
         run.params.update(light=light.name, ground=ground.name)
-    return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
-                                lambda scene, dg: ground_plane_mask(scene, dg, size), views)
+    # As umbra.render_mask does: the build and the mask share one read of the sources
+    # (the ground search in the operator's poll and execute included).
+    with reading_once():
+        return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
+                                    lambda scene, dg: ground_plane_mask(scene, dg, size), views)
 
 
 def shadow_volume(context, size, views=None):
@@ -153,9 +158,11 @@ def shadow_map(context, size, views=None):
         return run
     run.params["light"] = light_obj.name
     depsgraph = context.evaluated_depsgraph_get()
-    return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
-                           lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size),
-                           scene, views)
+    # Pass 1 and pass 2 share one read of the scene, as in umbra.render_mask.
+    with reading_once():
+        return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
+                               lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size),
+                               scene, views)
 
 
 def scanline(context, size, views=None):
@@ -169,8 +176,9 @@ def scanline(context, size, views=None):
         return run
     run.params["light"] = light.name
     depsgraph = context.evaluated_depsgraph_get()
-    return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
-                           lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2], scene, views)
+    with reading_once():
+        return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
+                               lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2], scene, views)
 
 
 def polygon_db(context, size, views=None):
