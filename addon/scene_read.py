@@ -26,8 +26,10 @@ def checked_matrix(name, matrix):
     if not np.all(np.isfinite(matrix)):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
+    from .core.projection import determinant
     linear = matrix[:3, :3]
-    if abs(np.linalg.det(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
+    # Closed form: LAPACK's det costs a millisecond a call on a busy machine, per object.
+    if abs(determinant(linear)) <= TOL.zero * np.prod(np.linalg.norm(linear, axis=0)):
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix
@@ -347,9 +349,9 @@ def _read_world_mesh(obj, depsgraph):
 
 
 def _to_world(positions, faces, face_edges, matrix):
-    from .core.projection import apply_homogeneous
+    from .core.projection import apply_homogeneous, determinant
     vertices = apply_homogeneous(matrix[:3], positions)
-    if np.linalg.det(matrix[:3, :3]) < 0:
+    if determinant(matrix[:3, :3]) < 0:
         # A mirroring transform turns the faces inside out; turn them back.
         faces = faces[:, ::-1]
         face_edges = None if face_edges is None else face_edges[:, [1, 0, 2]]

@@ -55,6 +55,12 @@ def _other_views(scene, views, mask):
     return out
 
 
+def _stage(run, stage, seconds):
+    """A progress line for a stage that took over a second."""
+    if seconds > 1.0:
+        print(f"umbra: {run.method}: {stage} done ({seconds:.1f} s)", flush=True)
+
+
 def _run_two_stages(run, build, mask, scene=None, views=None):
     """Time ``build()`` and ``mask(built)``, core calls that raise UmbraError; fill ``run``
     (and ``run.views`` from the further cameras of ``views``, with the same build)."""
@@ -63,9 +69,11 @@ def _run_two_stages(run, build, mask, scene=None, views=None):
         start = time.perf_counter()
         built = build()
         run.seconds_build = time.perf_counter() - start
+        _stage(run, "build", run.seconds_build)
         start = time.perf_counter()
         run.shadow, info = mask(built)
         run.seconds_mask = time.perf_counter() - start
+        _stage(run, "mask", run.seconds_mask)
         run.views = _other_views(scene, views, lambda: mask(built))
     except UmbraError as err:
         run.status, run.reason = "failed", str(err)
@@ -87,11 +95,13 @@ def _run_operator_method(run, context, problem, build, mask, views=None):
         run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
         return run
     run.seconds_build = time.perf_counter() - start
+    _stage(run, "build", run.seconds_build)
     from addon.core.errors import UmbraError
     start = time.perf_counter()
     try:
         run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
         run.seconds_mask = time.perf_counter() - start
+        _stage(run, "mask", run.seconds_mask)
         run.views = _other_views(context.scene, views,
                                  lambda: mask(context.scene, context.evaluated_depsgraph_get()))
     except UmbraError as err:

@@ -79,10 +79,13 @@ def per_caster(context, casters, compute):
     Everything is computed before the caller writes anything, so a failure leaves the
     scene as it was; an UmbraError is raised again with the caster's name in front.
     """
+    import time
+
     from ..core.errors import UmbraError
     wm = context.window_manager
     wm.progress_begin(0, max(len(casters), 1))
     results = []
+    start = last = time.perf_counter()
     try:
         for i, caster in enumerate(casters):
             try:
@@ -90,6 +93,17 @@ def per_caster(context, casters, compute):
             except UmbraError as err:
                 raise UmbraError(f"{caster.name}: {err}") from err
             wm.progress_update(i + 1)
+            now = time.perf_counter()
+            # Where bpy runs headless (the pipeline), a line a second on the console.
+            if now - last > 1.0:
+                last = now
+                progress_line(f"casters {i + 1} of {len(casters)}", now - start)
     finally:
         wm.progress_end()
     return results
+
+
+def progress_line(stage, seconds):
+    """One console line for a stage of a long run (the pipeline's log, where bpy runs
+    headless; Blender's own window shows the window manager's progress)."""
+    print(f"umbra: {stage} ({seconds:.1f} s)", flush=True)

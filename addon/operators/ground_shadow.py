@@ -1,7 +1,7 @@
 """``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
 import bpy
 
-from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster
+from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster, progress_line
 
 SHADOW_COLLECTION = "Umbra Shadows"
 SHADOW_KIND = "ground_shadow"
@@ -53,6 +53,8 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
 
     @as_rendered
     def execute(self, context):
+        import time
+
         import numpy as np
 
         from .. import mesh_write, scene_read
@@ -82,6 +84,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
 
+        started = time.perf_counter()
         collection = mesh_write.output_collection(context.scene, SHADOW_COLLECTION)
         mesh_write.remove_outputs(collection, SHADOW_KIND, {c.name for c in casters})
         material = mesh_write.dark_material("Umbra Shadow", tuple(settings.shadow_color))
@@ -96,6 +99,8 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
                                    caster.name, material)
             n_shadow += shadow.mesh.n_faces
             modes.add(shadow.mode if shadow.mode == "outline" else f"faces ({shadow.reason})")
+        if time.perf_counter() - started > 1.0:
+            progress_line(f"ground shadows: {len(results)} shadow mesh(es) written", time.perf_counter() - started)
         how = "; ".join(sorted(modes)) or "no shadow falls on the ground"
         capped = f"; offset held to {lift:.3g} for a scene this small" if lift < settings.shadow_offset else ""
         self.report({'INFO'}, f"Ground shadows of {len(casters)} caster(s) on '{ground.name}': "
