@@ -93,20 +93,15 @@ def clean_polygons(mesh, tol=None):
     if not n:
         empty = np.zeros(0, np.int64)
         return mesh, empty, (empty, empty, np.zeros(0))
-    starts = np.cumsum(sizes) - sizes
-    owner = np.repeat(np.arange(n), sizes)
-    local = np.arange(len(corners)) - starts[owner]
-    nxt = starts[owner] + (local + 1) % sizes[owner]
-    prv = starts[owner] + (local - 1) % sizes[owner]
     # Judged on the positions as written (float32): corners a float32 step apart meet.
     written = vertices.astype(np.float32).astype(np.float64)
     floor = 8.0 * float(np.finfo(np.float32).eps) * max(float(np.abs(written).max()), 1e-30)
-    p = written[corners]
-    a, b = written[corners[prv]] - p, written[corners[nxt]] - p
-    straight = _flat(a, b, tol, floor)
+    corners, sizes, source, (owner, starts, nxt, prv, straight) = _drop_lone_straight(written, corners, sizes, tol,
+                                                                                     floor)
     bad = np.bincount(owner, weights=straight, minlength=n) > 0
     # Corners of those faces a float32 step apart are one vertex (else the faces beside
     # a needle, once it is dropped, would meet along two edges that do not match).
+    b = written[corners[nxt]] - written[corners]
     short = bad[owner] & (np.linalg.norm(b, axis=1) <= floor) & (corners != corners[nxt])
     if short.any():
         corners = _merged(len(vertices), corners[short], corners[nxt[short]])[corners]
@@ -152,6 +147,7 @@ def clean_polygons(mesh, tol=None):
     face, size = np.concatenate(out_face), np.concatenate(out_size).astype(np.int64)
     ci, cj, ct, vertex = (np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_t),
                           np.concatenate(out_v).astype(np.int64))
+    ci, cj = source[ci], source[cj]  # back to the input's corners
     # Faces in their input order, so a mesh's face order follows what was asked (a
     # stable sort keeps each face's corners, and an n-gon's triangles, in their order).
     by_face = np.argsort(np.repeat(face, size), kind="stable")
@@ -159,6 +155,49 @@ def clean_polygons(mesh, tol=None):
     order = np.argsort(face, kind="stable")
     face, size = face[order], size[order]
     return PolygonMesh(vertices, vertex, size), face, (ci, cj, ct)
+
+
+def _corner_rings(written, corners, sizes, tol, floor):
+    """Per corner: its face, the face's first corner, the next and previous corners, and
+    whether the corner is straight (:func:`_flat`)."""
+    n = len(sizes)
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(n), sizes)
+    local = np.arange(len(corners)) - starts[owner]
+    nxt = starts[owner] + (local + 1) % sizes[owner]
+    prv = starts[owner] + (local - 1) % sizes[owner]
+    p = written[corners]
+    straight = _flat(written[corners[prv]] - p, written[corners[nxt]] - p, tol, floor)
+    return owner, starts, nxt, prv, straight
+
+
+def _drop_lone_straight(written, corners, sizes, tol, floor):
+    """The faces without their straight corners whose vertex no other corner uses.
+
+    Such a corner holds no T-junction (nothing else meets it), so leaving it out changes
+    no surface and opens no crack; what stays for ear clipping (whose cost grows with
+    the square of a face's corners for each corner) are the shared ones.  A long
+    outline (a ground shadow of thousands of corners) has many lone straight corners.
+    Corners next to one another are dropped in turn, and a face keeps three.
+
+    Returns ``(corners, sizes, source, rings)``: ``source`` the input corner of each
+    corner kept, ``rings`` :func:`_corner_rings` of what is kept.
+    """
+    source = np.arange(len(corners))
+    uses = np.bincount(corners, minlength=len(written))
+    while True:
+        rings = _corner_rings(written, corners, sizes, tol, floor)
+        owner, _, _, prv, straight = rings
+        lone = straight & (uses[corners] == 1)
+        lone &= ~lone[prv]
+        # At most size - 3 corners go from a face.
+        rank = np.cumsum(lone) - lone
+        first = np.concatenate([[0], np.cumsum(np.bincount(owner, weights=lone, minlength=len(sizes)))[:-1]])
+        lone &= (rank - first[owner]) < sizes[owner] - 3
+        if not lone.any():
+            return corners, sizes, source, rings
+        sizes = sizes - np.bincount(owner[lone], minlength=len(sizes)).astype(np.int64)
+        corners, source = corners[~lone], source[~lone]
 
 
 def _merged(n, a, b):
