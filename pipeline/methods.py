@@ -4,6 +4,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from addon.scene_read import reading_once
+
 
 @dataclass
 class MethodRun:
@@ -53,6 +55,12 @@ def _other_views(scene, views, mask):
     return out
 
 
+def _stage(run, stage, seconds):
+    """A progress line for a stage that took over a second."""
+    if seconds > 1.0:
+        print(f"umbra: {run.method}: {stage} done ({seconds:.1f} s)", flush=True)
+
+
 def _run_two_stages(run, build, mask, scene=None, views=None):
     """Time ``build()`` and ``mask(built)``, core calls that raise UmbraError; fill ``run``
     (and ``run.views`` from the further cameras of ``views``, with the same build)."""
@@ -61,9 +69,11 @@ def _run_two_stages(run, build, mask, scene=None, views=None):
         start = time.perf_counter()
         built = build()
         run.seconds_build = time.perf_counter() - start
+        _stage(run, "build", run.seconds_build)
         start = time.perf_counter()
         run.shadow, info = mask(built)
         run.seconds_mask = time.perf_counter() - start
+        _stage(run, "mask", run.seconds_mask)
         run.views = _other_views(scene, views, lambda: mask(built))
     except UmbraError as err:
         run.status, run.reason = "failed", str(err)
@@ -85,11 +95,13 @@ def _run_operator_method(run, context, problem, build, mask, views=None):
         run.status, run.reason = "failed", str(err).removeprefix("Error: ").strip()
         return run
     run.seconds_build = time.perf_counter() - start
+    _stage(run, "build", run.seconds_build)
     from addon.core.errors import UmbraError
     start = time.perf_counter()
     try:
         run.shadow, info = mask(context.scene, context.evaluated_depsgraph_get())
         run.seconds_mask = time.perf_counter() - start
+        _stage(run, "mask", run.seconds_mask)
         run.views = _other_views(context.scene, views,
                                  lambda: mask(context.scene, context.evaluated_depsgraph_get()))
     except UmbraError as err:
@@ -115,8 +127,11 @@ def ground_plane(context, size, views=None):
     light, ground, _, problem = ground_inputs(context)
     if not problem:
         run.params.update(light=light.name, ground=ground.name)
-    return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
-                                lambda scene, dg: ground_plane_mask(scene, dg, size), views)
+    # As umbra.render_mask does: the build and the mask share one read of the sources
+    # (the ground search in the operator's poll and execute included).
+    with reading_once():
+        return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
+                                    lambda scene, dg: ground_plane_mask(scene, dg, size), views)
 
 
 def shadow_volume(context, size, views=None):
@@ -156,9 +171,11 @@ def shadow_map(context, size, views=None):
         return run
     run.params["light"] = light_obj.name
     depsgraph = context.evaluated_depsgraph_get()
-    return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
-                           lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size),
-                           scene, views)
+    # Pass 1 and pass 2 share one read of the scene, as in umbra.render_mask.
+    with reading_once():
+        return _run_two_stages(run, lambda: shadow_map_pass1(scene, depsgraph),
+                               lambda built: shadow_map_mask(scene, depsgraph, built[0], built[1], size),
+                               scene, views)
 
 
 def scanline(context, size, views=None):
@@ -172,8 +189,9 @@ def scanline(context, size, views=None):
         return run
     run.params["light"] = light.name
     depsgraph = context.evaluated_depsgraph_get()
-    return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
-                           lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2], scene, views)
+    with reading_once():
+        return _run_two_stages(run, lambda: scanline_preprocess(scene, depsgraph),
+                               lambda prepared: scanline_mask(scene, depsgraph, prepared, size)[:2], scene, views)
 
 
 def polygon_db(context, size, views=None):
