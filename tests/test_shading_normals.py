@@ -31,9 +31,10 @@ def _arcade_at_the_terminator(scene, size):
 def _cycles_normals(bpy, scene, size):
     """Cycles' shading normal (the Geometry node's Normal) at each pixel centre, world
     space, ``(h, w, 3)`` with row 0 at the top."""
+    from addon import compat
     from pipeline.reference import cycles_settings, temporarily
     mat = bpy.data.materials.new("Umbra Test Normal")
-    tree = mat.node_tree
+    tree = compat.node_tree(mat)
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     emit = tree.nodes.new("ShaderNodeEmission")
