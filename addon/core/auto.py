@@ -58,16 +58,16 @@ MAP_COST = (7.0, 1e-5, 1.17e-6, 3.17e-13, 6e-5)
 #: Ground-plane shadows: (fixed, per triangle of the scene, per pixel).
 GROUND_COST = (3.49, 4.78e-4, 1.62e-6)
 #: The polygon database: its cut once as (fixed, per triangle), then a view as (fixed,
-#: per triangle); open casters cost OPEN_CUT_FACTOR times more.  Fitted to today's
-#: database on the scans at 256 px (the arcade, Spot, Suzanne open, the stone: 850 to
-#: 20k triangles, 136 to 8100 probes).  The database is being rewritten: refit it from
-#: its bench rows (``bench --scans arcade_sun,spot_wall,suzanne_tilted,stone_point
-#: --sizes 256 --methods polygon_db``) by dividing DATABASE_COST and DATABASE_VIEW_COST
-#: by the median est/ours the bench prints for it; refit the two numbers of
-#: DATABASE_COST apart only if that ratio grows or shrinks with the triangles.
-DATABASE_COST = (50.0, 0.055)
-DATABASE_VIEW_COST = (5.0, 1.5e-3)
-OPEN_CUT_FACTOR = 8.0
+#: per triangle); open casters cost OPEN_CUT_FACTOR times more.  Refitted after the
+#: batched 2-chain merge (issue 14) to ``bench --scans arcade_sun,spot_wall,suzanne_tilted,
+#: stone_point --sizes 256 --methods polygon_db`` on an idle machine: 81, 108, 580 and 186
+#: probes at 850, 5.9k, 15.7k (open) and 20k triangles.  To refit again, divide
+#: DATABASE_COST and DATABASE_VIEW_COST by the median est/ours that bench prints for it;
+#: refit the two numbers of DATABASE_COST apart only if that ratio grows or shrinks with
+#: the triangles.
+DATABASE_COST = (70.0, 5.0e-3)
+DATABASE_VIEW_COST = (5.0, 3.0e-4)
+OPEN_CUT_FACTOR = 4.0
 #: A caster thinner than this many map texels can slip between them.
 THIN_TEXELS = 2.0
 #: Shadow-map resolutions AUTO picks from.
