@@ -13,9 +13,9 @@ import numpy as np
 from . import batch_clip as bc
 from .angular import ShadowPairs
 from .closed_objects import closed_objects
-from .shadow_units import CELL_SHADOWS, cell_units, in_frames, merge_shadows, plane_frames, receiver_shadows
+from .shadow_units import CELL_SHADOWS, cell_units, in_frames, plane_frames, receiver_shadows
 from .geometry import Light
-from .polygon2d import clip_half_plane, clip_to_convex, drop_repeated_corners, signed_area
+from .polygon2d import clip_half_plane, clip_to_convex, signed_area
 from .scanline import shadows_on_receiver_planes
 from .tolerance import TOL, Tolerance
 
@@ -146,33 +146,6 @@ def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
             lit += a
             shadowed += b
     return lit, shadowed
-
-
-def bounded_shadows(triangles, receiver, tol: Tolerance = TOL):
-    """Shadow triangles ``(k, 3, 2)`` on a receiver's plane, merged where that is safe.
-
-    A shadower almost level with a point light throws a shadow of enormous extent; cut
-    such triangles down to a box around the receiver ``(r, 2)`` first, since clipping
-    against corners a billion units away loses the receiver's precision.  The cut ones
-    stay out of the merge (their cut edges no longer cancel against their neighbours').
-
-    Returns a list of ``(3, 2)`` triangles covering the same part of the receiver.
-    """
-    if not len(triangles):
-        return []
-    lo, hi = receiver.min(axis=0), receiver.max(axis=0)
-    size = float((hi - lo).max()) or 1.0
-    lo, hi = lo - size, hi + size
-    extent = np.ptp(triangles, axis=1).max(axis=1)
-    huge = extent > 4.0 * size
-    out = merge_shadows(triangles[~huge], tol, size)
-    box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-    for t in triangles[huge]:
-        if signed_area(t) < 0:
-            t = t[::-1]
-        piece = drop_repeated_corners(clip_to_convex(t, box), tol.clip * size)
-        out.extend(np.array([piece[0], piece[i], piece[i + 1]]) for i in range(1, len(piece) - 1))
-    return out
 
 
 #: Bytes the build holds at its peak per candidate pair and per triangle: a deliberately

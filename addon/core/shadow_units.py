@@ -6,69 +6,9 @@ import numpy as np
 
 from . import batch_clip as bc
 from .batch_union import boundary_chain, chain_meets, chain_pieces, chain_winding, counter_clockwise
-from .polygon2d import drop_repeated_corners, is_simple, signed_area, triangulate
-from .silhouette import boundary_edges, chain_loops
-from .tolerance import TOL, Tolerance
 
 #: A receiver with more shadow triangles than this is cut cell by cell (see split_in_cells).
 CELL_SHADOWS = 48
-
-
-def merge_shadows(triangles, tol: Tolerance = TOL, scale=None):
-    """Shadow triangles ``(k, 3, 2)`` on one plane merged into fewer triangles covering the
-    same union: the boundary of the counter-clockwise triangles taken as a 2-chain, chained
-    into loops (as the ground-plane method does), each simple loop triangulated.  Where the
-    outline is not a set of simple counter-clockwise loops the triangles stay as they are.
-
-    ``scale`` is the size of the receiver: corners closer than its clip tolerance are one.
-    (Not the shadows' own size: a shadower almost level with a point light throws a shadow
-    of enormous extent, which must not make the receiver's corners merge.)
-
-    Returns a list of ``(3, 2)`` triangles.
-    """
-    if len(triangles) < 3:
-        return list(triangles)
-    area = (triangles[:, 1, 0] - triangles[:, 0, 0]) * (triangles[:, 2, 1] - triangles[:, 0, 1]) \
-        - (triangles[:, 2, 0] - triangles[:, 0, 0]) * (triangles[:, 1, 1] - triangles[:, 0, 1])
-    triangles = np.where((area < 0)[:, None, None], triangles[:, ::-1], triangles)
-    if scale is None:
-        scale = float(np.ptp(triangles.reshape(-1, 2), axis=0).max())
-    scale = scale or 1.0
-    # Corners computed from the same caster vertex coincide bit for bit; weld them.
-    points, inverse = np.unique(triangles.reshape(-1, 2), axis=0, return_inverse=True)
-    faces = inverse.reshape(-1, 3)
-    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
-    loops = chain_loops(boundary_edges(faces, len(points)), len(points))
-    if loops is None:
-        return list(triangles)
-    merged = []
-    for loop in loops:
-        poly = drop_repeated_corners(points[loop], tol.clip * scale)
-        if len(poly) < 3:
-            continue
-        if signed_area(poly) < 0:
-            return list(triangles)
-        if _convex(poly):
-            # A convex outline (a ball's shadow) is its own fan; no ears to search for.
-            merged.extend(np.stack([np.repeat(poly[:1], len(poly) - 2, axis=0), poly[1:-1], poly[2:]], axis=1))
-            continue
-        if not is_simple(poly, tol):
-            return list(triangles)
-        merged.extend(poly[t] for t in triangulate(poly, tol))
-    return merged
-
-
-def _convex(poly):
-    """True when the closed polyline ``poly`` ``(k, 2)`` turns left (or goes straight) at
-    every corner and once round in all: a convex, simple polygon."""
-    edge = np.roll(poly, -1, axis=0) - poly
-    following = np.roll(edge, -1, axis=0)
-    cross = edge[:, 0] * following[:, 1] - edge[:, 1] * following[:, 0]
-    dot = np.einsum("ij,ij->i", edge, following)
-    turn = np.arctan2(cross, dot)
-    return bool(np.all(turn >= 0.0) and abs(turn.sum() - 2.0 * np.pi) < 1e-6)
-
-
 #: A receiver with at least this many shadow triangles may have them merged into their
 #: union's pieces (fewer, larger shadows cut it into fewer fragments); below it, the
 #: merge would cost more than it saves.
@@ -103,8 +43,8 @@ def in_frames(frames, which, points):
 def receiver_shadows(flat, unit, base, base_count, tol):
     """The shadow triangles ``flat`` ``(t, 3, 2)`` on receivers ``unit`` ``(t,)`` made ready
     for the cut, for all receivers at once: those of enormous extent cut to a box round
-    their receiver (as ``polygon_db.bounded_shadows`` does); the others, on a receiver
-    under :data:`SETTLE_SHADOWS` or more, settled or merged by :func:`_merged`.  Returns
+    their receiver; the others, on a receiver under
+    :data:`SETTLE_SHADOWS` or more, settled or merged by :func:`_merged`.  Returns
     ``(shadows (t', 4, 2), unit (t',))``, convex and counter-clockwise (a triangle's last
     corner repeated), in receiver order."""
     valid = np.arange(base.shape[1])[None, :] < base_count[:, None]
