@@ -191,7 +191,7 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
     ids = ids.astype(np.int64)
     # The cells' entries carry their own bounds, so a cell is read in one sweep.
     cells = np.stack([lo[entry], hi[entry], plo[entry], phi[entry], near[ids[entry]]])
-    args = (lo, hi, plo, phi, ids, big, np.flatnonzero(big), x0, x1, y0, y1, span,
+    args = (lo, hi, plo, phi, ids, big, np.arange(len(lo), dtype=np.int64), np.flatnonzero(big), x0, x1, y0, y1, span,
             cell_key, cell_start, cells, ids[entry], by_poly.astype(np.int64), poly_start, near, far)
     jit.set_threads()
     chunks = max(1, min(m, 64 * jit.thread_count()))
@@ -204,7 +204,7 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
 
 
 @jit.parallel_kernel
-def _pairs(lo, hi, plo, phi, ids, big, bigs, x0, x1, y0, y1, span, cell_key, cell_start, cells, cell_id, by_poly,
+def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_key, cell_start, cells, cell_id, by_poly,
            poly_start, near, far, chunks, count, start, shadower):
     """Per polygon ``a``, the polygons ``b != a`` with an interval whose bounds overlap one
     of ``a``'s and that come nearer the light than ``a`` goes far: counted into
@@ -220,19 +220,9 @@ def _pairs(lo, hi, plo, phi, ids, big, bigs, x0, x1, y0, y1, span, cell_key, cel
             at = start[a] if fill else 0
             for t in range(poly_start[a], poly_start[a + 1]):
                 i = by_poly[t]
-                if big[i]:
-                    # Against every interval.
-                    for j in range(len(lo)):
-                        b = ids[j]
-                        if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
-                                and b != a and near[b] < far[a] and mark[b] != a:
-                            mark[b] = a
-                            if fill:
-                                shadower[at + n] = b
-                            n += 1
-                    continue
-                # Against the large intervals, then those that share one of its cells.
-                for j in bigs:
+                # A large interval against every interval; the others against the large
+                # ones, then against those that share one of its cells.
+                for j in (every if big[i] else bigs):
                     b = ids[j]
                     if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
                             and b != a and near[b] < far[a] and mark[b] != a:
@@ -240,6 +230,8 @@ def _pairs(lo, hi, plo, phi, ids, big, bigs, x0, x1, y0, y1, span, cell_key, cel
                         if fill:
                             shadower[at + n] = b
                         n += 1
+                if big[i]:
+                    continue
                 li, hi_i, pli, phi_i, far_a = lo[i], hi[i], plo[i], phi[i], far[a]
                 for cx in range(x0[i], x1[i] + 1):
                     for cy in range(y0[i], y1[i] + 1):
