@@ -1,5 +1,6 @@
 """Small geometry builders for the tests."""
 import numpy as np
+import pytest
 
 from pipeline.scene_build import uv_sphere_arrays  # noqa: F401  (pure numpy, no bpy)
 
@@ -56,3 +57,13 @@ def saved_blend(bpy, tmp_path, name="scene"):
     path = str(tmp_path / f"{name}.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     return path
+
+
+def assert_refused_over_memory_budget(bpy):
+    """Run Build Polygon Database with its memory estimate forced over any budget (a
+    gigabyte a triangle) and check it is refused with the budget's message."""
+    from addon.core import polygon_db
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(polygon_db, "BYTES_PER_TRIANGLE", 10 ** 9)
+        with pytest.raises(RuntimeError, match="memory budget"):
+            bpy.ops.umbra.polygon_db()

@@ -47,15 +47,19 @@ def test_fragments_match_rays_to_the_light():
     assert np.isclose(sum(areas), 16.0)
 
 
-def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
-    from tests.helpers import uv_sphere_arrays
+def _ball_over_ground():
+    """A 12 x 6 UV ball over the ground square, its owners (ground 0, ball 1), a sun and
+    the candidate pairs: ``(vertices, faces, ball faces, owners, light, pairs)``."""
+    from tests.helpers import on_ground, uv_sphere_arrays
     sv, sf = uv_sphere_arrays(12, 6, 1.0, (0, 0, 1.5))
-    gv = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
-    v = np.vstack([gv, sv])
-    f = np.vstack([np.array([[0, 1, 2], [0, 2, 3]]), sf + 4])
+    v, f = on_ground((sv, sf))
     owners = np.r_[np.zeros(2, int), np.ones(len(sf), int)]
     light = Light.sun((0.7, 0.0, 0.7))
-    pairs = shadow_pairs(angular_bounds(v, f, light))
+    return v, f, sf, owners, light, shadow_pairs(angular_bounds(v, f, light))
+
+
+def test_closed_casters_merge_into_an_outline_with_the_same_shadow():
+    v, f, sf, owners, light, pairs = _ball_over_ground()
 
     def shadow_area(fr):
         return sum(0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum()
@@ -72,14 +76,7 @@ def test_an_open_casters_folded_shadow_merges_as_a_closed_ones_does():
     """Open, both sides of every face shadow: the front and back layers' shadows fold over
     each other at the outline, which an ear clipper of simple loops could not merge (it
     left them as 150 triangles, 195 fragments); the union of the 2-chain merges them."""
-    from tests.helpers import uv_sphere_arrays
-    sv, sf = uv_sphere_arrays(12, 6, 1.0, (0, 0, 1.5))
-    gv = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
-    v = np.vstack([gv, sv])
-    f = np.vstack([np.array([[0, 1, 2], [0, 2, 3]]), sf + 4])
-    owners = np.r_[np.zeros(2, int), np.ones(len(sf), int)]
-    light = Light.sun((0.7, 0.0, 0.7))
-    pairs = shadow_pairs(angular_bounds(v, f, light))
+    v, f, sf, owners, light, pairs = _ball_over_ground()
     plain = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]))
     closed = polygon_database(v, f, light, pairs, receivers=np.array([0, 1]), owners=owners)
     assert len(plain.polygons) <= 1.2 * len(closed.polygons)

@@ -1,9 +1,9 @@
 """Hostile scenes for the shadow polygon database (issue 16 items 4, 5 and 6), each scored
 against the Cycles reference."""
 import numpy as np
-import pytest
 
 from pipeline import scene_build as sb
+from tests.helpers import assert_refused_over_memory_budget
 
 
 def _ious(bpy, scene, tmp_path, name, methods):
@@ -161,7 +161,6 @@ def test_a_rebuild_over_the_memory_budget_leaves_the_earlier_database_as_it_was(
     # Issue 14 item 4: the refusal came after the earlier database was removed, so a
     # refused rebuild lost it and showed its sources again.  Now it is refused first.
     bpy = bpy_module
-    from addon.core import polygon_db
     from addon.operators.polygon_db import DB_KIND, STOOD_IN
     ground = sb.plane(scene, "Ground", 8.0)
     ball = sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2.0))
@@ -175,13 +174,7 @@ def test_a_rebuild_over_the_memory_budget_leaves_the_earlier_database_as_it_was(
         return outputs, sources
     before = state()
     assert len(before[0]) == 2 and all(s[0] and s[2] for s in before[1].values())
-    old = polygon_db.BYTES_PER_TRIANGLE
-    try:
-        polygon_db.BYTES_PER_TRIANGLE = 10 ** 9
-        with pytest.raises(RuntimeError, match="memory budget"):
-            bpy.ops.umbra.polygon_db()
-    finally:
-        polygon_db.BYTES_PER_TRIANGLE = old
+    assert_refused_over_memory_budget(bpy)
     assert state() == before
     # And a rebuild within the budget replaces it as before.
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pipeline import scene_build as sb
+from tests.helpers import assert_refused_over_memory_budget
 
 
 def _ground_with_uvs_and_material(bpy, scene, size=8.0):
@@ -247,14 +248,7 @@ def test_a_scene_over_the_memory_budget_is_refused_before_any_cut(bpy_module, sc
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     bpy.ops.object.select_all(action='DESELECT')
     scene.umbra.polygon_db_memory_gb = 0.1
-    from addon.core import polygon_db
-    old = polygon_db.BYTES_PER_TRIANGLE
-    try:
-        polygon_db.BYTES_PER_TRIANGLE = 10 ** 9
-        with pytest.raises(RuntimeError, match="memory budget"):
-            bpy.ops.umbra.polygon_db()
-    finally:
-        polygon_db.BYTES_PER_TRIANGLE = old
+    assert_refused_over_memory_budget(bpy)
     # Refused before anything changed: the first database still stands in for its
     # sources (see test_hostile_database for the whole state).
     assert ball.hide_render and ground.hide_render

@@ -9,10 +9,10 @@ import os
 import tempfile
 
 import numpy as np
-import pytest
 
 from pipeline import scan_meshes
 from pipeline import scene_build as sb
+from tests.helpers import saved_blend
 
 SIZE = (96, 96)
 
@@ -99,8 +99,7 @@ def test_arch_tops_at_the_terminator_match_cycles(bpy_module, tmp_path):
     _arcade_at_the_terminator(scene, (160, 160))
     for obj in scene.objects:
         obj.select_set(False)
-    path = str(tmp_path / "arcade_terminator.blend")
-    bpy_module.ops.wm.save_as_mainfile(filepath=path)
+    path = saved_blend(bpy_module, tmp_path, "arcade_terminator")
     results = compare(path, str(tmp_path / "out"), ["shadow_volume", "scanline"], log=lambda *_: None)
     rows = {r["method"]: r for r in results["methods"]}
     for method in ("shadow_volume", "scanline"):
