@@ -354,10 +354,31 @@ def polygon_mesh(name, mesh, validate=True, clean=None):
     sizes = np.asarray(mesh.sizes, dtype=np.int64)
     starts = (np.cumsum(sizes) - sizes).astype(np.int32)
     data.polygons.foreach_set("loop_start", starts)
-    data.update(calc_edges=True)
+    if not _write_edges(data, corners, sizes, len(mesh.vertices)):
+        data.update(calc_edges=True)
+    else:
+        data.update()
     if validate:
         data.validate(clean_customdata=False)
     return data
+
+
+def _write_edges(data, corners, sizes, n_vertices):
+    """Give ``data`` (faces and corners written) its edges, worked out in
+    addon.core.mesh_edges and written as attributes in one copy each: a few times
+    quicker than ``update(calc_edges=True)`` on a large mesh.  False where that is left
+    to Blender (a face with a repeated corner, or a Blender without these attributes)."""
+    from .core.mesh_edges import corner_edges
+    links = data.attributes.get(".corner_edge")
+    if links is None or len(links.data) != len(corners):
+        return False
+    edge_verts, corner_edge = corner_edges(corners, sizes, n_vertices)
+    if len(corners) and not len(corner_edge):
+        return False
+    data.edges.add(len(edge_verts))
+    data.attributes[".edge_verts"].data.foreach_set("value", edge_verts.ravel())
+    data.attributes[".corner_edge"].data.foreach_set("value", corner_edge)
+    return True
 
 
 def point_attribute(data, name, kind, values):
