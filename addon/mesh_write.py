@@ -353,8 +353,11 @@ def polygon_mesh(name, mesh, validate=True, clean=None):
         data.loops.foreach_set("vertex_index", corners)
     sizes = np.asarray(mesh.sizes, dtype=np.int64)
     starts = (np.cumsum(sizes) - sizes).astype(np.int32)
+    edges = _edges_beside(corners, sizes, len(mesh.vertices))
+    # Blender takes the face starts one by one through RNA; the edges are worked out
+    # meanwhile, on another core where there is one (the kernel lets go of the GIL).
     data.polygons.foreach_set("loop_start", starts)
-    if not _write_edges(data, corners, sizes, len(mesh.vertices)):
+    if not _write_edges(data, len(corners), edges()):
         data.update(calc_edges=True)
     else:
         data.update()
@@ -363,17 +366,30 @@ def polygon_mesh(name, mesh, validate=True, clean=None):
     return data
 
 
-def _write_edges(data, corners, sizes, n_vertices):
-    """Give ``data`` (faces and corners written) its edges, worked out in
-    addon.core.mesh_edges and written as attributes in one copy each: a few times
-    quicker than ``update(calc_edges=True)`` on a large mesh.  False where that is left
-    to Blender (a face with a repeated corner, or a Blender without these attributes)."""
+def _edges_beside(corners, sizes, n_vertices):
+    """Start :func:`addon.core.mesh_edges.corner_edges` on a thread of its own when two
+    threads are allowed (``addon.core.jit.thread_count``), else run it now; returns a
+    function that gives its result."""
+    from .core import jit
     from .core.mesh_edges import corner_edges
+    if jit.thread_count() < 2 or len(corners) < 30000:
+        result = corner_edges(corners, sizes, n_vertices)
+        return lambda: result
+    from concurrent.futures import ThreadPoolExecutor
+    pool = ThreadPoolExecutor(1)
+    future = pool.submit(corner_edges, corners, sizes, n_vertices)
+    pool.shutdown(wait=False)
+    return future.result
+
+
+def _write_edges(data, n_corners, edges):
+    """Give ``data`` (faces and corners written) the ``edges`` ``(edge_verts, corner_edge)``
+    of addon.core.mesh_edges, as attributes in one copy each: a few times quicker than
+    ``update(calc_edges=True)`` on a large mesh.  False where that is left to Blender (a
+    face with a repeated corner, or a Blender without these attributes)."""
+    edge_verts, corner_edge = edges
     links = data.attributes.get(".corner_edge")
-    if links is None or len(links.data) != len(corners):
-        return False
-    edge_verts, corner_edge = corner_edges(corners, sizes, n_vertices)
-    if len(corners) and not len(corner_edge):
+    if links is None or len(links.data) != n_corners or (n_corners and not len(corner_edge)):
         return False
     data.edges.add(len(edge_verts))
     data.attributes[".edge_verts"].data.foreach_set("value", edge_verts.ravel())

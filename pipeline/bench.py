@@ -87,7 +87,9 @@ def warm_up(methods, log=print):
 
     import bpy
     start = time.perf_counter()
-    scene, _, sun = bench_scene(2000, (64, 64))
+    # Large enough that every compiled kernel runs (below a few thousand points some
+    # steps take numpy's path instead), so none is first loaded inside a timed row.
+    scene, _, sun = bench_scene(20000, (64, 64))
     reference_and_one_render(scene, sun, (64, 64))
     for method in methods:
         METHODS[method](bpy.context, (64, 64))
@@ -95,13 +97,16 @@ def warm_up(methods, log=print):
 
 
 def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, map_resolution=2048, log=print,
-                warm=True):
+                warm=True, repeats=2):
     """The methods on the scanned-style scenes of pipeline.scan_meshes (the bunny, Spot,
     a noise-displaced stone, a subdivided Suzanne, a group of them, an arcade) at each
     square size of ``sizes``, against one Cycles 1-spp render of the same scene in the
     same run; a scene whose model is missing gets a row saying so.  With ``warm`` (the
     default) :func:`warm_up` runs first; without it, the first row of each side carries
-    the process's start-up.  Print and return."""
+    the process's start-up.  Each method runs ``repeats`` times, a Cycles render after
+    each run but the last, and the fastest of each side is kept (as ``bench --scale``
+    does), so a moment of load on the machine, or the first large allocations of the
+    process, hit neither side alone.  Print and return."""
     import bpy
 
     from dataclasses import replace
@@ -116,6 +121,7 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
     rows = []
     if warm:
         warm_up(methods, log)
+    log(f"each side the fastest of {max(1, repeats)} run(s), interleaved")
     log("\n".join(format_scan_table([]).splitlines()[:3]))
     for name in names or list(scan_meshes.SCAN_SCENES):
         for side in sizes:
@@ -126,7 +132,9 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
                              "reason": f"model missing from {scan_meshes.MODELS}"})
                 continue
             scene.umbra.map_resolution = map_resolution
-            reference, one = reference_and_one_render(scene, scene_read.chosen_light(scene), size)
+            light = scene_read.chosen_light(scene)
+            reference, one = reference_and_one_render(scene, light, size)
+            cycles = [one]
             # As compare runs them: every method reads the geometry a render evaluates.
             with as_rendered(bpy.context):
                 depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -134,12 +142,24 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
                 facts = scene_facts(scene, depsgraph, 1, size)
                 runs, probes = [], []
                 for method in methods:
-                    # AUTO times its probe just before the method it picks runs: so here.
-                    probes.append(probe_seconds(fresh=True))
-                    runs.append(METHODS[method](bpy.context, size))
+                    best = None
+                    for k in range(max(1, repeats)):
+                        # AUTO times its probe just before the method it picks runs: so here.
+                        probe = probe_seconds(fresh=True)
+                        run = METHODS[method](bpy.context, size)
+                        if best is None or (run.status == "ok" and _seconds(run) < _seconds(best[0])):
+                            best = (run, probe)
+                        if run.status != "ok":
+                            break
+                        if k + 1 < repeats:
+                            cycles.append(reference_and_one_render(scene, light, size)[1])
+                    runs.append(best[0])
+                    probes.append(best[1])
+            one = min(cycles)
             for method, run, probe in zip(methods, runs, probes):
                 row = {"scene": name, "method": method, "triangles": triangles, "resolution": list(size),
-                       "cycles_seconds": round(one, 4), "status": run.status, "probe_seconds": round(probe, 5)}
+                       "cycles_seconds": round(one, 4), "status": run.status, "probe_seconds": round(probe, 5),
+                       "repeats": int(max(1, repeats))}
                 if run.status == "ok":
                     total = run.seconds_build + run.seconds_mask
                     row.update(seconds_build=round(run.seconds_build, 4), seconds_mask=round(run.seconds_mask, 4),
@@ -157,6 +177,10 @@ def bench_scans(names=None, sizes=(256, 512), methods=SCAN_METHODS, out=None, ma
                 log(format_scan_row(row))
     log(format_refit(rows))
     return _report(rows, format_scan_table(rows), out, lambda *_: None)
+
+
+def _seconds(run):
+    return run.seconds_build + run.seconds_mask
 
 
 def _estimate(row, run, facts):

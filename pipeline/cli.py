@@ -44,6 +44,8 @@ def _parser():
                         "names, default all) at --sizes, against one Cycles 1-spp render")
     b.add_argument("--sizes", default="256,512", type=A.int_list(8, 4096, "render sizes"),
                    help="square render sizes for --scans")
+    b.add_argument("--repeats", type=A.bounded_int(1, 20, "repeats"), default=2,
+                   help="with --scans: runs of each method, a Cycles render between, the fastest of each side kept")
     b.add_argument("--cold", action="store_true",
                    help="with --scans: no untimed warm-up first, so the first row carries the process's start-up "
                         "(Cycles' device and kernels, numba's import) on both sides")
@@ -230,7 +232,7 @@ def main(argv=None):
                 given = _listed(args.methods)
                 methods = SCAN_METHODS if given == _listed(_BENCH_METHODS) else tuple(given)
                 bench_scans(None if args.scans == "all" else args.scans.split(","), _listed(args.sizes), methods,
-                            args.out, warm=not args.cold)
+                            args.out, warm=not args.cold, repeats=args.repeats)
                 return 0
             if args.database:
                 from .bench_database import bench_database

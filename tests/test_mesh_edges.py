@@ -1,6 +1,7 @@
 """``addon.core.mesh_edges``: a mesh's edges worked out for Blender, and written by
 ``mesh_write.polygon_mesh`` in place of Blender's own edge calculation."""
 import numpy as np
+import pytest
 
 from addon.core.ground_shadow import PolygonMesh
 from addon.core.mesh_edges import corner_edges
@@ -44,11 +45,13 @@ def test_no_faces_no_edges():
     assert edge_verts.shape == (0, 2) and corner_edge.shape == (0,)
 
 
-def test_polygon_mesh_writes_the_edges_blender_would_calculate(bpy_module):
+@pytest.mark.parametrize("n_vertices, n_faces", [(60, 400), (6000, 12000)])
+def test_polygon_mesh_writes_the_edges_blender_would_calculate(bpy_module, n_vertices, n_faces):
+    # (The larger mesh's edges are worked out on a thread beside the face starts' writing.)
     bpy = bpy_module
     from addon import mesh_write
-    corners, sizes = _random_mesh(7)
-    vertices = np.random.default_rng(7).normal(size=(60, 3))
+    corners, sizes = _random_mesh(7, n_vertices, n_faces)
+    vertices = np.random.default_rng(7).normal(size=(n_vertices, 3))
     data = mesh_write.polygon_mesh("edges written", PolygonMesh(vertices, corners, sizes), validate=False)
     reference = bpy.data.meshes.new("edges calculated")
     starts = np.cumsum(sizes) - sizes

@@ -20,8 +20,9 @@ def _chain_edges(corners, face_start, n_vertices):
     it is (a handful on any mesh), which is searched for the corner's edge before a new
     one is made.  The chains stay in the cache where a hash table's probes would not."""
     m = len(corners)
-    head = np.full(n_vertices, -1, np.int32)
-    chain = np.empty(m, np.int32)
+    head = np.full(n_vertices, -1, np.int64)
+    # An edge's upper vertex and the next edge of its chain, side by side: one read a step.
+    node = np.empty((m, 2), np.int64)
     pairs = np.empty((m, 2), np.int32)
     corner_edge = np.empty(m, np.int32)
     n_edges = 0
@@ -36,13 +37,14 @@ def _chain_edges(corners, face_start, n_vertices):
             if a > b:
                 a, b = b, a
             e = head[a]
-            while e >= 0 and pairs[e, 1] != b:
-                e = chain[e]
+            while e >= 0 and node[e, 0] != b:
+                e = node[e, 1]
             if e < 0:
                 e = n_edges
                 pairs[e, 0] = a
                 pairs[e, 1] = b
-                chain[e] = head[a]
+                node[e, 0] = b
+                node[e, 1] = head[a]
                 head[a] = e
                 n_edges += 1
             corner_edge[i] = e
