@@ -10,7 +10,9 @@ from .errors import DegenerateInputError
 from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .raster import fragment_batches
 from .silhouette import boundary_edges, facing_sign
+from . import volume_kernels
 from .tolerance import TOL, Tolerance
+from .volume_kernels import gather_caps
 
 
 @dataclass
@@ -71,8 +73,9 @@ class VolumeScene:
         self.light, self.tol = light, tol
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         self.n_points = len(points)
-        self.lo = points.min(axis=0) if len(points) else None
-        self.hi = points.max(axis=0) if len(points) else None
+        # Per column: numpy's reduction down a (n, 3) array is many times slower.
+        self.lo = np.array([c.min() for c in points.T]) if len(points) else None
+        self.hi = np.array([c.max() for c in points.T]) if len(points) else None
         self.size = scene_scale(points)
         along = -light.vector
         self.along_max = float((points @ along).max()) if len(points) and light.kind == "SUN" else 0.0
@@ -84,7 +87,7 @@ class VolumeScene:
         axes = axes[lengths > tol.zero] / lengths[lengths > tol.zero, None]
         # Each row of ``away`` points from the light's side to a candidate plane's far side.
         self.away = np.vstack([axes, -axes])
-        self.level = (points @ self.away.T).max(axis=0) if len(points) else None
+        self.level = (self.away @ points.T).max(axis=1) if len(points) else None
 
     def reach(self, caster=None):
         """:func:`scene_reach` of the scene for ``caster`` ``(k, 3)`` (or for none)."""
@@ -103,24 +106,29 @@ class VolumeScene:
         caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
         if not self.n_points or not len(caster):
             return None
-        union = np.linalg.norm(np.maximum(self.hi, caster.max(axis=0)) - np.minimum(self.lo, caster.min(axis=0)))
+        # Reductions run along rows ((c, k), not (k, c)): numpy's reduction over the long
+        # axis of a (k, 3) array is some twenty times slower than over a row.
+        columns = caster.T
+        top = np.array([c.max() for c in columns])
+        bottom = np.array([c.min() for c in columns])
+        union = np.linalg.norm(np.maximum(self.hi, top) - np.minimum(self.lo, bottom))
         margin = 0.01 * max(float(union), 1e-30)
         away = self.away
-        along_away = caster @ away.T
-        level = np.maximum(self.level, along_away.max(axis=0)) + margin
-        depth = level[None, :] - along_away  # (k, c): each vertex's height above each plane
+        along_away = away @ columns
+        level = np.maximum(self.level, along_away.max(axis=1)) + margin
+        depth = level[:, None] - along_away  # (c, k): each vertex's height above each plane
         if light.kind == "SUN":
             along = -light.vector @ away.T
             ok = along >= _FAR_PLANE_COS
-            cost = depth.sum(axis=0) / np.where(ok, along, 1.0)
+            cost = depth.sum(axis=1) / np.where(ok, along, 1.0)
             baseline = None if reach is None else reach * len(caster)
         else:
-            ray = caster - light.vector
-            dist = np.linalg.norm(ray, axis=1)
-            along = ray @ away.T
-            ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[:, None], axis=0) \
+            ray = columns - light.vector[:, None]
+            dist = np.sqrt(ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2])
+            along = away @ ray
+            ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[None, :], axis=1) \
                 & bool(np.all(dist > tol.zero))
-            cost = (depth / np.where(along > 0, along, 1.0) * dist[:, None]).sum(axis=0)
+            cost = (depth / np.where(along > 0, along, 1.0) * dist[None, :]).sum(axis=1)
             baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
         cost = np.where(ok, cost, np.inf)
         best = int(np.argmin(cost))
@@ -324,10 +332,7 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         order = np.lexsort((which, group, f_owner[which]))
         which, group = which[order], group[order]
     turn = group == 1
-    caps = faces[which]
-    caps[turn] = caps[turn][:, ::-1]
-    cap_ids = ids[which]
-    cap_ids[turn] = cap_ids[turn][:, [1, 0, 2]]
+    caps, cap_ids = gather_caps(faces, ids, which, turn)
     cap_owner = f_owner[which]
     rim = boundary_edges(caps, len(vertices), cap_ids)
     used = np.zeros(len(vertices), dtype=bool)
@@ -337,17 +342,12 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     near_owner = v_owner[used]
     k_of = np.bincount(near_owner, minlength=c)
     near_start = np.cumsum(k_of) - k_of
-    far_points = np.empty((len(near), 4))
     has_far = np.array([p is not None and not infinite for p in far], dtype=bool).reshape(-1)
-    on_plane = has_far[near_owner]
-    if (~on_plane).any():
-        sel = ~on_plane
-        far_points[sel] = _extrude(near[sel], light, reach[near_owner[sel]][:, None], infinite)
-    if on_plane.any():
-        normals = np.array([p.normal if p is not None else np.zeros(3) for p in far])
-        offsets = np.array([p.offset if p is not None else 0.0 for p in far])
-        far_points[on_plane] = _extrude_to_planes(near[on_plane], light, normals[near_owner[on_plane]],
-                                                  offsets[near_owner[on_plane]])
+    normals = np.array([p.normal if h else np.zeros(3) for p, h in zip(far, has_far)]).reshape(-1, 3)
+    offsets = np.array([p.offset if h else 0.0 for p, h in zip(far, has_far)]).reshape(-1)
+    far_points = volume_kernels.far_points(near, near_owner, has_far, normals, offsets, reach,
+                                           np.asarray(light.vector, dtype=np.float64), light.kind == "SUN",
+                                           bool(infinite))
     rim_owner = v_owner[rim[:, 0]] if len(rim) else np.zeros(0, np.int64)
     # boundary_edges lists forward edges, then backward ones: each caster's, in order.
     rim = rim[np.argsort(rim_owner, kind="stable")]
@@ -409,39 +409,6 @@ def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = T
         return False
     heights = plane.heights(others) * np.sign(side) if len(others) else np.zeros(0)
     return bool(np.all(heights >= -tol.planar * size))
-
-
-def _extrude(points, light, reach, infinite):
-    """``points`` ``(k, 3)`` moved away from the light by ``reach`` (a number, or ``(k, 1)``
-    one per point), or to infinity: homogeneous ``(k, 4)``."""
-    if light.kind == "SUN":
-        away = np.broadcast_to(-light.vector, points.shape)
-        if infinite:
-            return np.column_stack([away, np.zeros(len(points))])
-        return np.column_stack([points + away * reach, np.ones(len(points))])
-    direction = points - light.vector
-    if infinite:
-        return np.column_stack([direction, np.zeros(len(points))])
-    dist = np.linalg.norm(direction, axis=1, keepdims=True)
-    # Every far point is ``reach`` from the light, or a little past its near point.
-    scale = np.maximum(reach, dist * 1.01) / np.maximum(dist, 1e-300)
-    return np.column_stack([light.vector + direction * scale, np.ones(len(points))])
-
-
-def _extrude_to(points, light, plane: Plane):
-    """``points`` moved away from the light until they meet ``plane``, homogeneous ``(k, 4)``."""
-    return _extrude_to_planes(points, light, np.broadcast_to(plane.normal, points.shape),
-                              np.full(len(points), plane.offset))
-
-
-def _extrude_to_planes(points, light, normals, offsets):
-    """``points`` ``(k, 3)`` moved away from the light until each meets its plane
-    (``normals`` ``(k, 3)``, ``offsets`` ``(k,)``), homogeneous ``(k, 4)``."""
-    heights = np.einsum("ij,ij->i", points, normals) - offsets
-    ray = -np.broadcast_to(light.vector, points.shape) if light.kind == "SUN" else points - light.vector
-    # far_plane keeps the light at a real angle to the plane, so this never divides by ~0.
-    t = np.maximum(heights, 0.0) / np.maximum(-np.einsum("ij,ij->i", ray, normals), 1e-300)
-    return np.column_stack([points + ray * t[:, None], np.ones(len(points))])
 
 
 def near_plane_corners(camera_matrix, tol: Tolerance = TOL):

@@ -1,0 +1,61 @@
+"""Compiled passes of the shadow-volume build (addon.core.shadow_volume.shadow_volumes):
+each replaces several numpy steps over every cap face or cap vertex (gathers, boolean
+scatters, temporaries) with one loop and the same arithmetic."""
+import math
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel
+def gather_caps(faces, ids, which, turn):
+    """``faces[which]`` and ``ids[which]`` ``(w, 3)``, rows where ``turn`` is set turned
+    round: corners (2, 1, 0), and their edge ids (1, 0, 2) so that each still names the
+    edge from its corner to the next."""
+    w = len(which)
+    caps = np.empty((w, 3), np.int64)
+    cap_ids = np.empty((w, 3), np.int64)
+    for r in range(w):
+        f = which[r]
+        if turn[r]:
+            caps[r, 0], caps[r, 1], caps[r, 2] = faces[f, 2], faces[f, 1], faces[f, 0]
+            cap_ids[r, 0], cap_ids[r, 1], cap_ids[r, 2] = ids[f, 1], ids[f, 0], ids[f, 2]
+        else:
+            caps[r, 0], caps[r, 1], caps[r, 2] = faces[f, 0], faces[f, 1], faces[f, 2]
+            cap_ids[r, 0], cap_ids[r, 1], cap_ids[r, 2] = ids[f, 0], ids[f, 1], ids[f, 2]
+    return caps, cap_ids
+
+
+@kernel
+def far_points(near, owner, has_plane, normals, offsets, reach, light_vector, sun, infinite):
+    """The far point ``(k, 4)`` (homogeneous) of every near point ``(k, 3)``: moved away
+    from the light onto its caster's far plane (``has_plane[owner]``, ``normals``,
+    ``offsets``), else by the caster's ``reach``, else (``infinite``) to infinity."""
+    k = len(near)
+    out = np.empty((k, 4))
+    lx, ly, lz = light_vector[0], light_vector[1], light_vector[2]
+    for i in range(k):
+        o = owner[i]
+        x, y, z = near[i, 0], near[i, 1], near[i, 2]
+        if sun:
+            rx, ry, rz = -lx, -ly, -lz
+        else:
+            rx, ry, rz = x - lx, y - ly, z - lz
+        if has_plane[o]:
+            nx, ny, nz = normals[o, 0], normals[o, 1], normals[o, 2]
+            height = x * nx + y * ny + z * nz - offsets[o]
+            # far_plane keeps the light at a real angle to the plane: never ~0 here.
+            t = max(height, 0.0) / max(-(rx * nx + ry * ny + rz * nz), 1e-300)
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = x + rx * t, y + ry * t, z + rz * t, 1.0
+        elif infinite:
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = rx, ry, rz, 0.0
+        elif sun:
+            d = reach[o]
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = x + rx * d, y + ry * d, z + rz * d, 1.0
+        else:
+            dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+            # Every far point is ``reach`` from the light, or a little past its near point.
+            scale = max(reach[o], dist * 1.01) / max(dist, 1e-300)
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = lx + rx * scale, ly + ry * scale, lz + rz * scale, 1.0
+    return out
