@@ -484,12 +484,13 @@ def merged_triangles(objects, depsgraph):
 
 def scene_boxes(scene, depsgraph):
     """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name."""
+    from .core.geometry import bounds
     boxes = {}
     for obj in render_meshes(scene):
         if instancer(obj):
             # An instancer's own box leaves its instances out: box its world mesh.
             vertices = world_mesh(obj, depsgraph)[0]
-            lo, hi = (vertices.min(axis=0), vertices.max(axis=0)) if len(vertices) else (np.zeros(3), np.zeros(3))
+            lo, hi = bounds(vertices) if len(vertices) else (np.zeros(3), np.zeros(3))
             boxes[obj.name] = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                                         for z in (lo[2], hi[2])], dtype=np.float64)
             continue

@@ -15,6 +15,7 @@ triangle) pairs that share a cell.
 import numpy as np
 
 from . import jit
+from .geometry import bounds
 from .tolerance import TOL, Tolerance
 
 #: (ray, triangle) pairs the every-pair fallback tests together: what bounds its memory,
@@ -85,8 +86,8 @@ class _Grid:
     cell, ``start`` ``(cells + 1,)`` where each cell's run begins."""
 
     def __init__(self, images, cell):
-        self.lo = images.min(axis=0)
-        span = images.max(axis=0) - self.lo
+        self.lo, top = bounds(images)
+        span = top - self.lo
         self.cell = float(cell)
         self.nx, self.ny = (int(n) for n in np.maximum(np.ceil(span / self.cell), 1).astype(np.int64))
         ix = np.clip(np.floor((images[:, 0] - self.lo[0]) / self.cell).astype(np.int64), 0, self.nx - 1)
@@ -99,7 +100,8 @@ class _Grid:
 def _cell_size(view, vertices, faces, images):
     """The grid's cell: about as wide as a typical triangle's image (a stride sample of the
     faces gives the median), and no finer than needed for about four cells a point."""
-    span = float(np.max(images.max(axis=0) - images.min(axis=0)))
+    lo, hi = bounds(images)
+    span = float(np.max(hi - lo))
     sample = faces[::max(1, len(faces) // _SAMPLE)]
     corners, ok = view.triangles(vertices[sample.reshape(-1)], np.arange(3 * len(sample)).reshape(-1, 3))
     c0, c1, c2 = corners[:, 0], corners[:, 1], corners[:, 2]

@@ -7,7 +7,7 @@ from typing import Optional
 import numpy as np
 
 from .errors import DegenerateInputError
-from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
+from .geometry import Light, Plane, bounds, check_mesh, scene_scale, winding_number
 from .raster import fragment_batches
 from .silhouette import boundary_edges, facing_sign
 from . import volume_kernels
@@ -73,9 +73,7 @@ class VolumeScene:
         self.light, self.tol = light, tol
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         self.n_points = len(points)
-        # Per column: numpy's reduction down a (n, 3) array is many times slower.
-        self.lo = np.array([c.min() for c in points.T]) if len(points) else None
-        self.hi = np.array([c.max() for c in points.T]) if len(points) else None
+        self.lo, self.hi = bounds(points) if len(points) else (None, None)
         self.size = scene_scale(points)
         along = -light.vector
         self.along_max = float((points @ along).max()) if len(points) and light.kind == "SUN" else 0.0
@@ -109,8 +107,7 @@ class VolumeScene:
         # Reductions run along rows ((c, k), not (k, c)): numpy's reduction over the long
         # axis of a (k, 3) array is some twenty times slower than over a row.
         columns = caster.T
-        top = np.array([c.max() for c in columns])
-        bottom = np.array([c.min() for c in columns])
+        bottom, top = bounds(caster)
         union = np.linalg.norm(np.maximum(self.hi, top) - np.minimum(self.lo, bottom))
         margin = 0.01 * max(float(union), 1e-30)
         away = self.away
