@@ -39,6 +39,8 @@ def test_non_manifold_edge_is_repeated_and_refuses_to_chain():
     f = np.array([[0, 1, 2], [0, 1, 3]])
     edges = boundary_edges(f, 4)
     assert _canon(edges).count((0, 1)) == 2
+    # The same with edge ids (a compiled pass), in the same order.
+    np.testing.assert_array_equal(boundary_edges(f, 4, _edge_ids(f)), edges)
     assert chain_loops(edges, 4) is None
 
 

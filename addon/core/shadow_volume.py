@@ -362,15 +362,22 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         local = index[ck] - first
         rk = rim[rim_bounds[k]:rim_bounds[k + 1]]
         a, b = index[rk[:, 0]] - first, index[rk[:, 1]] - first
-        homogeneous = np.concatenate([np.column_stack([near[first:first + n], np.ones(n)]),
-                                      far_points[first:first + n]])
+        homogeneous = np.empty((2 * n, 4))
+        homogeneous[:n, :3] = near[first:first + n]
+        homogeneous[:n, 3] = 1.0
+        homogeneous[n:] = far_points[first:first + n]
         # The near cap faces the light as the caster's faces do; the far cap is turned
         # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points
         # away from the cap's interior.
-        out = np.concatenate([local, local[:, ::-1] + n, np.column_stack([b, a, a + n]),
-                              np.column_stack([b, a + n, b + n])])
-        volumes.append(ShadowVolume(homogeneous, out.astype(np.int64), len(local), path, len(rk),
-                                    far[k] if has_far[k] else None))
+        m, r = len(local), len(rk)
+        out = np.empty((2 * m + 2 * r, 3), dtype=np.int64)
+        out[:m] = local
+        out[m:2 * m] = local[:, ::-1] + n
+        side = out[2 * m:2 * m + r]
+        side[:, 0], side[:, 1], side[:, 2] = b, a, a + n
+        side = out[2 * m + r:]
+        side[:, 0], side[:, 1], side[:, 2] = b, a + n, b + n
+        volumes.append(ShadowVolume(homogeneous, out, m, path, r, far[k] if has_far[k] else None))
     return volumes
 
 

@@ -79,6 +79,10 @@ def boundary_edges(faces, n_vertices, face_edges=None):
     (e, 2) int64
         Directed edges ``(from, to)``.
     """
+    if face_edges is not None:
+        ids = np.ascontiguousarray(face_edges, dtype=np.int64).reshape(-1, 3)
+        return _boundary_by_ids(np.ascontiguousarray(faces, dtype=np.int64), ids,
+                                int(ids.max()) + 1 if len(ids) else 0)
     start = faces.reshape(-1)
     end = np.column_stack([faces[:, 1], faces[:, 2], faces[:, 0]]).reshape(-1)
     forward_sign = start < end
@@ -102,6 +106,42 @@ def boundary_edges(faces, n_vertices, face_edges=None):
     forward = np.repeat(np.stack([ulo, uhi], axis=1), np.maximum(mult, 0), axis=0)
     backward = np.repeat(np.stack([uhi, ulo], axis=1), np.maximum(-mult, 0), axis=0)
     return np.concatenate([forward, backward])
+
+
+@jit.kernel
+def _boundary_by_ids(faces, ids, n_ids):
+    """:func:`boundary_edges` given edge ids, in one pass and in the same order: the
+    edges left forward (lower vertex first) by ascending id, each as often as it is
+    left over, then those left backward."""
+    net = np.zeros(n_ids, np.int64)
+    lo = np.empty(n_ids, np.int64)
+    hi = np.empty(n_ids, np.int64)
+    for f in range(len(faces)):
+        for j in range(3):
+            a, b = faces[f, j], faces[f, (j + 1) % 3]
+            e = ids[f, j]
+            if a < b:
+                net[e] += 1
+                lo[e], hi[e] = a, b
+            else:
+                net[e] -= 1
+                lo[e], hi[e] = b, a
+    n_forward, n_backward = 0, 0
+    for e in range(n_ids):
+        if net[e] > 0:
+            n_forward += net[e]
+        elif net[e] < 0:
+            n_backward -= net[e]
+    out = np.empty((n_forward + n_backward, 2), np.int64)
+    k, q = 0, n_forward
+    for e in range(n_ids):
+        for _ in range(net[e]):
+            out[k, 0], out[k, 1] = lo[e], hi[e]
+            k += 1
+        for _ in range(-net[e]):
+            out[q, 0], out[q, 1] = hi[e], lo[e]
+            q += 1
+    return out
 
 
 def is_closed(faces, n_vertices, face_edges=None):

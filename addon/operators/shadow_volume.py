@@ -188,13 +188,18 @@ def write_volumes(collection, built):
     sizes_v = np.array([len(v.vertices) for _, v, _ in built], dtype=np.int64)
     sizes_f = np.array([len(v.faces) for _, v, _ in built], dtype=np.int64)
     offsets = np.cumsum(sizes_v) - sizes_v
-    homogeneous = np.concatenate([v.vertices for _, v, _ in built])
-    positions = finite_points(homogeneous, np.repeat([reach for _, _, reach in built], sizes_v)[:, None])
-    faces = np.concatenate([v.faces for _, v, _ in built]) + np.repeat(offsets, sizes_f)[:, None]
+    if len(built) == 1:
+        homogeneous, faces = built[0][1].vertices, built[0][1].faces
+    else:
+        homogeneous = np.concatenate([v.vertices for _, v, _ in built])
+        faces = np.concatenate([v.faces for _, v, _ in built]) + np.repeat(offsets, sizes_f)[:, None]
+    at_infinity = bool(np.any(homogeneous[:, 3] != 1.0))
+    positions = finite_points(homogeneous, np.repeat([reach for _, _, reach in built], sizes_v)[:, None]) \
+        if at_infinity else homogeneous[:, :3]
     mesh = PolygonMesh(positions, faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
     data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False)
     mesh_write.face_attribute(data, "umbra_source", 'INT', np.repeat(np.arange(len(built)), sizes_f))
-    if np.any(homogeneous[:, 3] != 1.0):
+    if at_infinity:
         # Only points at infinity need more than the positions themselves.
         mesh_write.point_attribute(data, "umbra_xyz", 'FLOAT_VECTOR', homogeneous[:, :3])
         mesh_write.point_attribute(data, "umbra_w", 'FLOAT', homogeneous[:, 3])
