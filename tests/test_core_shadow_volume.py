@@ -292,3 +292,29 @@ def test_many_casters_in_one_pass_are_each_casters_own_volume(light, infinite):
         assert (got.n_cap, got.path, got.silhouette_edges) == (alone.n_cap, alone.path, alone.silhouette_edges)
         assert got.far_plane is alone.far_plane
     assert {v.path for v in together} == {"silhouette", "open"}
+
+
+def test_far_planes_of_many_casters_at_once_are_each_casters_own():
+    # One pass over every caster's vertices gives, caster by caster, what the one-caster
+    # call gives: sun and point light, a caster with no vertices, a caster whose plain
+    # extrusion is shorter than any plane's (None).
+    from addon.core.geometry import Light
+    from addon.core.shadow_volume import VolumeScene
+    rng = np.random.default_rng(11)
+    ground = np.array([[x, y, 0.0] for x in (-5, 5) for y in (-5, 5)])
+    casters = [rng.normal(size=(40, 3)) * 0.3 + [rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(1, 3)]
+               for _ in range(6)] + [np.zeros((0, 3))]
+    points = np.vstack([ground] + casters[:-1])
+    for light in (Light.sun(np.array([0.3, -0.2, 0.93])), Light("POINT", np.array([0.5, 0.4, 8.0]))):
+        scene = VolumeScene(light, points)
+        reaches = [scene.reach(c) for c in casters]
+        reaches[2] = 1e-6  # nothing beats an extrusion this short
+        batch = scene.far_planes(casters, reaches)
+        single = [scene.far_plane(c, r) for c, r in zip(casters, reaches)]
+        assert batch[-1] is None and batch[2] is None
+        assert sum(p is not None for p in batch) >= 4
+        for got, want in zip(batch, single):
+            assert (got is None) == (want is None)
+            if got is not None:
+                np.testing.assert_array_equal(got.normal, want.normal)
+                assert got.offset == want.offset

@@ -100,38 +100,55 @@ class VolumeScene:
 
     def far_plane(self, caster, reach=None):
         """:func:`far_plane` of the scene for ``caster`` ``(k, 3)``: a Plane or None."""
+        return self.far_planes([caster], None if reach is None else [reach])[0]
+
+    def far_planes(self, casters, reaches=None):
+        """:meth:`far_plane` of each of ``casters`` (a list of ``(k, 3)``, with ``reaches``
+        their plain extrusions, or None), all in one pass over their vertices: per caster,
+        it cost thousands of small numpy calls on scenes of thousands of objects."""
         light, tol = self.light, self.tol
-        caster = np.asarray(caster, dtype=np.float64).reshape(-1, 3)
-        if not self.n_points or not len(caster):
-            return None
-        # Reductions run along rows ((c, k), not (k, c)): numpy's reduction over the long
-        # axis of a (k, 3) array is some twenty times slower than over a row.
-        columns = caster.T
-        bottom, top = bounds(caster)
-        union = np.linalg.norm(np.maximum(self.hi, top) - np.minimum(self.lo, bottom))
-        margin = 0.01 * max(float(union), 1e-30)
+        casters = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in casters]
+        out = [None] * len(casters)
+        todo = [i for i, v in enumerate(casters) if len(v)]
+        if not self.n_points or not todo:
+            return out
+        sizes = np.array([len(casters[i]) for i in todo], dtype=np.int64)
+        starts = np.cumsum(sizes) - sizes
+        owner = np.repeat(np.arange(len(todo)), sizes)
+        # (3, N) and (a, N): every reduction runs along rows (numpy's down a (N, 3) array
+        # is some twenty times slower), in segments, one per caster.
+        columns = np.concatenate([casters[i] for i in todo]).T
+        bottom = np.stack([np.minimum.reduceat(c, starts) for c in columns], axis=1)
+        top = np.stack([np.maximum.reduceat(c, starts) for c in columns], axis=1)
+        union = np.linalg.norm(np.maximum(self.hi, top) - np.minimum(self.lo, bottom), axis=1)
+        margin = 0.01 * np.maximum(union, 1e-30)
         away = self.away
         along_away = away @ columns
-        level = np.maximum(self.level, along_away.max(axis=1)) + margin
-        depth = level[:, None] - along_away  # (c, k): each vertex's height above each plane
+        level = np.maximum(self.level[:, None], np.maximum.reduceat(along_away, starts, axis=1)) + margin
+        depth = level[:, owner] - along_away  # (a, N): each vertex's height above each plane
+        reach = None if reaches is None else np.asarray([reaches[i] for i in todo], dtype=np.float64)
         if light.kind == "SUN":
             along = -light.vector @ away.T
-            ok = along >= _FAR_PLANE_COS
-            cost = depth.sum(axis=1) / np.where(ok, along, 1.0)
-            baseline = None if reach is None else reach * len(caster)
+            ok = np.broadcast_to((along >= _FAR_PLANE_COS)[:, None], level.shape)
+            cost = np.add.reduceat(depth, starts, axis=1) / np.where(along >= _FAR_PLANE_COS, along, 1.0)[:, None]
+            baseline = None if reach is None else reach * sizes
         else:
             ray = columns - light.vector[:, None]
             dist = np.sqrt(ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2])
             along = away @ ray
-            ok = (light.vector @ away.T < level) & np.all(along >= _FAR_PLANE_COS * dist[None, :], axis=1) \
-                & bool(np.all(dist > tol.zero))
-            cost = (depth / np.where(along > 0, along, 1.0) * dist[None, :]).sum(axis=1)
-            baseline = None if reach is None else float(np.sum(np.maximum(reach, 1.01 * dist) - dist))
+            ahead = np.logical_and.reduceat(along >= _FAR_PLANE_COS * dist[None, :], starts, axis=1)
+            apart = np.logical_and.reduceat(dist > tol.zero, starts)
+            ok = ((light.vector @ away.T)[:, None] < level) & ahead & apart[None, :]
+            cost = np.add.reduceat(depth / np.where(along > 0, along, 1.0) * dist[None, :], starts, axis=1)
+            baseline = None if reach is None else \
+                np.add.reduceat(np.maximum(reach[owner], 1.01 * dist) - dist, starts)
         cost = np.where(ok, cost, np.inf)
-        best = int(np.argmin(cost))
-        if not np.isfinite(cost[best]) or (baseline is not None and cost[best] >= baseline):
-            return None
-        return Plane(-away[best], -float(level[best]))
+        best = np.argmin(cost, axis=0)
+        for j, i in enumerate(todo):
+            c = cost[best[j], j]
+            if np.isfinite(c) and (baseline is None or c < baseline[j]):
+                out[i] = Plane(-away[best[j]], -float(level[best[j], j]))
+        return out
 
 
 def scene_reach(light: Light, points, caster=None):

@@ -69,14 +69,13 @@ def build_volumes(context, casters, light, infinite):
             others = scene_points if i is None else np.delete(stack, i, axis=0).reshape(-1, 3)
             if shadows_nothing(vertices, light, others, box=None if i is None else stack[i]):
                 return None
-        reach = scene.reach(vertices)
-        far = None if infinite else scene.far_plane(vertices, reach)
-        return (vertices, faces, face_edges), reach, far
+        return (vertices, faces, face_edges), scene.reach(vertices)
 
     prepared = per_caster(context, casters, prepare)
     todo = [p for _, p in prepared if p is not None]
-    volumes = iter(shadow_volumes([p[0] for p in todo], light, reach=[p[1] for p in todo], infinite=infinite,
-                                  far=[p[2] for p in todo]))
+    reach = [p[1] for p in todo]
+    far = None if infinite else scene.far_planes([p[0][0] for p in todo], reach)
+    volumes = iter(shadow_volumes([p[0] for p in todo], light, reach=reach, infinite=infinite, far=far))
     return [(caster, None if p is None else (next(volumes), p[1])) for caster, p in prepared]
 
 
