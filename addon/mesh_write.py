@@ -52,14 +52,30 @@ def outputs_of(kind, sources=None):
     return found
 
 
-def remove_outputs(collection, kind, sources=None):
+def reusable_output(collection, kind):
+    """One of Umbra's mesh objects of ``kind`` in ``collection`` whose mesh nothing else
+    uses, to be filled again in place (:func:`polygon_mesh` ``into=``), or None.
+
+    Why: adding or removing an object (or a mesh) makes Blender rebuild the dependency
+    graph of the whole scene, over a second on a scene of thousands of objects, where
+    new geometry in a mesh it has already is re-evaluated alone."""
+    import bpy
+    for obj in outputs_of(kind):
+        data = obj.data
+        if isinstance(data, bpy.types.Mesh) and data.users == 1 and data.shape_keys is None \
+                and obj.name in collection.objects:
+            return obj
+    return None
+
+
+def remove_outputs(collection, kind, sources=None, keep=None):
     """Delete Umbra's objects of ``kind`` (see :func:`outputs_of`; ``collection`` is where
     new ones go and no longer limits the search), their meshes with them when nothing else
     uses those.  One ``bpy.data.batch_remove`` for all of them: removing ID blocks one by
     one costs time in the number of ID blocks in the file each, so replacing outputs would
-    grow with the scene's history."""
+    grow with the scene's history.  ``keep``: an object to leave (one to be filled again)."""
     import bpy
-    objects = outputs_of(kind, sources)
+    objects = [obj for obj in outputs_of(kind, sources) if obj != keep]
     if not objects:
         return
     from collections import Counter
@@ -326,8 +342,9 @@ def _signed_area(xy):
     return 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
 
 
-def polygon_mesh(name, mesh, validate=True, clean=None):
-    """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``.
+def polygon_mesh(name, mesh, validate=True, clean=None, into=None):
+    """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``, or the Mesh
+    ``into`` emptied and filled with it (see :func:`reusable_output`).
 
     ``validate=False`` keeps repeated faces, which a shadow volume's count needs.
     ``clean`` (default: as ``validate``) writes it through :func:`clean_polygons`, so it
@@ -336,7 +353,12 @@ def polygon_mesh(name, mesh, validate=True, clean=None):
     import bpy
     if validate if clean is None else clean:
         mesh = clean_polygons(mesh)[0]
-    data = bpy.data.meshes.new(name)
+    if into is not None:
+        data = into
+        # Every attribute goes with the geometry; materials and custom properties stay.
+        data.clear_geometry()
+    else:
+        data = bpy.data.meshes.new(name)
     data.vertices.add(len(mesh.vertices))
     data.loops.add(len(mesh.corners))
     data.polygons.add(mesh.n_faces)

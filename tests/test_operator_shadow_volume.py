@@ -46,6 +46,32 @@ def test_volumes_are_wire_unrendered_replaced_and_casters_untouched(bpy_module, 
     assert len([m for m in bpy.data.meshes if m.name.startswith("Umbra Volumes")]) == 1
 
 
+def test_a_rerun_fills_the_same_volume_object_again(bpy_module, scene):
+    # A new object (or mesh) costs a rebuild of the whole scene's dependency graph: a
+    # rerun writes the new volumes into the object and mesh it made before, and leaves
+    # nothing of the old build behind (no attribute of an infinite build in a finite one).
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    ball = sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2))
+    sb.sun(scene, "Sun", 50, 30)
+    scene.umbra.volume_infinite = True
+    bpy.ops.umbra.shadow_volume()
+    first = _volumes(bpy)[0]
+    pointers = first.as_pointer(), first.data.as_pointer()
+    assert "umbra_w" in first.data.attributes
+    counts = len(bpy.data.objects), len(bpy.data.meshes)
+    scene.umbra.volume_infinite = False
+    ball.location.x += 1.5
+    bpy.ops.umbra.shadow_volume()
+    again = _volumes(bpy)
+    assert len(again) == 1 and (again[0].as_pointer(), again[0].data.as_pointer()) == pointers
+    assert (len(bpy.data.objects), len(bpy.data.meshes)) == counts
+    assert "umbra_w" not in again[0].data.attributes and "umbra_xyz" not in again[0].data.attributes
+    # The volume follows the moved ball, and is a valid mesh Blender need not mend.
+    assert _vertices(again[0])[:, 0].max() > 1.5 + 0.9
+    assert again[0].data.validate(verbose=False) is False
+
+
 def test_flat_caster_with_something_behind_it_gets_a_volume(bpy_module, scene):
     bpy = bpy_module
     sb.plane(scene, "Ground", 10.0)

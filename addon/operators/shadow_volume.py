@@ -108,8 +108,6 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             return {'CANCELLED'}
 
         collection = mesh_write.output_collection(context.scene, VOLUME_COLLECTION)
-        # Each build replaces the last one whole (one mesh holds every caster's volume).
-        mesh_write.remove_outputs(collection, VOLUME_KIND)
         paths, built = [], []
         for caster, result in results:
             volume, reach = result if result is not None else (None, None)
@@ -122,13 +120,20 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
             built.append((caster.name, volume, reach))
             paths.append(f"{caster.name}: {volume.path} ({volume.silhouette_edges} silhouette edges, "
                          f"{len(volume.faces)} faces)")
+        # Each build replaces the last one whole (one mesh holds every caster's volume),
+        # in the same object when there is one: a new object costs a rebuild of the whole
+        # scene's dependency graph.
+        reuse = mesh_write.reusable_output(collection, VOLUME_KIND) if built else None
+        mesh_write.remove_outputs(collection, VOLUME_KIND, keep=reuse)
         if built:
-            obj = write_volumes(collection, built)
+            obj = write_volumes(collection, built, reuse)
             obj.display_type = 'WIRE'
             obj.hide_render = True
             # A volume is a tool, not a surface: a default glTF export must not carry it
             # as a solid that hides the scene.
-            mesh_write.not_exported_collection().objects.link(obj)
+            hidden = mesh_write.not_exported_collection()
+            if obj.name not in hidden.objects:
+                hidden.objects.link(obj)
         else:
             remember([], None)
         shown = paths if len(paths) <= 12 else paths[:12] + [f"... {len(paths) - 12} more"]
@@ -172,13 +177,14 @@ def built_volumes(obj):
             for source, v in _LAST["volumes"]]
 
 
-def write_volumes(collection, built):
+def write_volumes(collection, built, reuse=None):
     """The one mesh object of the volumes ``built`` ``[(source, ShadowVolume, reach)]``:
     displayable positions (points at infinity placed ``reach`` out), the FACE attribute
     ``umbra_source`` (index into the mesh's ``umbra_sources`` names) and, per source,
     ``umbra_n_cap``, ``umbra_path`` and ``umbra_far_plane`` (4 numbers each, the plane's
     normal and offset; all 0 for none); for volumes with points at infinity, the
-    homogeneous coordinates as the POINT attributes ``umbra_xyz``/``umbra_w``."""
+    homogeneous coordinates as the POINT attributes ``umbra_xyz``/``umbra_w``.  ``reuse``:
+    an earlier volume object (mesh_write.reusable_output) to fill again instead."""
     import numpy as np
 
     from .. import mesh_write
@@ -196,7 +202,7 @@ def write_volumes(collection, built):
     positions = finite_points(homogeneous, np.repeat([reach for _, _, reach in built], sizes_v)[:, None]) \
         if at_infinity else homogeneous[:, :3]
     mesh = PolygonMesh(positions, faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
-    data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False)
+    data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False, into=None if reuse is None else reuse.data)
     mesh_write.face_attribute(data, "umbra_source", 'INT', np.repeat(np.arange(len(built)), sizes_f))
     if at_infinity:
         # Only points at infinity need more than the positions themselves.
@@ -210,6 +216,6 @@ def write_volumes(collection, built):
         if v.far_plane is not None:
             far[k] = [*map(float, v.far_plane.normal), float(v.far_plane.offset)]
     data["umbra_far_plane"] = far.reshape(-1).tolist()
-    obj = mesh_write.link_output(collection, VOLUME_OBJECT, data, VOLUME_KIND, "")
+    obj = reuse if reuse is not None else mesh_write.link_output(collection, VOLUME_OBJECT, data, VOLUME_KIND, "")
     remember([(source, v) for source, v, _ in built], data)
     return obj
