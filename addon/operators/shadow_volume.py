@@ -127,8 +127,12 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
         mesh_write.remove_outputs(collection, VOLUME_KIND, keep=reuse)
         if built:
             obj = write_volumes(collection, built, reuse)
-            obj.display_type = 'WIRE'
-            obj.hide_render = True
+            # Set only what differs: setting hide_render, even to its value, rebuilds the
+            # scene's dependency graph.
+            if obj.display_type != 'WIRE':
+                obj.display_type = 'WIRE'
+            if not obj.hide_render:
+                obj.hide_render = True
             # A volume is a tool, not a surface: a default glTF export must not carry it
             # as a solid that hides the scene.
             hidden = mesh_write.not_exported_collection()
