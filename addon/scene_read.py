@@ -23,17 +23,19 @@ def checked_matrix(name, matrix):
     import math
 
     from .core.errors import NonFiniteError, SingularTransformError
-    from .core.projection import determinant
     from .core.tolerance import TOL
     matrix = np.asarray(matrix, dtype=np.float64)
     # On 16 Python floats: this runs for every object read, where numpy's per-call cost
     # on tiny arrays was most of the time on scenes of thousands of objects.
     rows = matrix.tolist()
-    if not all(math.isfinite(x) for row in rows for x in row):
+    if not all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
-    columns = math.prod(math.sqrt(rows[0][j] ** 2 + rows[1][j] ** 2 + rows[2][j] ** 2) for j in range(3))
-    if abs(determinant(matrix[:3, :3])) <= TOL.zero * columns:
+    (a0, a1, a2, _), (b0, b1, b2, _), (c0, c1, c2, _) = rows[:3]
+    columns = math.hypot(a0, b0, c0) * math.hypot(a1, b1, c1) * math.hypot(a2, b2, c2)
+    # The determinant as addon.core.projection.determinant works it out (rows a, b, c).
+    det = a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
+    if abs(det) <= TOL.zero * columns:
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix
