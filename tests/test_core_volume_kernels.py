@@ -62,3 +62,23 @@ def test_gathered_caps_turn_round_with_their_edge_ids():
     want_ids[turn] = want_ids[turn][:, [1, 0, 2]]
     np.testing.assert_array_equal(caps, want_caps)
     np.testing.assert_array_equal(cap_ids, want_ids)
+
+
+def test_open_edges_are_counted_per_caster():
+    # Two closed tetrahedra and one with a face missing; the edge ids of the casters apart.
+    from addon.core.volume_kernels import open_edge_counts
+    tet = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+
+    def ids_of(faces, base):
+        lo = np.minimum(faces, np.roll(faces, -1, axis=1))
+        hi = np.maximum(faces, np.roll(faces, -1, axis=1))
+        return np.unique(lo * 10 + hi, return_inverse=True)[1].reshape(-1, 3) + base
+
+    faces = np.concatenate([tet, tet[1:] + 4, tet + 8])
+    ids = np.concatenate([ids_of(tet, 0), ids_of(tet[1:] + 4, 6), ids_of(tet + 8, 12)])
+    owner = np.repeat([0, 1, 2], [4, 3, 4])
+    np.testing.assert_array_equal(open_edge_counts(faces, ids, owner, 3), [0, 3, 0])
+    # A face wound the wrong way leaves its three edges met twice one way.
+    flipped, flipped_ids = faces.copy(), ids.copy()
+    flipped[0], flipped_ids[0] = faces[0][::-1], ids[0][[1, 0, 2]]
+    np.testing.assert_array_equal(open_edge_counts(flipped, flipped_ids, owner, 3), [3, 3, 0])

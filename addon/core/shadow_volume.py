@@ -125,14 +125,18 @@ class VolumeScene:
         away = self.away
         along_away = away @ columns
         level = np.maximum(self.level[:, None], np.maximum.reduceat(along_away, starts, axis=1)) + margin
-        depth = level[:, owner] - along_away  # (a, N): each vertex's height above each plane
         reach = None if reaches is None else np.asarray([reaches[i] for i in todo], dtype=np.float64)
         if light.kind == "SUN":
             along = -light.vector @ away.T
             ok = np.broadcast_to((along >= _FAR_PLANE_COS)[:, None], level.shape)
-            cost = np.add.reduceat(depth, starts, axis=1) / np.where(along >= _FAR_PLANE_COS, along, 1.0)[:, None]
+            # Each vertex's height above each plane, summed per caster: its level times
+            # its vertex count less the sum of its vertices' levels.
+            depth = level * sizes - np.add.reduceat(along_away, starts, axis=1)
+            cost = depth / np.where(along >= _FAR_PLANE_COS, along, 1.0)[:, None]
             baseline = None if reach is None else reach * sizes
         else:
+            # (a, N): each vertex's height above each plane.
+            depth = (level[:, :1] if len(todo) == 1 else np.repeat(level, sizes, axis=1)) - along_away
             ray = columns - light.vector[:, None]
             dist = np.sqrt(ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2])
             along = away @ ray
@@ -315,12 +319,7 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         at_light = np.linalg.norm(vertices - light.vector, axis=1) <= tol.clip * scale[v_owner]
         keep &= ~np.any(at_light[faces], axis=1)
     # Closed: every kept face, and every edge met as often one way as the other.
-    forward = np.column_stack([faces[:, 0] < faces[:, 1], faces[:, 1] < faces[:, 2],
-                               faces[:, 2] < faces[:, 0]]).reshape(-1)
-    net = np.bincount(ids.reshape(-1), weights=forward * 2.0 - 1.0) if len(faces) else np.zeros(0)
-    edge_owner = np.zeros(len(net), dtype=np.int64)
-    edge_owner[ids.reshape(-1)] = np.repeat(f_owner, 3)
-    open_edges = np.bincount(edge_owner[np.abs(net) > 0.5], minlength=c)
+    open_edges = volume_kernels.open_edge_counts(faces, ids, f_owner, c)
     dropped = np.bincount(f_owner[~keep], minlength=c)
     closed = (open_edges == 0) & (dropped == 0)
     if light.kind == "POINT":

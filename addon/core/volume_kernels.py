@@ -59,3 +59,26 @@ def far_points(near, owner, has_plane, normals, offsets, reach, light_vector, su
             scale = max(reach[o], dist * 1.01) / max(dist, 1e-300)
             out[i, 0], out[i, 1], out[i, 2], out[i, 3] = lx + rx * scale, ly + ry * scale, lz + rz * scale, 1.0
     return out
+
+
+@kernel
+def open_edge_counts(faces, ids, face_owner, n_casters):
+    """How many edges of each caster ``(c,)`` are not met as often in one direction as in
+    the other (borders, and edges of faces wound the wrong way): 0 for a closed caster.
+    ``ids`` ``(m, 3)`` name each face side's edge (ids of different casters apart)."""
+    n_ids = 0
+    for f in range(len(ids)):
+        for j in range(3):
+            n_ids = max(n_ids, ids[f, j] + 1)
+    net = np.zeros(n_ids, np.int64)
+    owner = np.zeros(n_ids, np.int64)
+    for f in range(len(faces)):
+        for j in range(3):
+            e = ids[f, j]
+            net[e] += 1 if faces[f, j] < faces[f, (j + 1) % 3] else -1
+            owner[e] = face_owner[f]
+    out = np.zeros(n_casters, np.int64)
+    for e in range(n_ids):
+        if net[e] != 0:
+            out[owner[e]] += 1
+    return out
