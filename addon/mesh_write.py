@@ -342,16 +342,19 @@ def _signed_area(xy):
     return 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
 
 
-def polygon_mesh(name, mesh, validate=True, clean=None, into=None):
+def polygon_mesh(name, mesh, validate=True, clean=None, into=None, edges=None):
     """A new Mesh datablock from an ``addon.core.ground_shadow.PolygonMesh``, or the Mesh
-    ``into`` emptied and filled with it (see :func:`reusable_output`).
+    ``into`` emptied and filled with it (see :func:`reusable_output`).  ``edges``: its
+    ``(edge_verts (e, 2), corner_edge (c,))`` where the caller knows them (see
+    addon.core.mesh_edges); else they are worked out here.
 
     ``validate=False`` keeps repeated faces, which a shadow volume's count needs.
     ``clean`` (default: as ``validate``) writes it through :func:`clean_polygons`, so it
     holds no face of no area; a caller with per-face data cleans it first itself.
     """
     import bpy
-    if validate if clean is None else clean:
+    clean_first = validate if clean is None else clean
+    if clean_first:
         mesh = clean_polygons(mesh)[0]
     if into is not None:
         data = into
@@ -375,7 +378,11 @@ def polygon_mesh(name, mesh, validate=True, clean=None, into=None):
         data.loops.foreach_set("vertex_index", corners)
     sizes = np.asarray(mesh.sizes, dtype=np.int64)
     starts = (np.cumsum(sizes) - sizes).astype(np.int32)
-    edges = _edges_beside(corners, sizes, len(mesh.vertices))
+    if edges is not None and not clean_first:
+        known = edges
+        edges = lambda: known  # noqa: E731
+    else:
+        edges = _edges_beside(corners, sizes, len(mesh.vertices))
     # Blender takes the face starts one by one through RNA; the edges are worked out
     # meanwhile, on another core where there is one (the kernel lets go of the GIL).
     data.polygons.foreach_set("loop_start", starts)

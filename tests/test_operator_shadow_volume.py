@@ -72,6 +72,35 @@ def test_a_rerun_fills_the_same_volume_object_again(bpy_module, scene):
     assert again[0].data.validate(verbose=False) is False
 
 
+@pytest.mark.parametrize("kind", ["SUN", "POINT"])
+def test_volume_edges_from_the_build_are_the_edges_blender_would_make(bpy_module, scene, kind):
+    # The build writes its volumes' edges itself (no search): a closed ball, an open bowl
+    # (every face a cap, its rim met twice) and a shelf; the mesh must have Blender's own
+    # edges, each once, in each face's corner order.  (Validation is no judge here: it
+    # would remove the repeated sides the count needs.)
+    bpy = bpy_module
+    sb.plane(scene, "Ground", 10.0)
+    sb.uv_sphere(scene, "Ball", 16, 8, 1.0, (0, 0, 2))
+    v, f = sb.uv_sphere_arrays(12, 8, 0.8)
+    bowl = f[np.all(v[f][:, :, 2] < 0.3, axis=1)]
+    sb.mesh_object(scene, "Bowl", v + [2.5, 0, 2], bowl)
+    sb.plane(scene, "Shelf", 1.0, (-2.5, 0, 2.5))
+    sb.sun(scene, "Sun", 60, 30) if kind == "SUN" else sb.point_light(scene, "Lamp", (0.5, -0.5, 6.0))
+    assert bpy.ops.umbra.shadow_volume() == {'FINISHED'}
+    data = _volumes(bpy)[0].data
+    assert {"Ball", "Bowl", "Shelf"} <= set(_sources(_volumes(bpy)[0]))
+    reference = bpy.data.meshes.new("calculated")
+    reference.from_pydata(_vertices(_volumes(bpy)[0]).tolist(), [], [list(p.vertices) for p in data.polygons])
+    reference.update(calc_edges=True)
+    try:
+        assert sorted(tuple(sorted(e.vertices)) for e in data.edges) == \
+            sorted(tuple(sorted(e.vertices)) for e in reference.edges)
+        assert [tuple(p.edge_keys) for p in data.polygons] == [tuple(p.edge_keys) for p in reference.polygons]
+        assert len({tuple(sorted(e.vertices)) for e in data.edges}) == len(data.edges)
+    finally:
+        bpy.data.meshes.remove(reference)
+
+
 def test_flat_caster_with_something_behind_it_gets_a_volume(bpy_module, scene):
     bpy = bpy_module
     sb.plane(scene, "Ground", 10.0)

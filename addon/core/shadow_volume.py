@@ -35,6 +35,9 @@ class ShadowVolume:
     path: str
     silhouette_edges: int
     far_plane: Optional[Plane] = None
+    #: ``(edge_verts (e, 2) int32, corner_edge (f, 3) int32)``: the mesh's edges, as the
+    #: build knows them, for writing it (None: worked out on writing).
+    edges: Optional[tuple] = None
 
     @property
     def empty(self):
@@ -292,7 +295,11 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     nf = np.array([len(f) for _, f in parts], dtype=np.int64)
     v_start, f_start = np.cumsum(nv) - nv, np.cumsum(nf) - nf
     vertices = np.concatenate([v for v, _ in parts]) if c else np.zeros((0, 3))
-    faces = np.concatenate([f + o for (_, f), o in zip(parts, v_start)]) if c else np.zeros((0, 3), np.int64)
+    if c == 1:
+        # (Copied where the caster's own faces would be turned in place, below.)
+        faces = parts[0][1]
+    else:
+        faces = np.concatenate([f + o for (_, f), o in zip(parts, v_start)]) if c else np.zeros((0, 3), np.int64)
     v_owner, f_owner = np.repeat(np.arange(c), nv), np.repeat(np.arange(c), nf)
     # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs.
     ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
@@ -302,7 +309,10 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
             plain[f_start[k]:f_start[k] + nf[k]] = True
         elif nf[k]:
             e = np.asarray(e, dtype=np.int64).reshape(-1, 3)
-            ids[f_start[k]:f_start[k] + nf[k]] = e + next_id
+            if c == 1:
+                ids = e
+            else:
+                ids[f_start[k]:f_start[k] + nf[k]] = e + next_id
             next_id += int(e.max()) + 1
     if plain.any():
         f = faces[plain]
@@ -331,6 +341,7 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
                 # surface whose faces all look at the light: its volume (the caster to
                 # its far cap) is everything outside the caster, which is what the light
                 # cannot reach.
+                faces, ids = faces.copy(), ids.copy()
                 faces[sl] = faces[sl][:, ::-1]
                 ids[sl] = ids[sl][:, [1, 0, 2]]
     facing = facing_sign(vertices, faces, light, tol)
@@ -347,7 +358,7 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     turn = group == 1
     caps, cap_ids = gather_caps(faces, ids, which, turn)
     cap_owner = f_owner[which]
-    rim = boundary_edges(caps, len(vertices), cap_ids)
+    rim, rim_ids = boundary_edges(caps, len(vertices), cap_ids, return_ids=True)
     used = np.zeros(len(vertices), dtype=bool)
     used[caps.reshape(-1)] = True
     index = np.cumsum(used) - 1
@@ -363,8 +374,8 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
                                            bool(infinite))
     rim_owner = v_owner[rim[:, 0]] if len(rim) else np.zeros(0, np.int64)
     # boundary_edges lists forward edges, then backward ones: each caster's, in order.
-    rim = rim[np.argsort(rim_owner, kind="stable")]
-    rim_owner = np.sort(rim_owner, kind="stable")
+    by_owner = np.argsort(rim_owner, kind="stable")
+    rim, rim_ids, rim_owner = rim[by_owner], rim_ids[by_owner], rim_owner[by_owner]
     cap_bounds = np.searchsorted(cap_owner, np.arange(c + 1))
     rim_bounds = np.searchsorted(rim_owner, np.arange(c + 1))
     volumes = []
@@ -378,6 +389,8 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         local = index[ck] - first
         rk = rim[rim_bounds[k]:rim_bounds[k + 1]]
         a, b = index[rk[:, 0]] - first, index[rk[:, 1]] - first
+        edges = volume_kernels.volume_edges(local, cap_ids[cap_bounds[k]:cap_bounds[k + 1]], a, b,
+                                            rim_ids[rim_bounds[k]:rim_bounds[k + 1]], n)
         homogeneous = np.empty((2 * n, 4))
         homogeneous[:n, :3] = near[first:first + n]
         homogeneous[:n, 3] = 1.0
@@ -388,12 +401,13 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         m, r = len(local), len(rk)
         out = np.empty((2 * m + 2 * r, 3), dtype=np.int64)
         out[:m] = local
-        out[m:2 * m] = local[:, ::-1] + n
+        far_cap = out[m:2 * m]
+        far_cap[:, 0], far_cap[:, 1], far_cap[:, 2] = local[:, 2] + n, local[:, 1] + n, local[:, 0] + n
         side = out[2 * m:2 * m + r]
         side[:, 0], side[:, 1], side[:, 2] = b, a, a + n
         side = out[2 * m + r:]
         side[:, 0], side[:, 1], side[:, 2] = b, a + n, b + n
-        volumes.append(ShadowVolume(homogeneous, out, m, path, r, far[k] if has_far[k] else None))
+        volumes.append(ShadowVolume(homogeneous, out, m, path, r, far[k] if has_far[k] else None, edges))
     return volumes
 
 

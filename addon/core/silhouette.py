@@ -57,7 +57,7 @@ def _facing(vertices, faces, sun, light, facing2, zero, out):
             out[i] = 0
 
 
-def boundary_edges(faces, n_vertices, face_edges=None):
+def boundary_edges(faces, n_vertices, face_edges=None, return_ids=False):
     """Directed boundary of the faces taken as a 2-chain.
 
     Each face contributes its three directed edges; an edge met once in each direction
@@ -74,15 +74,19 @@ def boundary_edges(faces, n_vertices, face_edges=None):
         the caller knows the mesh's edges (Blender does).  Saves a sort: O(m) instead
         of O(m log m).
 
+    return_ids : bool
+        With ``face_edges``: also give each boundary edge's id.
+
     Returns
     -------
     (e, 2) int64
-        Directed edges ``(from, to)``.
+        Directed edges ``(from, to)``; with ``return_ids``, and their ids ``(e,) int64``.
     """
     if face_edges is not None:
         ids = np.ascontiguousarray(face_edges, dtype=np.int64).reshape(-1, 3)
-        return _boundary_by_ids(np.ascontiguousarray(faces, dtype=np.int64), ids,
-                                int(ids.max()) + 1 if len(ids) else 0)
+        edges, edge_ids = _boundary_by_ids(np.ascontiguousarray(faces, dtype=np.int64), ids,
+                                           int(ids.max()) + 1 if len(ids) else 0)
+        return (edges, edge_ids) if return_ids else edges
     start = faces.reshape(-1)
     end = np.column_stack([faces[:, 1], faces[:, 2], faces[:, 0]]).reshape(-1)
     forward_sign = start < end
@@ -133,15 +137,18 @@ def _boundary_by_ids(faces, ids, n_ids):
         elif net[e] < 0:
             n_backward -= net[e]
     out = np.empty((n_forward + n_backward, 2), np.int64)
+    out_ids = np.empty(n_forward + n_backward, np.int64)
     k, q = 0, n_forward
     for e in range(n_ids):
         for _ in range(net[e]):
             out[k, 0], out[k, 1] = lo[e], hi[e]
+            out_ids[k] = e
             k += 1
         for _ in range(-net[e]):
             out[q, 0], out[q, 1] = hi[e], lo[e]
+            out_ids[q] = e
             q += 1
-    return out
+    return out, out_ids
 
 
 def is_closed(faces, n_vertices, face_edges=None):

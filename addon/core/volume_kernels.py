@@ -82,3 +82,79 @@ def open_edge_counts(faces, ids, face_owner, n_casters):
         if net[e] != 0:
             out[owner[e]] += 1
     return out
+
+
+@kernel
+def volume_edges(local, cap_ids, a, b, rim_ids, n):
+    """The edges of one caster's volume as written to Blender, from what the build knows
+    (no search): its near cap's edges are the caster's (``cap_ids``), the far cap's their
+    copies, and each side adds an edge up from each rim vertex and one diagonal per rim
+    edge.  ``local`` ``(m, 3)``: the near cap's faces; ``a``, ``b``, ``rim_ids`` ``(r,)``:
+    the rim edges and their ids; ``n``: near vertices (vertex v's far copy is v + n).
+
+    Returns ``(edge_verts (e, 2) int32, corner_edge (2m + 2r, 3) int32)`` for the faces in
+    :func:`addon.core.shadow_volume.shadow_volumes`' order: near cap, far cap, then the
+    sides (b, a, a + n) and (b, a + n, b + n)."""
+    m, r = len(local), len(a)
+    low, high = 0, -1
+    if m:
+        low, high = cap_ids[0, 0], cap_ids[0, 0]
+        for f in range(m):
+            for j in range(3):
+                low, high = min(low, cap_ids[f, j]), max(high, cap_ids[f, j])
+    span = high - low + 1
+    rank = np.full(span, -1, np.int64)
+    pairs = np.empty((3 * m, 2), np.int64)
+    near_edge = np.empty((m, 3), np.int64)
+    n_e = 0
+    for f in range(m):
+        for j in range(3):
+            e = cap_ids[f, j] - low
+            if rank[e] < 0:
+                rank[e] = n_e
+                pairs[n_e, 0], pairs[n_e, 1] = local[f, j], local[f, (j + 1) % 3]
+                n_e += 1
+            near_edge[f, j] = rank[e]
+    up = np.full(n, -1, np.int64)
+    rim_vertices = np.empty(2 * r, np.int64)
+    n_v = 0
+    for i in range(r):
+        for v in (a[i], b[i]):
+            if up[v] < 0:
+                up[v] = n_v
+                rim_vertices[n_v] = v
+                n_v += 1
+    # A rim edge met twice (an open caster's silhouette) is two sides with one diagonal.
+    diagonal_of = np.full(span, -1, np.int64)
+    diagonal = np.empty((r, 2), np.int64)
+    n_d = 0
+    for i in range(r):
+        e = rim_ids[i] - low
+        if diagonal_of[e] < 0:
+            diagonal_of[e] = n_d
+            diagonal[n_d, 0], diagonal[n_d, 1] = b[i], a[i] + n
+            n_d += 1
+    edge_verts = np.empty((2 * n_e + n_v + n_d, 2), np.int32)
+    for e in range(n_e):
+        edge_verts[e, 0], edge_verts[e, 1] = pairs[e, 0], pairs[e, 1]
+        edge_verts[n_e + e, 0], edge_verts[n_e + e, 1] = pairs[e, 0] + n, pairs[e, 1] + n
+    for k in range(n_v):
+        edge_verts[2 * n_e + k, 0], edge_verts[2 * n_e + k, 1] = rim_vertices[k], rim_vertices[k] + n
+    for k in range(n_d):
+        edge_verts[2 * n_e + n_v + k, 0], edge_verts[2 * n_e + n_v + k, 1] = diagonal[k, 0], diagonal[k, 1]
+    corner_edge = np.empty((2 * m + 2 * r, 3), np.int32)
+    for f in range(m):
+        corner_edge[f, 0], corner_edge[f, 1], corner_edge[f, 2] = near_edge[f, 0], near_edge[f, 1], near_edge[f, 2]
+        # The far cap's faces are turned round: corners (2, 1, 0).
+        g = m + f
+        corner_edge[g, 0] = n_e + near_edge[f, 1]
+        corner_edge[g, 1] = n_e + near_edge[f, 0]
+        corner_edge[g, 2] = n_e + near_edge[f, 2]
+    for i in range(r):
+        e = rim_ids[i] - low
+        d = 2 * n_e + n_v + diagonal_of[e]
+        s = 2 * m + i
+        corner_edge[s, 0], corner_edge[s, 1], corner_edge[s, 2] = rank[e], 2 * n_e + up[a[i]], d
+        s = 2 * m + r + i
+        corner_edge[s, 0], corner_edge[s, 1], corner_edge[s, 2] = d, n_e + rank[e], 2 * n_e + up[b[i]]
+    return edge_verts, corner_edge

@@ -181,6 +181,22 @@ def built_volumes(obj):
             for source, v in _LAST["volumes"]]
 
 
+def _joined_edges(volumes, offsets):
+    """The edges the volumes' build gave (ShadowVolume.edges), joined as their vertices
+    are (``offsets``), or None where a volume has none (Blender's are worked out then)."""
+    import numpy as np
+    if any(v.edges is None for v in volumes):
+        return None
+    if len(volumes) == 1:
+        edge_verts, corner_edge = volumes[0].edges
+        return edge_verts, corner_edge.reshape(-1)
+    sizes_e = np.array([len(v.edges[0]) for v in volumes], dtype=np.int64)
+    edge_start = np.cumsum(sizes_e) - sizes_e
+    edge_verts = np.concatenate([v.edges[0] + np.int32(o) for v, o in zip(volumes, offsets)])
+    corner_edge = np.concatenate([v.edges[1].reshape(-1) + np.int32(e) for v, e in zip(volumes, edge_start)])
+    return edge_verts, corner_edge
+
+
 def write_volumes(collection, built, reuse=None):
     """The one mesh object of the volumes ``built`` ``[(source, ShadowVolume, reach)]``:
     displayable positions (points at infinity placed ``reach`` out), the FACE attribute
@@ -206,7 +222,8 @@ def write_volumes(collection, built, reuse=None):
     positions = finite_points(homogeneous, np.repeat([reach for _, _, reach in built], sizes_v)[:, None]) \
         if at_infinity else homogeneous[:, :3]
     mesh = PolygonMesh(positions, faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
-    data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False, into=None if reuse is None else reuse.data)
+    data = mesh_write.polygon_mesh(VOLUME_OBJECT, mesh, validate=False, into=None if reuse is None else reuse.data,
+                                   edges=_joined_edges([v for _, v, _ in built], offsets))
     mesh_write.face_attribute(data, "umbra_source", 'INT', np.repeat(np.arange(len(built)), sizes_f))
     if at_infinity:
         # Only points at infinity need more than the positions themselves.
