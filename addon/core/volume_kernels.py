@@ -103,9 +103,9 @@ def volume_edges(local, cap_ids, a, b, rim_ids, n):
             for j in range(3):
                 low, high = min(low, cap_ids[f, j]), max(high, cap_ids[f, j])
     span = high - low + 1
-    rank = np.full(span, -1, np.int64)
-    pairs = np.empty((3 * m, 2), np.int64)
-    near_edge = np.empty((m, 3), np.int64)
+    rank = np.full(span, -1, np.int32)
+    pairs = np.empty((3 * m, 2), np.int32)
+    near_edge = np.empty((m, 3), np.int32)
     n_e = 0
     for f in range(m):
         for j in range(3):
@@ -115,8 +115,8 @@ def volume_edges(local, cap_ids, a, b, rim_ids, n):
                 pairs[n_e, 0], pairs[n_e, 1] = local[f, j], local[f, (j + 1) % 3]
                 n_e += 1
             near_edge[f, j] = rank[e]
-    up = np.full(n, -1, np.int64)
-    rim_vertices = np.empty(2 * r, np.int64)
+    up = np.full(n, -1, np.int32)
+    rim_vertices = np.empty(2 * r, np.int32)
     n_v = 0
     for i in range(r):
         for v in (a[i], b[i]):
@@ -125,8 +125,8 @@ def volume_edges(local, cap_ids, a, b, rim_ids, n):
                 rim_vertices[n_v] = v
                 n_v += 1
     # A rim edge met twice (an open caster's silhouette) is two sides with one diagonal.
-    diagonal_of = np.full(span, -1, np.int64)
-    diagonal = np.empty((r, 2), np.int64)
+    diagonal_of = np.full(span, -1, np.int32)
+    diagonal = np.empty((r, 2), np.int32)
     n_d = 0
     for i in range(r):
         e = rim_ids[i] - low
