@@ -44,11 +44,13 @@ SCANLINE_LIMIT = 200_000
 #:
 #: The volumes and the scan-line method: their build once (the volume meshes; the
 #: light-centred preprocessing) as (fixed, per triangle), then each view's mask as
-#: (fixed, per triangle, per pixel).  Measured under load (load average 5 to 6 on two
-#: cores, probes of 9 to 66 ms): a volume build of the 69k-triangle bunny is about 17
-#: probes, its mask at 256 px about 26.
-VOLUME_BUILD_COST = (0.84, 2.33e-4)
-VOLUME_VIEW_COST = (1.37, 2.03e-4, 2.48e-5)
+#: (fixed, per triangle, per pixel).  The volumes' were refitted when their build got
+#: about three times quicker (compiled passes, edges written from the build): build and
+#: mask fitted apart, by relative least squares, to one ``bench --scans --methods
+#: shadow_volume`` run of all six scans at 256 and 512 px under load (load average 6 to
+#: 9, probes of 23 to 46 ms): est/ours 0.72 to 1.10 on those rows.
+VOLUME_BUILD_COST = (0.95, 8.1e-5)
+VOLUME_VIEW_COST = (1.27, 5.1e-5, 1.6e-5)
 SCANLINE_BUILD_COST = (0.40, 1.74e-3)
 SCANLINE_VIEW_COST = (8.31, 9.7e-4, 1.4e-4)
 #: A shadow map's two passes: (fixed, per triangle, per map texel, per texel squared,
