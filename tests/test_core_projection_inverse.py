@@ -39,3 +39,6 @@ def test_apply_homogeneous_kernel_gives_numpys_bits():
         expected = np.stack([x * r[0] + y * r[1] + z * r[2] + r[3] for r in m], axis=1)
         for given in (points, np.asfortranarray(points), np.column_stack([points, np.ones(len(points))])):
             assert np.array_equal(apply_homogeneous(m, given), expected)
+        # Small inputs take a one-thread kernel: the same bits.
+        for n in (0, 1, 7, 4095):
+            assert np.array_equal(apply_homogeneous(m, points[:n]), expected[:n])

@@ -35,17 +35,26 @@ def apply_homogeneous(matrix, points):
     matrix = np.ascontiguousarray(matrix, dtype=np.float64)
     out = np.empty((len(points), len(matrix)))
     if len(points) < _SMALL:
-        x, y, z = points[:, 0], points[:, 1], points[:, 2]
-        for r, row in enumerate(matrix):
-            out[:, r] = x * row[0] + y * row[1] + z * row[2] + row[3]
+        # One thread: a parallel launch costs more than a few thousand points (and a
+        # numpy expression a dozen calls, on the small meshes of scenes of thousands).
+        _transform_serial(matrix, points, out)
         return out
     jit.set_threads()
     _transform(matrix, points, out)
     return out
 
 
-#: Below this many points numpy's expression is as quick as a call into the kernel.
+#: Below this many points the serial kernel is quicker than the parallel one.
 _SMALL = 4096
+
+
+@jit.kernel
+def _transform_serial(matrix, points, out):
+    """:func:`_transform` on one thread, the same sums in the same order."""
+    for i in range(len(points)):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        for r in range(len(matrix)):
+            out[i, r] = x * matrix[r, 0] + y * matrix[r, 1] + z * matrix[r, 2] + matrix[r, 3]
 
 
 @jit.parallel_kernel
