@@ -290,7 +290,7 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     reach = np.asarray(reach, dtype=np.float64).reshape(-1)
     if len(reach) != c or not np.all(np.isfinite(reach)) or np.any(reach <= 0):
         raise DegenerateInputError("The shadow volume's reach must be a positive distance.")
-    parts = [check_mesh(v, f, "caster") for v, f, _ in casters]
+    parts = [check_mesh(v, f, "caster") for v, f, _ in casters] if c == 1 else _checked_casters(casters)
     nv = np.array([len(v) for v, _ in parts], dtype=np.int64)
     nf = np.array([len(f) for _, f in parts], dtype=np.int64)
     v_start, f_start = np.cumsum(nv) - nv, np.cumsum(nf) - nf
@@ -299,7 +299,8 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         # (Copied where the caster's own faces would be turned in place, below.)
         faces = parts[0][1]
     else:
-        faces = np.concatenate([f + o for (_, f), o in zip(parts, v_start)]) if c else np.zeros((0, 3), np.int64)
+        faces = np.concatenate([f for _, f in parts]) if c else np.zeros((0, 3), np.int64)
+        faces += np.repeat(v_start, nf)[:, None]
     v_owner, f_owner = np.repeat(np.arange(c), nv), np.repeat(np.arange(c), nf)
     # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs.
     ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
@@ -409,6 +410,25 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         side[:, 0], side[:, 1], side[:, 2] = b, a + n, b + n
         volumes.append(ShadowVolume(homogeneous, out, m, path, r, far[k] if has_far[k] else None, edges))
     return volumes
+
+
+def _checked_casters(casters):
+    """:func:`addon.core.geometry.check_mesh` of every caster, its tests made once over
+    all of them (per caster they were most of the time on scenes of thousands)."""
+    parts = [(np.ascontiguousarray(v, dtype=np.float64).reshape(-1, 3),
+              np.ascontiguousarray(f, dtype=np.int64).reshape(-1, 3)) for v, f, _ in casters]
+    if parts and not np.isfinite(np.concatenate([v for v, _ in parts])).all():
+        raise DegenerateInputError("The caster has vertices that are not finite numbers.")
+    with_faces = [k for k, (_, f) in enumerate(parts) if len(f)]
+    if with_faces:
+        faces = np.concatenate([parts[k][1] for k in with_faces])
+        sizes = np.array([len(parts[k][1]) for k in with_faces])
+        starts = np.cumsum(sizes) - sizes
+        low = np.minimum.reduceat(np.minimum(np.minimum(faces[:, 0], faces[:, 1]), faces[:, 2]), starts)
+        high = np.maximum.reduceat(np.maximum(np.maximum(faces[:, 0], faces[:, 1]), faces[:, 2]), starts)
+        if np.any(low < 0) or np.any(high >= np.array([len(parts[k][0]) for k in with_faces])):
+            raise DegenerateInputError("The caster has faces that point at missing vertices.")
+    return parts
 
 
 def shadows_nothing(vertices, light: Light, others, box=None, tol: Tolerance = TOL):
@@ -524,15 +544,29 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
     flat_depth = np.asarray(depth, dtype=np.float64).reshape(-1)
     matrix = np.asarray(camera_matrix, dtype=np.float64)
     skip = None if skip is None else np.asarray(skip, dtype=np.int64).reshape(-1)
-    used, clips, parts = [], [], []
+    used, parts = [], []
     n_points = 0
     near = near_plane_corners(matrix, tol)
+    # What needs_zfail and far_cap_hidden tell, for every volume at once: one product
+    # and one segment reduction, not a few numpy calls per volume.
+    live = [i for i, v in enumerate(volumes) if not v.empty]
+    all_clips, zfail, hidden = np.zeros((0, 4)), {}, {}
+    if live:
+        sizes = np.array([len(volumes[i].vertices) for i in live], dtype=np.int64)
+        starts = np.cumsum(sizes) - sizes
+        all_clips = np.concatenate([volumes[i].vertices for i in live]) @ matrix.T
+        lowest = np.minimum.reduceat(all_clips[:, 2] + all_clips[:, 3], starts)
+        zfail = dict(zip(live, lowest <= tol.zero))
+        planes = [i for i in live if volumes[i].far_plane is not None]
+        if planes and near is not None:
+            normals = np.array([volumes[i].far_plane.normal for i in planes])
+            offsets = np.array([volumes[i].far_plane.offset for i in planes])
+            hidden = dict(zip(planes, np.all(near @ normals.T - offsets > 0, axis=0)))
     for i, volume in enumerate(volumes):
         if volume.empty:
             used.append("none")
             continue
-        clip = volume.vertices @ matrix.T
-        how = mode if mode != "auto" else ("zfail" if needs_zfail(volume, matrix, tol, clip) else "zpass")
+        how = mode if mode != "auto" else ("zfail" if zfail[i] else "zpass")
         used.append(how)
         # The near cap is the caster's own light-facing surface, which the camera sees
         # (or sees something nearer than): it is never in front of the visible point.  So
@@ -543,7 +577,7 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             first = volume.n_cap
             parts.append((volume.faces[:first] + n_points, i, _NEAR_CAP, np.ones(first)))
         else:
-            first = 2 * volume.n_cap if far_cap_hidden(volume, matrix, tol, near) else volume.n_cap
+            first = 2 * volume.n_cap if hidden.get(i, False) else volume.n_cap
         # An open caster's volume has each terminator side twice (once from its light-
         # facing faces, once from the others turned round): the same triangle, drawn once
         # and counted as often as it occurs.
@@ -551,7 +585,6 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         if volume.path == "open":
             rest, times = _unique_rows(rest)
         parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
-        clips.append(clip)
         n_points += len(volume.vertices)
     count = np.zeros(width * height)
     if parts:
@@ -562,7 +595,8 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
         kind = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
         times = np.concatenate([p[3] for p in parts])
         pixels, weights = [], []
-        for pix, z, face, front in fragment_batches(np.concatenate(clips), faces, width, height,
+        # (Every live volume's clip-space vertices, in order: all_clips.)
+        for pix, z, face, front in fragment_batches(all_clips, faces, width, height,
                                                     far_clip=False, tol=tol):
             k = kind[face]
             behind = z >= flat_depth[pix] - tol.depth
