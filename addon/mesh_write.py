@@ -417,3 +417,17 @@ def grey_image(name, grey):
     image.pixels.foreach_set(rgba.ravel())
     image.update()
     return image
+
+
+def sourced_polygon_mesh(name, mesh, source, sources):
+    """A new Mesh datablock of ``mesh`` (a ``PolygonMesh``) whose faces come from several
+    sources: written through :func:`clean_polygons`, each written face's integer FACE
+    attribute ``umbra_source`` the ``source`` ``(f,)`` of the face it came from, an index
+    into the mesh's custom property ``umbra_sources`` (the ``sources`` names), then
+    validated (the attribute follows any face it drops)."""
+    cleaned, face, _ = clean_polygons(mesh)
+    data = polygon_mesh(name, cleaned, validate=False, clean=False)
+    face_attribute(data, "umbra_source", 'INT', np.asarray(source, dtype=np.int64)[face])
+    data["umbra_sources"] = [str(s) for s in sources]
+    data.validate(clean_customdata=False)
+    return data

@@ -124,12 +124,12 @@ def ground_plane(context, size, views=None):
         "clip_to_ground": bool(settings.clip_to_ground),
     })
     _deselect_all(context.scene)
-    light, ground, _, problem = ground_inputs(context)
-    if not problem:
-        run.params.update(light=light.name, ground=ground.name)
     # As umbra.render_mask does: the build and the mask share one read of the sources
-    # (the ground search in the operator's poll and execute included).
+    # (the ground search here and in the operator's poll and execute included).
     with reading_once():
+        light, ground, _, problem = ground_inputs(context)
+        if not problem:
+            run.params.update(light=light.name, ground=ground.name)
         return _run_operator_method(run, context, problem, bpy.ops.umbra.ground_shadow,
                                     lambda scene, dg: ground_plane_mask(scene, dg, size), views)
 

@@ -314,7 +314,7 @@ def test_ground_shadow_exports_are_valid_and_hold_the_grounds_shadows(bpy_module
     assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
     doc = glb_json(glb)
     names = [n["name"] for n in _mesh_nodes(doc)]
-    assert any(n.endswith(" Shadow") for n in names)
+    assert "Umbra Shadows" in names  # every caster's shadow, in one mesh
     # The sources are the scene itself here: every one of them once, beside its shadow.
     assert len(names) == len(set(names))
     assert os.path.getsize(html) > os.path.getsize(glb)
@@ -327,7 +327,7 @@ def test_default_export_after_ground_shadows_holds_each_object_once(bpy_module, 
     scenes.load("sphere_on_plane")
     assert build(bpy.context, "ground_plane") == {'FINISHED'}
     doc = _default_export(bpy, tmp_path / "ground.glb")
-    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere", "Sphere Shadow"]
+    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Ground", "Sphere", "Umbra Shadows"]
 
 
 def test_default_export_after_shadow_volumes_leaves_the_volumes_out(bpy_module, tmp_path):

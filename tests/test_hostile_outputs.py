@@ -69,7 +69,7 @@ def test_ground_shadows_moved_out_of_their_collection_are_replaced(bpy_module, s
     bpy.data.collections.remove(coll)
     assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
     shadows = _of_kind(bpy, "ground_shadow")
-    assert [o.name for o in shadows] == ["Ball Shadow"]
+    assert [o.name for o in shadows] == ["Umbra Shadows"]
     again = ground_plane_mask(scene, bpy.context.evaluated_depsgraph_get(), (64, 64))
     first, again = (m[0] if isinstance(m, tuple) else m for m in (first, again))
     assert np.array_equal(first, again) and first.any()

@@ -26,21 +26,36 @@ def _shadows(bpy):
     return [] if coll is None else list(coll.objects)
 
 
-def test_creates_one_outline_shadow_per_caster_above_the_ground(bpy_module, scene):
+def _sources(obj):
+    """The caster name of each face of the joined shadow mesh ``obj``."""
+    data = obj.data
+    index = np.empty(len(data.polygons), dtype=np.int32)
+    data.attributes["umbra_source"].data.foreach_get("value", index)
+    names = list(data["umbra_sources"])
+    return [names[i] for i in index]
+
+
+def test_one_joined_mesh_holds_every_casters_outline_faces_tagged_with_their_caster(bpy_module, scene):
     bpy = bpy_module
     ground, sphere, _ = _basic(scene)
     cube_v, cube_f = __import__("tests.helpers", fromlist=["cube_arrays"]).cube_arrays(1.0, (3, 0, 1))
     sb.mesh_object(scene, "Box", cube_v, cube_f)
     assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
     shadows = _shadows(bpy)
-    assert sorted(o.name for o in shadows) == ["Ball Shadow", "Box Shadow"]
-    for obj in shadows:
-        assert len(obj.data.polygons) == 1  # the outline, not one polygon per caster face
-        z = _vertices(obj)[:, 2]
-        np.testing.assert_allclose(z, scene.umbra.shadow_offset, atol=1e-6)
-        assert obj.data.materials[0].name == "Umbra Shadow"
-        assert obj.visible_shadow is False
-        assert obj["umbra_kind"] == "ground_shadow"
+    assert [o.name for o in shadows] == ["Umbra Shadows"]
+    obj = shadows[0]
+    # One outline polygon per caster, not one polygon per caster face.
+    assert sorted(_sources(obj)) == ["Ball", "Box"]
+    assert sorted(obj.data["umbra_sources"]) == ["Ball", "Box"]
+    z = _vertices(obj)[:, 2]
+    np.testing.assert_allclose(z, scene.umbra.shadow_offset, atol=1e-6)
+    assert obj.data.materials[0].name == "Umbra Shadow"
+    assert obj.visible_shadow is False
+    assert obj["umbra_kind"] == "ground_shadow"
+    # Each caster's face lies under its caster: the box's to the +x side.
+    centres = {name: np.mean([obj.data.vertices[i].co.x for i in obj.data.polygons[f].vertices])
+               for f, name in enumerate(_sources(obj))}
+    assert centres["Box"] > 1.5 > centres["Ball"]
 
 
 def test_a_scene_modelled_small_keeps_its_shadows_on_the_ground(bpy_module, scene):
@@ -69,6 +84,7 @@ def test_rerun_replaces_and_never_changes_the_casters(bpy_module, scene):
     _, sphere, sun = _basic(scene)
     before = _vertices(sphere).copy()
     n_faces, n_objects = len(sphere.data.polygons), len(bpy.data.objects)
+    n_meshes = len(bpy.data.meshes)
     bpy.ops.umbra.ground_shadow()
     first = _vertices(_shadows(bpy)[0]).copy()
     sun.rotation_mode = 'XYZ'
@@ -76,10 +92,26 @@ def test_rerun_replaces_and_never_changes_the_casters(bpy_module, scene):
     bpy.ops.umbra.ground_shadow()
     bpy.ops.umbra.ground_shadow()
     assert len(_shadows(bpy)) == 1 and len(bpy.data.objects) == n_objects + 1
-    assert len([m for m in bpy.data.meshes if m.name.startswith("Ball Shadow")]) == 1
+    assert len(bpy.data.meshes) == n_meshes + 1  # the earlier runs' meshes went with their objects
     assert not np.allclose(_vertices(_shadows(bpy)[0]).mean(axis=0), first.mean(axis=0))
     np.testing.assert_array_equal(_vertices(sphere), before)
     assert len(sphere.data.polygons) == n_faces and sphere.name == "Ball"
+
+
+def test_a_rerun_replaces_the_per_caster_shadows_of_an_older_file(bpy_module, scene):
+    """Files written before the joined layout hold one object per caster ("Ball Shadow"):
+    a run takes them away with the rest."""
+    bpy = bpy_module
+    from addon import mesh_write
+    _basic(scene)
+    coll = mesh_write.output_collection(scene, "Umbra Shadows")
+    old = sb.mesh_object(scene, "Ball Shadow", [[0, 0, 0.002], [1, 0, 0.002], [0, 1, 0.002]], [[0, 1, 2]])
+    scene.collection.objects.unlink(old)
+    coll.objects.link(old)
+    old["umbra_kind"], old["umbra_source"] = "ground_shadow", "Ball"
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    assert [o.name for o in _shadows(bpy)] == ["Umbra Shadows"] and "Ball Shadow" not in bpy.data.objects
+    assert "Ball Shadow" not in bpy.data.meshes
 
 
 def test_selected_casters_only(bpy_module, scene):
@@ -88,15 +120,26 @@ def test_selected_casters_only(bpy_module, scene):
     other = sb.uv_sphere(scene, "Other", 12, 6, 0.5, (3, 3, 1))
     other.select_set(True)
     bpy.ops.umbra.ground_shadow()
-    assert [o["umbra_source"] for o in _shadows(bpy)] == ["Other"]
+    assert [_sources(o) for o in _shadows(bpy)] == [["Other"]]
+    assert list(_shadows(bpy)[0].data["umbra_sources"]) == ["Other"]
 
 
 def test_undo_safe_after_the_file_is_restored(bpy_module, scene, tmp_path):
-    """Undo restores the file's datablocks; the operator keeps no references across runs."""
+    """Undo restores the file's datablocks as they were before the run (headless bpy
+    refuses ``ed.undo``'s poll, so the state undo goes back to is saved and opened):
+    the output is gone and a run again makes the same one; the operator keeps no
+    references across runs."""
     bpy = bpy_module
     assert {'REGISTER', 'UNDO'} <= set(bpy.types.UMBRA_OT_ground_shadow.bl_options)
     _basic(scene)
+    before = str(tmp_path / "before.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=before)
     bpy.ops.umbra.ground_shadow()
+    first = _vertices(_shadows(bpy)[0]).copy()
+    bpy.ops.wm.open_mainfile(filepath=before)  # what undo restores
+    assert not _shadows(bpy) and not [o for o in bpy.data.objects if o.get("umbra_kind")]
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    np.testing.assert_array_equal(_vertices(_shadows(bpy)[0]), first)
     path = str(tmp_path / "restored.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path)

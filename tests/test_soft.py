@@ -78,7 +78,7 @@ def test_ground_penumbra_brackets_the_hard_shadow(bpy_module, scene):
     assert set(parts) == {"Ball Umbra", "Ball Penumbra"}
     sun.data.angle = 0.0
     assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
-    hard = sum(p.area for p in bpy.data.objects["Ball Shadow"].data.polygons)
+    hard = sum(p.area for p in bpy.data.objects["Umbra Shadows"].data.polygons)
     assert parts["Ball Umbra"] < hard < parts["Ball Umbra"] + parts["Ball Penumbra"]
     # A light without a size has no penumbra: the poll says why.
     assert not bpy.ops.umbra.ground_penumbra.poll()

@@ -353,18 +353,19 @@ def _face_mesh(lit, coords, eps):
                        np.full(len(lit), 3, dtype=np.int64))
 
 
-def _cut_to_hull(mesh: PolygonMesh, hull):
+def _cut_to_hull(mesh: PolygonMesh, hull, with_origin=False):
     """Keep the part of each face inside the convex ``hull``: whole faces untouched,
-    faces across the border clipped, faces outside dropped."""
+    faces across the border clipped, faces outside dropped.  With ``with_origin``, also
+    the input face ``(f',) int64`` each output face came from."""
     if len(hull) < 3 or mesh.n_faces == 0:
-        return mesh
+        return (mesh, np.arange(mesh.n_faces)) if with_origin else mesh
     pts = mesh.vertices[:, :2]
     side = np.stack([_cross(hull[i], hull[(i + 1) % len(hull)], pts) for i in range(len(hull))], axis=1)
     inside_v = np.all(side >= 0, axis=1)
     face_of_corner = np.repeat(np.arange(mesh.n_faces), mesh.sizes)
     all_in = np.bincount(face_of_corner, weights=~inside_v[mesh.corners], minlength=mesh.n_faces) == 0
     if all_in.all():
-        return mesh
+        return (mesh, np.arange(mesh.n_faces)) if with_origin else mesh
     # A face is wholly outside when all its corners are beyond one and the same hull edge.
     outside_edge = np.zeros(mesh.n_faces, dtype=bool)
     for i in range(len(hull)):
@@ -372,12 +373,14 @@ def _cut_to_hull(mesh: PolygonMesh, hull):
         outside_edge |= np.bincount(face_of_corner, weights=~beyond, minlength=mesh.n_faces) == 0
     starts = np.concatenate([[0], np.cumsum(mesh.sizes)[:-1]])
     keep_faces = np.flatnonzero(all_in)
-    keep_corner = np.isin(face_of_corner, keep_faces)
+    keep_corner = all_in[face_of_corner]
     kept = PolygonMesh(mesh.vertices, mesh.corners[keep_corner], mesh.sizes[keep_faces])
-    parts = [kept]
+    parts, origin = [kept], [keep_faces]
     for f in np.flatnonzero(~all_in & ~outside_edge):
         poly = clip_to_convex(pts[mesh.corners[starts[f]:starts[f] + mesh.sizes[f]]], hull)
         if len(poly) >= 3 and signed_area(poly) > 0:
             parts.append(PolygonMesh(np.column_stack([poly, np.zeros(len(poly))]),
                                      np.arange(len(poly), dtype=np.int64), np.array([len(poly)])))
-    return PolygonMesh.join(parts)
+            origin.append(np.array([f]))
+    joined = PolygonMesh.join(parts)
+    return (joined, np.concatenate(origin).astype(np.int64)) if with_origin else joined

@@ -5,6 +5,8 @@ from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster, progress
 
 SHADOW_COLLECTION = "Umbra Shadows"
 SHADOW_KIND = "ground_shadow"
+#: The one output object (and its mesh) holding every caster's shadow.
+SHADOW_OBJECT = "Umbra Shadows"
 
 
 def ground_inputs(context):
@@ -20,7 +22,7 @@ def ground_inputs(context):
     if light is None:
         return None, None, [], NO_LIGHT
     depsgraph = context.evaluated_depsgraph_get()
-    ground = scene_read.chosen_ground(scene, depsgraph)
+    ground = _ground(scene, depsgraph)
     if ground is None:
         return light, None, [], "No ground: pick a flat mesh as Ground in the Umbra panel"
     casters = scene_read.chosen_casters(context, ground)
@@ -29,13 +31,35 @@ def ground_inputs(context):
     return light, ground, casters, ""
 
 
-def scene_lift(scene, depsgraph, offset):
+def _ground(scene, depsgraph):
+    """The chosen ground.  Inside a ``scene_read.reading_once`` block (a build and its
+    mask, where nothing changes the meshes) the default ground, found by testing every
+    rendered mesh for flatness, is searched for once, not again by each poll and run."""
+    from .. import scene_read
+    store = scene_read.reading_once._store
+    chosen = scene.umbra.ground
+    if store is None or (chosen is not None and chosen.name in scene.objects):
+        return scene_read.chosen_ground(scene, depsgraph)
+    key = ("default ground", scene.as_pointer())
+    if key not in store:
+        found = scene_read.chosen_ground(scene, depsgraph)
+        store[key] = None if found is None else found.name
+    return None if store[key] is None else scene.objects.get(store[key])
+
+
+def scene_lift(scene, depsgraph, offset, known=()):
     """The ground shadows' height above the ground: ``offset``, held to a small share of
-    the scene's extent (addon.core.ground_shadow.shadow_lift)."""
+    the scene's extent (addon.core.ground_shadow.shadow_lift).  ``known``, point arrays
+    ``(n, 3)`` already read (the ground's and the casters' vertices): every object's box
+    holds its vertices, so when these alone leave ``offset`` as it is, the scene's boxes
+    do too, and reading them (a Python call per object) is spared."""
     import numpy as np
 
     from .. import scene_read
     from ..core.ground_shadow import shadow_lift
+    known = [np.asarray(k, dtype=np.float64).reshape(-1, 3) for k in known]
+    if known and shadow_lift(offset, np.concatenate(known)) == max(offset, 0.0):
+        return float(max(offset, 0.0))
     boxes = list(scene_read.scene_boxes(scene, depsgraph).values())
     return shadow_lift(offset, np.concatenate(boxes) if boxes else np.zeros((0, 3)))
 
@@ -59,7 +83,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
 
         from .. import mesh_write, scene_read
         from ..core.errors import UmbraError
-        from ..core.ground_shadow import ground_shadow
+        from ..core.ground_batch import ground_shadows
         from ..core.polygon2d import convex_hull
 
         settings = context.scene.umbra
@@ -72,37 +96,51 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
             light = scene_read.light_of(light_obj, depsgraph)
             plane, ground_points = scene_read.ground_plane(ground, depsgraph)
             hull = convex_hull(plane.to_2d(ground_points)) if settings.clip_to_ground else None
-            lift = scene_lift(context.scene, depsgraph, settings.shadow_offset)
-
-            def compute(caster):
-                vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
-                return ground_shadow(vertices, faces, plane, light, face_edges=face_edges, lift=lift,
-                                     horizon_limit_deg=np.degrees(settings.horizon_limit), ground_hull=hull)
-
-            results = per_caster(context, casters, compute)
+            parts = [p for _, p in per_caster(context, casters, lambda c: scene_read.world_mesh(c, depsgraph))]
+            lift = scene_lift(context.scene, depsgraph, settings.shadow_offset, [ground_points] + [p[0] for p in parts])
+            started = time.perf_counter()
+            # Every caster projected and outlined in one pass (addon.core.ground_batch).
+            built = ground_shadows(parts, plane, light, names=[c.name for c in casters], lift=lift,
+                                   horizon_limit_deg=np.degrees(settings.horizon_limit), ground_hull=hull)
+            _stage(f"ground shadows: {len(casters)} caster(s) projected", started)
         except UmbraError as err:
             self.report({'ERROR'}, str(err))
             return {'CANCELLED'}
 
         started = time.perf_counter()
-        collection = mesh_write.output_collection(context.scene, SHADOW_COLLECTION)
-        mesh_write.remove_outputs(collection, SHADOW_KIND, {c.name for c in casters})
-        material = mesh_write.dark_material("Umbra Shadow", tuple(settings.shadow_color))
-        n_shadow = n_caster = 0
-        modes = set()
-        for caster, shadow in results:
-            n_caster += len(caster.data.polygons) if caster.type == 'MESH' else shadow.caster_faces
-            if shadow.mode == "empty":
-                continue
-            data = mesh_write.polygon_mesh(f"{caster.name} Shadow", shadow.mesh)
-            mesh_write.link_output(collection, f"{caster.name} Shadow", data, SHADOW_KIND,
-                                   caster.name, material)
-            n_shadow += shadow.mesh.n_faces
-            modes.add(shadow.mode if shadow.mode == "outline" else f"faces ({shadow.reason})")
-        if time.perf_counter() - started > 1.0:
-            progress_line(f"ground shadows: {len(results)} shadow mesh(es) written", time.perf_counter() - started)
+        write_shadows(context.scene, casters, built, tuple(settings.shadow_color))
+        _stage(f"ground shadows: {built.mesh.n_faces} polygon(s) written", started)
+        n_caster = sum(len(c.data.polygons) if c.type == 'MESH' else int(n)
+                       for c, n in zip(casters, built.caster_faces))
+        modes = {m if m == "outline" else f"faces ({r})" for m, r in zip(built.modes, built.reasons) if m != "empty"}
         how = "; ".join(sorted(modes)) or "no shadow falls on the ground"
         capped = f"; offset held to {lift:.3g} for a scene this small" if lift < settings.shadow_offset else ""
         self.report({'INFO'}, f"Ground shadows of {len(casters)} caster(s) on '{ground.name}': "
-                              f"{n_shadow} shadow polygon(s) for {n_caster} caster polygon(s); {how}{capped}")
+                              f"{built.mesh.n_faces} shadow polygon(s) for {n_caster} caster polygon(s); {how}{capped}")
         return {'FINISHED'}
+
+
+def _stage(what, started):
+    """A progress line for a stage that took over a second."""
+    import time
+    seconds = time.perf_counter() - started
+    if seconds > 1.0:
+        progress_line(what, seconds)
+
+
+def write_shadows(scene, casters, built, color):
+    """Replace the ground shadows with one mesh object, SHADOW_OBJECT, in the collection
+    SHADOW_COLLECTION: every caster's shadow polygons, each face's integer attribute
+    ``umbra_source`` an index into the mesh's ``umbra_sources`` list of caster names.
+    Written in one go and the earlier outputs removed in one ``batch_remove``, so a run
+    costs the same however many casters the scene and its history hold.  No object is
+    made when no shadow falls on the ground."""
+    from .. import mesh_write
+    collection = mesh_write.output_collection(scene, SHADOW_COLLECTION)
+    # Each run replaces the last one whole, per-caster objects of older files included.
+    mesh_write.remove_outputs(collection, SHADOW_KIND)
+    if built.mesh.n_faces == 0:
+        return None
+    material = mesh_write.dark_material("Umbra Shadow", color)
+    data = mesh_write.sourced_polygon_mesh(SHADOW_OBJECT, built.mesh, built.source, [c.name for c in casters])
+    return mesh_write.link_output(collection, SHADOW_OBJECT, data, SHADOW_KIND, "", material)
