@@ -50,10 +50,22 @@ def _scene(rng, n):
     return parts
 
 
+def _with_edge_ids(parts):
+    """Each part with the edge ids of its triangles' sides, as Blender gives them."""
+    out = []
+    for v, f, _ in parts:
+        start, end = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+        key = np.minimum(start, end) * len(v) + np.maximum(start, end)
+        out.append((v, f, np.unique(key, return_inverse=True)[1].reshape(-1, 3).astype(np.int64)))
+    return out
+
+
 @pytest.mark.parametrize("light", [Light.sun((0.3, -0.4, 1.0)), Light.point((0.5, 0.4, 9.0))])
 @pytest.mark.parametrize("hull", [None, HULL])
-def test_each_caster_gets_the_polygons_ground_shadow_gives_it(light, hull):
+@pytest.mark.parametrize("edge_ids", [False, True])
+def test_each_caster_gets_the_polygons_ground_shadow_gives_it(light, hull, edge_ids):
     parts = _scene(np.random.default_rng(3), 40)
+    parts = _with_edge_ids(parts) if edge_ids else parts
     got = ground_shadows(parts, GROUND, light, lift=0.01, ground_hull=hull)
     assert got.batched.any() and not got.batched.all()  # both paths are exercised
     for c, (v, f, e) in enumerate(parts):
@@ -67,6 +79,10 @@ def test_each_caster_gets_the_polygons_ground_shadow_gives_it(light, hull):
         mine = PolygonMesh(got.mesh.vertices, corners, got.mesh.sizes[faces])
         assert _canonical(mine) == _canonical(alone.mesh), c
     assert np.all(np.diff(got.source) >= 0)  # each caster's faces together, in caster order
+    # Large casters go alone, with the same polygons.
+    alone = ground_shadows(parts, GROUND, light, lift=0.01, ground_hull=hull, alone_faces=0)
+    assert not alone.batched.any() and alone.modes == got.modes
+    assert _canonical(alone.mesh) == _canonical(got.mesh) and np.array_equal(alone.source, got.source)
 
 
 def test_loops_by_doubling_are_the_loops_of_a_walk():
@@ -93,3 +109,29 @@ def test_an_error_names_its_caster():
     parts[1] = (*cube_arrays(1.0, (9, 0, 4.7)), None)
     with pytest.raises(LightPlacementError, match="^Other: "):
         ground_shadows(parts, GROUND, Light.point((0, 0, 5.0)), names=["Box", "Other"])
+
+
+def test_could_be_flat_keeps_every_mesh_fit_plane_takes():
+    from addon.core.errors import UmbraError
+    from addon.core.geometry import fit_plane
+    from addon.core.ground_batch import could_be_flat
+    rng = np.random.default_rng(5)
+    parts = []
+    for i in range(60):
+        v = rng.uniform(-1, 1, (12, 3)) * [1.0, 1.0, 0.0]
+        # Flat, a hair from flat (either side of fit_plane's limit), or round; tilted,
+        # small and far from the origin.
+        v[:, 2] = rng.choice([0.0, 1e-6, 3e-5, 0.3]) * rng.uniform(-1, 1, len(v))
+        rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        v = v @ rot.T * rng.choice([1e-3, 1.0, 50.0]) + rng.choice([0.0, 1e3]) * rng.normal(size=3)
+        parts.append((v, np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11]])))
+    maybe = could_be_flat(parts)
+    flat = []
+    for v, f in parts:
+        try:
+            fit_plane(v)
+            flat.append(True)
+        except UmbraError:
+            flat.append(False)
+    flat = np.array(flat)
+    assert np.all(maybe[flat]) and flat.any() and not maybe[~flat].all() and (~maybe).any()

@@ -45,8 +45,14 @@ def _named(err, name):
     return type(err)(f"{name}: {err}") if name else err
 
 
+#: Casters of more triangles than this go through ``ground_shadow`` alone: beside their
+#: size its per-caster cost is nothing, and the batched pass would only be done twice
+#: where such an outline pinches (a dense sphere at 3M triangles).  Same result either way.
+ALONE_FACES = 50_000
+
+
 def ground_shadows(parts, plane: Plane, light: Light, *, names=None, lift=0.0, horizon_limit_deg=2.0,
-                   ground_hull=None, max_outline_edges=20000, tol: Tolerance = TOL):
+                   ground_hull=None, max_outline_edges=20000, alone_faces=ALONE_FACES, tol: Tolerance = TOL):
     """The ground shadows of several casters as one polygon mesh.
 
     Parameters
@@ -55,6 +61,8 @@ def ground_shadows(parts, plane: Plane, light: Light, *, names=None, lift=0.0, h
         Each caster's world mesh (see :func:`addon.core.ground_shadow.ground_shadow`).
     names : list of str, optional
         The casters' names, put in front of an error's message.
+    alone_faces : int
+        Casters of more triangles go through ``ground_shadow`` one by one (see ALONE_FACES).
     plane, light, lift, horizon_limit_deg, ground_hull, max_outline_edges, tol
         As for :func:`addon.core.ground_shadow.ground_shadow`.
 
@@ -72,7 +80,7 @@ def ground_shadows(parts, plane: Plane, light: Light, *, names=None, lift=0.0, h
     nv = np.array([len(p[0]) for p in parts], dtype=np.int64)
     nf = np.array([len(p[1]) for p in parts], dtype=np.int64)
     modes, reasons = [""] * k, [""] * k
-    slow = (nv == 0) | (nf == 0)
+    slow = (nv == 0) | (nf == 0) | (nf > alone_faces)
     if k == 0:
         return GroundShadows(PolygonMesh(), np.zeros(0, np.int64), [], [], nf, np.zeros(0, bool))
     vertices = np.concatenate([np.asarray(p[0], dtype=np.float64).reshape(-1, 3) for p in parts])
@@ -385,3 +393,40 @@ def _faces_in_order(mesh: PolygonMesh, order):
     sizes = mesh.sizes[order]
     corner = np.repeat(starts[order] - (np.cumsum(sizes) - sizes), sizes) + np.arange(int(sizes.sum()))
     return PolygonMesh(mesh.vertices, mesh.corners[corner], sizes)
+
+
+def could_be_flat(parts, tol: Tolerance = TOL):
+    """``(k,) bool``: False for the meshes ``parts`` ``[(vertices (n_i, 3), faces (m_i, 3))]``
+    that :func:`addon.core.geometry.fit_plane` would refuse as not flat, True for the
+    others (which still need that test), all meshes in one pass.
+
+    ``fit_plane`` accepts vertices whose best plane is within ``tol.planar * s`` of every
+    one (``s`` their box diagonal), so their mean squared distance to it, the smallest
+    eigenvalue of their covariance, is at most ``(tol.planar s)^2``; a mesh whose
+    eigenvalue is four times that is not flat.  The covariance is taken about each
+    mesh's own mean, so a small mesh far from the origin loses no precision.
+    """
+    k = len(parts)
+    out = np.ones(k, dtype=bool)
+    used = []
+    for v, f in parts:
+        f = np.asarray(f, dtype=np.int64).reshape(-1)
+        mark = np.zeros(len(v), dtype=bool)
+        mark[f] = True
+        used.append(np.asarray(v, dtype=np.float64).reshape(-1, 3)[mark])
+    n = np.array([len(u) for u in used], dtype=np.int64)
+    full = np.flatnonzero(n >= 3)
+    if not len(full):
+        return out
+    points = np.concatenate([used[i] for i in full])
+    sizes = n[full]
+    starts = np.cumsum(sizes) - sizes
+    owner = np.repeat(np.arange(len(full)), sizes)
+    mean = np.add.reduceat(points, starts) / sizes[:, None]
+    d = points - mean[owner]
+    cov = np.add.reduceat(d[:, :, None] * d[:, None, :], starts) / sizes[:, None, None]
+    smallest = np.linalg.eigvalsh(cov)[:, 0]
+    span = np.maximum.reduceat(points, starts) - np.minimum.reduceat(points, starts)
+    scale = np.linalg.norm(span, axis=1)
+    out[full] = smallest <= 4.0 * (tol.planar * scale) ** 2
+    return out

@@ -42,7 +42,13 @@ def _ground(scene, depsgraph):
         return scene_read.chosen_ground(scene, depsgraph)
     key = ("default ground", scene.as_pointer())
     if key not in store:
-        found = scene_read.chosen_ground(scene, depsgraph)
+        from ..core.ground_batch import could_be_flat
+        # The block reads every mesh once for all (the build and the mask read them
+        # too): one test over all of them rules out the meshes that are not flat, and
+        # only the rest get the ground search's own test, one by one.
+        meshes = [o for o in scene_read.render_meshes(scene) if o.type == 'MESH' and len(o.data.polygons)]
+        maybe = could_be_flat([scene_read.world_triangles(o, depsgraph) for o in meshes])
+        found = scene_read.chosen_ground(scene, depsgraph, {o.name for o, m in zip(meshes, maybe) if m})
         store[key] = None if found is None else found.name
     return None if store[key] is None else scene.objects.get(store[key])
 
