@@ -1,4 +1,5 @@
-"""``umbra.ground_shadow``: shadow meshes on a plane through the projection matrix."""
+"""``umbra.ground_shadow``: every caster's shadow on a plane through the projection matrix,
+in one mesh whose faces name their caster (docs/ground-many.md)."""
 import bpy
 
 from .common import NO_LIGHT, InputsPollMixin, as_rendered, per_caster, progress_line
@@ -87,7 +88,7 @@ class UMBRA_OT_ground_shadow(InputsPollMixin, bpy.types.Operator):
 
         import numpy as np
 
-        from .. import mesh_write, scene_read
+        from .. import scene_read
         from ..core.errors import UmbraError
         from ..core.ground_batch import ground_shadows
         from ..core.polygon2d import convex_hull
