@@ -77,19 +77,57 @@ def ground_shadows(parts, plane: Plane, light: Light, *, names=None, lift=0.0, h
     """
     k = len(parts)
     names = list(names) if names is not None else [""] * k
+    n_all = np.array([len(p[1]) for p in parts], dtype=np.int64)
+    modes, reasons = [""] * k, [""] * k
+    # Casters with nothing to batch, or big enough to go alone, skip the batched pass.
+    alone = np.array([len(p[0]) == 0 for p in parts], dtype=bool) | (n_all == 0) | (n_all > alone_faces)
+    batch = np.flatnonzero(~alone)
+    fast_mesh, fast_source = PolygonMesh(), np.zeros(0, dtype=np.int64)
+    slow = alone.copy()
+    empty_fast = np.zeros(k, dtype=bool)
+    if len(batch):
+        got = _batched([parts[i] for i in batch], [names[i] for i in batch], plane, light, lift,
+                       horizon_limit_deg, ground_hull, max_outline_edges, tol)
+        fast_mesh, source, slow_b, empty_b = got
+        fast_source = batch[source]
+        slow[batch[slow_b]] = True
+        empty_fast[batch[empty_b]] = True
+    for c in np.flatnonzero(empty_fast):
+        modes[c], reasons[c] = "empty", "nothing of the caster faces the light between the light and the ground"
+    meshes, sources = [fast_mesh], [fast_source]
+    for c in np.flatnonzero(slow):
+        try:
+            shadow = ground_shadow(parts[c][0], parts[c][1], plane, light, face_edges=parts[c][2], lift=lift,
+                                   horizon_limit_deg=horizon_limit_deg, ground_hull=ground_hull,
+                                   max_outline_edges=max_outline_edges, tol=tol)
+        except UmbraError as err:
+            raise _named(err, names[c]) from err
+        modes[c], reasons[c] = shadow.mode, shadow.reason
+        meshes.append(shadow.mesh)
+        sources.append(np.full(shadow.mesh.n_faces, c, dtype=np.int64))
+    mesh, source = PolygonMesh.join(meshes), np.concatenate(sources)
+    shown = np.bincount(source, minlength=k) > 0
+    for c in np.flatnonzero(~slow & ~empty_fast):
+        modes[c], reasons[c] = ("outline", "") if shown[c] else ("empty", "the shadow falls outside the ground")
+    order = np.argsort(source, kind="stable")
+    return GroundShadows(_faces_in_order(mesh, order), source[order], modes, reasons, n_all, ~slow)
+
+
+def _batched(parts, names, plane, light, lift, horizon_limit_deg, ground_hull, max_outline_edges, tol):
+    """The batched pass over ``parts`` (every one with faces): ``(mesh, source, slow,
+    empty)``, ``slow`` marking the casters left to ``ground_shadow``."""
+    k = len(parts)
     nv = np.array([len(p[0]) for p in parts], dtype=np.int64)
     nf = np.array([len(p[1]) for p in parts], dtype=np.int64)
-    modes, reasons = [""] * k, [""] * k
-    slow = (nv == 0) | (nf == 0) | (nf > alone_faces)
-    if k == 0:
-        return GroundShadows(PolygonMesh(), np.zeros(0, np.int64), [], [], nf, np.zeros(0, bool))
+    slow = np.zeros(k, dtype=bool)
     vertices = np.concatenate([np.asarray(p[0], dtype=np.float64).reshape(-1, 3) for p in parts])
     faces = np.concatenate([np.asarray(p[1], dtype=np.int64).reshape(-1, 3) for p in parts])
     v_owner = np.repeat(np.arange(k), nv)
     f_owner = np.repeat(np.arange(k), nf)
-    bad = ~np.isfinite(vertices).all(axis=1)
-    wrong = (faces.min(axis=1) < 0) | (faces.max(axis=1) >= nv[f_owner]) if len(faces) else np.zeros(0, bool)
+    bad = ~np.isfinite(vertices)
+    wrong = (faces < 0) | (faces >= nv[f_owner][:, None])
     if bad.any() or wrong.any():
+        bad, wrong = bad.any(axis=1), wrong.any(axis=1)
         first = min(int(v_owner[bad][0]) if bad.any() else k, int(f_owner[wrong][0]) if wrong.any() else k)
         what = "vertices that are not finite numbers" if bad.any() and v_owner[bad][0] == first else \
             "faces that point at missing vertices"
@@ -121,29 +159,10 @@ def ground_shadows(parts, plane: Plane, light: Light, *, names=None, lift=0.0, h
         slow |= _near_light_height(plane, light, vertices, heights, v_owner, nv, clip, ground_hull, k)
 
     fast = ~slow
-    out = _outlines(vertices, faces, face_edges, v_owner, f_owner, fast, scale, plane, light, lift,
-                    horizon_limit_deg, ground_hull, max_outline_edges, names, tol)
-    polys, source, slow_more, empty_fast = out
-    slow |= slow_more
-    for c in np.flatnonzero(empty_fast & ~slow):
-        modes[c], reasons[c] = "empty", ("nothing of the caster faces the light between the light and the ground")
-    meshes, sources = [polys], [source]
-    for c in np.flatnonzero(slow):
-        try:
-            shadow = ground_shadow(parts[c][0], parts[c][1], plane, light, face_edges=parts[c][2], lift=lift,
-                                   horizon_limit_deg=horizon_limit_deg, ground_hull=ground_hull,
-                                   max_outline_edges=max_outline_edges, tol=tol)
-        except UmbraError as err:
-            raise _named(err, names[c]) from err
-        modes[c], reasons[c] = shadow.mode, shadow.reason
-        meshes.append(shadow.mesh)
-        sources.append(np.full(shadow.mesh.n_faces, c, dtype=np.int64))
-    mesh, source = PolygonMesh.join(meshes), np.concatenate(sources)
-    shown = np.bincount(source, minlength=k) > 0
-    for c in np.flatnonzero(~slow & ~empty_fast):
-        modes[c], reasons[c] = ("outline", "") if shown[c] else ("empty", "the shadow falls outside the ground")
-    order = np.argsort(source, kind="stable")
-    return GroundShadows(_faces_in_order(mesh, order), source[order], modes, reasons, nf, ~slow)
+    mesh, source, slow_more, empty = _outlines(vertices, faces, face_edges, v_owner, f_owner, fast, scale, plane,
+                                               light, lift, horizon_limit_deg, ground_hull, max_outline_edges,
+                                               names, tol)
+    return mesh, source, slow | slow_more, empty
 
 
 def _check_lights(plane, light, horizon_limit_deg, scale, slow, names, tol):
@@ -395,10 +414,11 @@ def _faces_in_order(mesh: PolygonMesh, order):
     return PolygonMesh(mesh.vertices, mesh.corners[corner], sizes)
 
 
-def could_be_flat(parts, tol: Tolerance = TOL):
+def could_be_flat(parts, big=10_000, tol: Tolerance = TOL):
     """``(k,) bool``: False for the meshes ``parts`` ``[(vertices (n_i, 3), faces (m_i, 3))]``
     that :func:`addon.core.geometry.fit_plane` would refuse as not flat, True for the
-    others (which still need that test), all meshes in one pass.
+    others (which still need that test), all meshes in one pass.  Meshes of more than
+    ``big`` vertices are left True: the point is the per-mesh cost of many small ones.
 
     ``fit_plane`` accepts vertices whose best plane is within ``tol.planar * s`` of every
     one (``s`` their box diagonal), so their mean squared distance to it, the smallest
@@ -410,6 +430,10 @@ def could_be_flat(parts, tol: Tolerance = TOL):
     out = np.ones(k, dtype=bool)
     used = []
     for v, f in parts:
+        if len(v) > big:
+            # The ground search's own test costs one pass over a dense mesh anyway.
+            used.append(np.zeros((0, 3)))
+            continue
         f = np.asarray(f, dtype=np.int64).reshape(-1)
         mark = np.zeros(len(v), dtype=bool)
         mark[f] = True
