@@ -83,6 +83,7 @@ def clean_polygons(mesh, tol=None):
     ``(c',) int64`` and ``t`` ``(c',) float64`` whose data it takes, ``(1 - t) d[i] + t d[j]``
     (``t`` is 0 but for a vertex put into an edge), so per-face and per-corner data follow.
     """
+    from .core.ear_clip import ear_clip_rings
     from .core.ground_shadow import PolygonMesh
     from .core.tolerance import TOL
     tol = tol or TOL
@@ -106,44 +107,35 @@ def clean_polygons(mesh, tol=None):
     if short.any():
         corners = _merged(len(vertices), corners[short], corners[nxt[short]])[corners]
 
-    def ring_of(f):
-        ring = [(corners[c], c, c, 0.0) for c in range(starts[f], starts[f] + sizes[f])]
-        return [r for k, r in enumerate(ring) if r[0] != ring[k - 1][0]] if len(ring) > 1 else ring
-
-    rings = {}  # the faces cut here: [(vertex, i, j, t)] round each
-    for f in np.flatnonzero(bad):
-        rings[f] = ring_of(f)
-    # The corners of faces with no area go into every edge they lie on, so that dropping
-    # those faces (and a chain of them along one line) opens no crack.
-    for c, vertex, t in _on_edges(written, corners, nxt, owner, np.unique(corners[bad[owner]]), tol, floor):
-        f = owner[c]
-        if f not in rings:
-            rings[f] = ring_of(f)
-        ring = rings[f]
-        at = next((k for k, r in enumerate(ring) if r[1] == c and r[3] == 0.0), None)
-        if at is None:
-            continue  # the edge's start merged into its neighbour: the edge is gone
-
-        # After the edge's start and any vertex already put in nearer to it.
-        while ring[(at + 1) % len(ring)][3] > 0.0 and ring[(at + 1) % len(ring)][3] < t:
-            at += 1
-        ring.insert(at + 1, (vertex, c, nxt[c], t))
-    keep = ~bad
-    keep[list(rings)] = False
-    out_face, out_i, out_j, out_t, out_size = [np.flatnonzero(keep)], [np.flatnonzero(keep[owner])], [], [], []
-    out_j.append(out_i[0])
-    out_t.append(np.zeros(len(out_i[0])))
-    out_v = [corners[out_i[0]]]
-    out_size.append(sizes[keep])
-    for f, ring in rings.items():
-        ids = np.array([r[0] for r in ring], dtype=np.int64)
-        for tri in _ear_clip(written[ids], tol, floor):
-            out_face.append(np.array([f]))
-            out_i.append(np.array([ring[k][1] for k in tri], dtype=np.int64))
-            out_j.append(np.array([ring[k][2] for k in tri], dtype=np.int64))
-            out_t.append(np.array([ring[k][3] for k in tri]))
-            out_v.append(ids[tri])
-            out_size.append(np.array([3]))
+    # Faces cut here: those with a straight corner, and those another face's corner of no
+    # area is put into (so that dropping that face, or a chain of them along one line,
+    # opens no crack).  Each one's ring: its corners (a corner on the vertex before it
+    # left out), each followed by the vertices put into the edge it starts, by t.
+    ce, cv, ct = _on_edges(written, corners, nxt, owner, np.unique(corners[bad[owner]]), tol, floor)
+    cut = bad.copy()
+    cut[owner[ce]] = True
+    again = corners == corners[prv]
+    entry = np.flatnonzero(cut[owner] & ~again)
+    put = ~again[ce]  # the edge's start merged into its neighbour: the edge is gone
+    ce, cv, ct = ce[put], cv[put], ct[put]
+    at = np.concatenate([entry, ce])
+    kind = np.concatenate([np.zeros(len(entry), np.int64), np.ones(len(ce), np.int64)])
+    t_of = np.concatenate([np.zeros(len(entry)), ct])
+    by = np.lexsort((t_of, kind, at))
+    r_vertex = np.concatenate([corners[entry], cv])[by]
+    r_i, r_t = at[by], t_of[by]
+    r_j = np.where(kind[by] == 1, nxt[r_i], r_i)
+    r_face = owner[r_i]
+    rings = np.flatnonzero(cut)
+    ring_size = np.bincount(r_face, minlength=n)[rings]
+    tri, tri_ring = ear_clip_rings(written[r_vertex], ring_size, tol.straight, floor)
+    keep = ~cut
+    k_corner = np.flatnonzero(keep[owner])
+    out_face = [np.flatnonzero(keep), rings[tri_ring]]
+    out_i, out_j = [k_corner, r_i[tri].ravel()], [k_corner, r_j[tri].ravel()]
+    out_t = [np.zeros(len(k_corner)), r_t[tri].ravel()]
+    out_v = [corners[k_corner], r_vertex[tri].ravel()]
+    out_size = [sizes[keep], np.full(len(tri), 3, dtype=np.int64)]
     face, size = np.concatenate(out_face), np.concatenate(out_size).astype(np.int64)
     ci, cj, ct, vertex = (np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_t),
                           np.concatenate(out_v).astype(np.int64))
@@ -201,28 +193,31 @@ def _drop_lone_straight(written, corners, sizes, tol, floor):
 
 
 def _merged(n, a, b):
-    """``(n,) int64``: each vertex's representative once the pairs ``a``, ``b`` are one."""
-    parent = np.arange(n)
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-    for u, v in zip(a, b):
-        ru, rv = find(u), find(v)
-        if ru != rv:
-            parent[max(ru, rv)] = min(ru, rv)
-    return np.array([find(x) for x in range(n)], dtype=np.int64)
+    """``(n,) int64``: each vertex's representative (the least of its group) once the
+    pairs ``a``, ``b`` are one.  Labels spread along the pairs and jump to their own
+    labels' labels until nothing changes, in whole-array steps."""
+    label = np.arange(n)
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    while True:
+        low = np.minimum(label[a], label[b])
+        before = label.copy()
+        np.minimum.at(label, label[a], low)
+        np.minimum.at(label, label[b], low)
+        np.minimum.at(label, a, low)
+        np.minimum.at(label, b, low)
+        label = label[label]
+        if np.array_equal(label, before):
+            return label
 
 
 def _on_edges(points, corners, nxt, owner, candidates, tol, floor):
-    """``[(corner, vertex, t)]``: each candidate vertex that lies inside the edge from
-    ``corner`` to the next corner of its face, at ``t`` of the way along it (only edges
-    with an end among the candidates are looked at: a chain of faces of no area shares
-    its corners with the faces along it), sorted by corner and t."""
+    """``(corner (k,) int64, vertex (k,) int64, t (k,) float64)``: each candidate vertex
+    that lies inside the edge from ``corner`` to the next corner of its face, at ``t`` of
+    the way along it (only edges with an end among the candidates are looked at: a chain
+    of faces of no area shares its corners with the faces along it), sorted by corner
+    and t."""
     if not len(candidates):
-        return []
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
     is_candidate = np.zeros(len(points), dtype=bool)
     is_candidate[candidates] = True
     edges = np.flatnonzero(is_candidate[corners] | is_candidate[corners[nxt]])
@@ -255,7 +250,7 @@ def _on_edges(points, corners, nxt, owner, candidates, tol, floor):
         found_t.append(t[near])
     ce, cv, ct = np.concatenate(found_e), np.concatenate(found_v), np.concatenate(found_t)
     order = np.lexsort((ct, ce))
-    return [(int(a), int(b), float(c)) for a, b, c in zip(ce[order], cv[order], ct[order])]
+    return ce[order], cv[order], ct[order]
 
 
 def _flat(a, b, tol, floor=0.0):
@@ -270,60 +265,6 @@ def _flat(a, b, tol, floor=0.0):
         twice = np.linalg.norm(np.cross(a, b), axis=1)
     longest = np.sqrt(np.max([np.einsum("ij,ij->i", e, e) for e in (a, b, a - b)], axis=0))
     return twice <= longest * np.maximum(tol.straight * longest, floor)
-
-
-def _ear_clip(points, tol, floor=0.0):
-    """Triangles ``[(3,) int64]`` of positive area (indices into ``points`` ``(k, 3)``)
-    covering the simple polygon ``points``.  An ear with a straight corner is never cut,
-    and ears beside a straight corner go first (they give it a diagonal, which no other
-    ear can); what is left when only straight corners remain has no area."""
-    if len(points) < 3:
-        # Every corner of the polygon was dropped as straight: nothing with an area.
-        return []
-    normal = np.cross(points - points.mean(axis=0), np.roll(points, -1, axis=0) - points.mean(axis=0)).sum(axis=0)
-    axis = int(np.argmax(np.abs(normal)))
-    xy = np.delete(points, axis, axis=1)
-    if _signed_area(xy) < 0:
-        xy = xy[::-1].copy()
-        flip = True
-    else:
-        flip = False
-    ring, out = list(range(len(points))), []
-
-    def cross(o, u, v):
-        return (u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0])
-
-    def flat(k):
-        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
-        return bool(_flat(xy[i] - xy[j], xy[l] - xy[j], tol, floor)[0])
-
-    def is_ear(k):
-        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
-        if flat(k) or cross(xy[i], xy[j], xy[l]) <= 0:
-            return False
-        i, j, l = ring[k - 1], ring[k], ring[(k + 1) % len(ring)]
-        a, b, c = xy[i], xy[j], xy[l]
-        return not any(cross(a, b, xy[m]) >= 0 and cross(b, c, xy[m]) >= 0 and cross(c, a, xy[m]) >= 0
-                       for m in ring if m not in (i, j, l))
-
-    while len(ring) > 3:
-        straight = [flat(k) for k in range(len(ring))]
-        ears = [k for k in range(len(ring)) if is_ear(k)]
-        if not ears:
-            break  # only straight corners left: no area remains
-        beside = [k for k in ears if straight[k - 1] or straight[(k + 1) % len(ring)]]
-        k = (beside or ears)[0]
-        out.append(np.array([ring[k - 1], ring[k], ring[(k + 1) % len(ring)]]))
-        ring.pop(k)
-    if len(ring) == 3 and not flat(1) and cross(xy[ring[0]], xy[ring[1]], xy[ring[2]]) > 0:
-        out.append(np.array(ring))
-    n = len(points)
-    # Back to the input's numbering and winding.
-    return [n - 1 - t[::-1] for t in out] if flip else out
-
-
-def _signed_area(xy):
-    return 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
 
 
 def polygon_mesh(name, mesh, validate=True, clean=None):
