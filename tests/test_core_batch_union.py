@@ -98,3 +98,22 @@ def test_cells_under_shadows_larger_than_them_stop_splitting():
     # A cell some shadow holds whole has that shadow alone.
     per_cell = np.bincount(out_unit, minlength=len(count))
     assert per_cell.max() <= max(CELL_SHADOWS, 200)
+
+
+def test_weld_groups_equal_points_even_when_every_hash_collides(monkeypatch):
+    # The weld sorts a hash of each corner's bits (issue 14: a three-key lexsort of the
+    # bunny's 3.5 M shadow corners took seconds); different points of one hash must
+    # still get different ids, and equal ones (0.0 and -0.0 too) one id.
+    from addon.core import batch_union as bu
+    rng = np.random.default_rng(5)
+    pts = rng.integers(0, 4, (3000, 2)).astype(float) * 0.25
+    pts[rng.random(3000) < 0.2] *= -1.0  # -0.0 among them
+    unit = rng.integers(0, 3, 3000)
+    key = [(u, x + 0.0, y + 0.0) for u, (x, y) in zip(unit, pts)]
+
+    def same_partition(ids):
+        first = {}
+        return all(first.setdefault(k, i) == i for k, i in zip(key, ids)) and len(set(ids)) == len(set(key))
+    assert same_partition(bu._weld(pts, unit))
+    monkeypatch.setattr(bu, "_point_hash", lambda points, unit: np.zeros(len(points), dtype=np.uint64))
+    assert same_partition(bu._weld(pts, unit))

@@ -186,9 +186,8 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     -------
     (lit points, lit count, lit unit), (shadowed points, shadowed count, shadowed unit)
         The points ``(c, 2)`` flat, polygon after polygon (see :func:`flatten`).
-        Disjoint pieces covering each unit.  Round r applies every unit's r-th shadow to
-        all of that unit's current lit pieces in one set of array steps, so the work in
-        Python is one round per shadow of the unit with the most, not one per pair.
+        Disjoint pieces covering each unit, unit by unit, cut in one compiled loop
+        (:mod:`addon.core.split_kernel`), not one Python call per pair.
     """
     n_units = len(base_count)
     limit = fragment_area * np.maximum(np.abs(areas(base, base_count)), 1e-300)
@@ -203,82 +202,14 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     # An edge of no length (a padded triangle's) neither keeps a piece out nor cuts one.
     edge_real = np.any(shadows[:, (np.arange(j) + 1) % j] != shadows, axis=2)
     order = np.argsort(shadow_unit, kind="stable")
-    shadows, shadow_unit = shadows[order], shadow_unit[order]
-    first = np.searchsorted(shadow_unit, np.arange(n_units))
-    rank = np.arange(len(shadow_unit)) - first[shadow_unit]
-    by_rank = np.argsort(rank, kind="stable")
-    rank_start = np.searchsorted(rank[by_rank], np.arange(int(rank.max(initial=-1)) + 2))
-
-    alive = base_count >= 3
-    pts, cnt, unit = base[alive], base_count[alive], np.flatnonzero(alive)
-    lo, hi = _boxes(pts, cnt)
-    shadow_count = np.bincount(shadow_unit, minlength=n_units)
-    dark, dark_unit, done = [], [], []
-    s_of_unit = np.full(n_units, -1, dtype=np.int64)
-    for r in range(len(rank_start) - 1):
-        # Pieces of units with no shadow left are final: out of the rounds' arrays.
-        over = shadow_count[unit] <= r
-        if over.any():
-            done.append((flatten(pts[over], cnt[over]), cnt[over], unit[over]))
-            pts, cnt, unit, lo, hi = pts[~over], cnt[~over], unit[~over], lo[~over], hi[~over]
-            # One piece of many corners must not widen every later round's arrays.
-            pts = pts[:, :max(3, int(cnt.max(initial=0)))]
-        now = by_rank[rank_start[r]:rank_start[r + 1]]
-        s_of_unit[shadow_unit[now]] = now
-        s_idx = s_of_unit[unit]
-        s_of_unit[shadow_unit[now]] = -1
-        cand = np.flatnonzero(s_idx >= 0)
-        if not len(cand):
-            continue
-        s_id = s_idx[cand]
-        s = shadows[s_id]
-        near = np.all(hi[cand] > s.min(axis=1), axis=1) & np.all(lo[cand] < s.max(axis=1), axis=1)
-        cand, s, s_id = cand[near], s[near], s_id[near]
-        if not len(cand):
-            continue
-        # A piece wholly outside one of the shadow's edges is untouched.
-        edge_a, edge_b = s, s[:, (np.arange(j) + 1) % j]
-        edge_n = np.stack([edge_b[..., 1] - edge_a[..., 1], edge_a[..., 0] - edge_b[..., 0]], axis=2)
-        edge_c = np.einsum("ced,ced->ce", edge_n, edge_a)
-        values = np.einsum("ckd,ced->cke", pts[cand], edge_n) - edge_c[:, None, :]
-        outside = (np.all((values >= 0) | ~_valid(cnt[cand], pts)[:, :, None], axis=1) & edge_real[s_id]).any(axis=1)
-        cand, s, s_id = cand[~outside], s[~outside], s_id[~outside]
-        if not len(cand):
-            continue
-        inside, inside_cnt = to_convex(pts[cand], cnt[cand], s)
-        cut = (inside_cnt >= 3) & (areas(inside, inside_cnt) > limit[unit[cand]])
-        cand, s, s_id = cand[cut], s[cut], s_id[cut]
-        if not len(cand):
-            continue
-        rest, rest_cnt, rest_unit = pts[cand], cnt[cand], unit[cand]
-        added = []
-        # The lit part is outside each edge in turn, inside the earlier ones; a sliver
-        # outside an edge is not cut off but stays with the shadow.
-        for i in range(j):
-            a, b = s[:, i], s[:, (i + 1) % j]
-            out, out_cnt = half_plane(rest, rest_cnt, b, a)
-            good = edge_real[s_id, i] & (out_cnt >= 3) & (areas(out, out_cnt) > limit[rest_unit])
-            added.append((out[good], out_cnt[good], rest_unit[good]))
-            inner, inner_cnt = half_plane(rest, rest_cnt, a, b)
-            k = max(rest.shape[1], inner.shape[1])
-            rest = np.where(good[:, None, None], pad(inner, k), pad(rest, k))
-            rest_cnt = np.where(good, inner_cnt, rest_cnt)
-        dark.append((flatten(rest, rest_cnt), rest_cnt))
-        dark_unit.append(rest_unit)
-        kept = np.ones(len(cnt), dtype=bool)
-        kept[cand] = False
-        add_pts, add_cnt = concat([(p, c) for p, c, _ in added])
-        add_lo, add_hi = _boxes(add_pts, add_cnt)
-        pts, cnt = concat([(pts[kept], cnt[kept]), (add_pts, add_cnt)])
-        unit = np.concatenate([unit[kept]] + [u for _, _, u in added])
-        lo, hi = np.concatenate([lo[kept], add_lo]), np.concatenate([hi[kept], add_hi])
-    done.append((flatten(pts, cnt), cnt, unit))
-    pts = np.concatenate([p for p, _, _ in done]).reshape(-1, 2)
-    cnt = np.concatenate([c for _, c, _ in done]).astype(np.int64)
-    unit = np.concatenate([u for _, _, u in done]).astype(np.int64)
-    dark_pts = np.concatenate([p for p, _ in dark]).reshape(-1, 2) if dark else np.zeros((0, 2))
-    dark_cnt = np.concatenate([c for _, c in dark]).astype(np.int64) if dark else np.zeros(0, np.int64)
-    dark_unit = np.concatenate(dark_unit).astype(np.int64) if dark_unit else np.zeros(0, dtype=np.int64)
+    shadows, shadow_unit, edge_real = shadows[order], shadow_unit[order], edge_real[order]
+    s_first = np.searchsorted(shadow_unit, np.arange(n_units + 1))
+    from .split_kernel import split_all
+    points, count, unit, lit = split_all(base, base_count, shadows, s_first, edge_real, limit)
+    piece_of = np.repeat(lit, count)
+    pts, cnt, unit_lit = points[piece_of], count[lit], unit[lit]
+    dark_pts, dark_cnt, dark_unit = points[~piece_of], count[~lit], unit[~lit]
+    unit = unit_lit
     # Wholly shadowed, though cut along the shadows' own edges: one piece, not dozens.
     whole = np.zeros(n_units, dtype=bool)
     whole[dark_unit] = True

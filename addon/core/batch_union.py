@@ -38,12 +38,45 @@ def keyed_searchsorted(b_key, b_x, q_key, q_x, side="left"):
     return out
 
 
+def _point_hash(points, unit):
+    """``(p,) uint64``: a hash of each point's bits and unit (multiply and fold)."""
+    bits = points.view(np.uint64).reshape(-1, 2)
+    h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+    h ^= h >> np.uint64(31)
+    h += bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)
+    h ^= h >> np.uint64(29)
+    h += unit.view(np.uint64) * np.uint64(0x165667B19E3779F9)
+    h ^= h >> np.uint64(32)
+    return h
+
+
 def _weld(points, unit):
     """Ids ``(p,) int64`` of ``points`` ``(p, 2)`` on ``unit`` ``(p,)``, equal exactly where
-    the unit and both coordinates are (corners projected from one caster vertex)."""
-    order = np.lexsort((points[:, 1], points[:, 0], unit))
-    p, u = points[order], unit[order]
-    new = np.r_[True, (u[1:] != u[:-1]) | (p[1:, 0] != p[:-1, 0]) | (p[1:, 1] != p[:-1, 1])]
+    the unit and both coordinates are (corners projected from one caster vertex).
+
+    Grouped by one sort of a 64-bit hash of the three, not a three-key lexsort (the
+    bunny's 3.5 M shadow corners: 0.4 s instead of 5): equal points hash alike, and the
+    rare runs of one hash that hold different points are sorted again by all three."""
+    points = np.asarray(points, dtype=np.float64) + 0.0  # -0.0 and 0.0 are one point
+    unit = np.asarray(unit, dtype=np.int64)
+    h = _point_hash(points, unit)
+    order = np.argsort(h)
+    hs = h[order]
+    same_hash = hs[1:] == hs[:-1]
+
+    def same_point(order):
+        p, u = points[order], unit[order]
+        return (u[1:] == u[:-1]) & (p[1:, 0] == p[:-1, 0]) & (p[1:, 1] == p[:-1, 1])
+    same = same_point(order)
+    clash = same_hash & ~same
+    if clash.any():
+        run = np.cumsum(np.r_[True, ~same_hash])
+        mixed = np.isin(run, run[1:][clash])
+        at = np.flatnonzero(mixed)
+        sub = order[at]
+        order[at] = sub[np.lexsort((points[sub, 1], points[sub, 0], unit[sub], run[at]))]
+        same = same_point(order)
+    new = np.r_[True, ~same]
     ids = np.empty(len(points), dtype=np.int64)
     ids[order] = np.cumsum(new) - 1
     return ids

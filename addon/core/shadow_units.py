@@ -52,7 +52,10 @@ def receiver_shadows(flat, unit, base, base_count, tol):
     hi = np.where(valid[:, :, None], base, -np.inf).max(axis=1)
     size = (hi - lo).max(axis=1)
     size = np.where(size > 0, size, 1.0)
-    huge = np.ptp(flat, axis=1).max(axis=1) > 4.0 * size[unit]
+    # Column by column: reductions over the short middle axis were seconds on a scan.
+    extent = np.maximum(np.maximum(flat[:, 0], flat[:, 1]), flat[:, 2]) - np.minimum(np.minimum(flat[:, 0], flat[:, 1]),
+                                                                                     flat[:, 2])
+    huge = np.maximum(extent[:, 0], extent[:, 1]) > 4.0 * size[unit]
     parts, part_unit, part_phase = [], [], []
     small = np.flatnonzero(~huge)
     order = small[np.argsort(unit[small], kind="stable")]
