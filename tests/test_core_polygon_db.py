@@ -292,3 +292,23 @@ def test_planar_regions_cover_a_flat_region_with_its_outline():
     holed = np.delete(f, [4, 13], axis=0)  # the middle square's two triangles
     _, _, covered = planar_regions(v, holed, np.zeros(len(holed), np.int64), min_faces=3)
     assert not covered.any()
+
+
+def test_a_fragment_whose_corner_gets_a_near_twin_in_both_edges_is_kept_not_dropped():
+    # Issue 14 (the bunny_sun IoU gap): the T-junction repair put a neighbour's corner a
+    # hair (1e-8) from a fragment's sharp corner into both of that corner's edges; the
+    # fragment then met that vertex twice and was dropped whole, a hole in the mesh (a
+    # pixel that showed the shadowed surface behind).  It is cut into its loops instead.
+    from addon.core.fragment_mesh import fragment_mesh
+    from addon.core.polygon_db import Fragments
+    c, p, q = np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), np.array([1.0, 0.2, 0])
+    half = 0.5 * np.arctan2(0.2, 1.0)
+    x = 1e-8 * np.array([np.cos(half), np.sin(half), 0.0])  # inside both edges' reach
+    v, f = np.array([c, p, q]), np.array([[0, 1, 2]])
+    fr = Fragments(np.array([c, p, q, x, p, q]), np.array([3, 3]), np.array([0, 0]), np.array([True, False]))
+    mesh = fragment_mesh(fr, v, f)
+    starts = np.cumsum(mesh.sizes) - mesh.sizes
+    assert list(mesh.lit) == [True, False]
+    for s, k in zip(starts, mesh.sizes):
+        assert len(set(mesh.corners[s:s + k])) == k
+        assert _area(mesh.vertices[mesh.corners[s:s + k]]) == pytest.approx(0.1, rel=1e-6)

@@ -86,8 +86,13 @@ def _next_corner(sizes):
 
 def _without_repeats(mesh: FragmentMesh):
     """``mesh`` with no corner repeating the one before it (a clip through a corner, or a
-    weld, makes them), and without the faces that still touch a vertex twice or have
-    fewer than three corners: those have no area, and Blender needs faces without them."""
+    weld, makes them), and without faces of fewer than three corners (they have no area).
+
+    A face that still touches a vertex twice (Blender needs faces without them) is cut
+    at that vertex into its loops, and the loops of three corners or more stay: the
+    T-junction repair puts a neighbour's corner a hair from one of the face's own
+    corners into both edges there, and dropping the whole face left a hole in the
+    mesh, a pixel of the bunny's wrong (the other loop is a sliver of no area)."""
     if not len(mesh.corners):
         return mesh
     nxt = _next_corner(mesh.sizes)
@@ -102,9 +107,47 @@ def _without_repeats(mesh: FragmentMesh):
     good = (sizes >= 3) & ~twice
     if keep.all() and good.all():
         return mesh
-    keep &= good[face_of]
-    return FragmentMesh(mesh.vertices, mesh.corners[keep], sizes[good], mesh.face[good], mesh.lit[good],
-                        mesh.weights[keep])
+    kept = np.flatnonzero(keep)
+    # Corner indices of each face left, in order, and where each face's run starts.
+    run = np.r_[0, np.cumsum(sizes)]
+    loops, loop_face = [], []
+    for f in np.flatnonzero(twice & (sizes >= 3)):
+        for loop in _loops(kept[run[f]:run[f + 1]], mesh.corners):
+            loops.append(loop)
+            loop_face.append(f)
+    plain = kept[good[face_of[kept]]]
+    corner = np.concatenate([plain] + loops) if loops else plain
+    owner = np.concatenate([face_of[plain], np.repeat(np.array(loop_face, dtype=np.int64),
+                                                      [len(x) for x in loops])]) if loops else face_of[plain]
+    order = np.argsort(owner, kind="stable")  # faces in their order, a face's loops together
+    corner, owner = corner[order], owner[order]
+    loop_sizes = [len(x) for x in loops]
+    piece = np.concatenate([np.flatnonzero(good), np.array(loop_face, dtype=np.int64)])
+    piece_size = np.concatenate([sizes[good], np.array(loop_sizes, dtype=np.int64)])
+    by = np.argsort(piece, kind="stable")
+    piece, piece_size = piece[by], piece_size[by]
+    return FragmentMesh(mesh.vertices, mesh.corners[corner], piece_size.astype(np.int64), mesh.face[piece],
+                        mesh.lit[piece], mesh.weights[corner])
+
+
+def _loops(ring, corners):
+    """The simple loops ``[(k,) int64]`` of a face's ring of corner indices ``ring`` (into
+    ``corners``) that meets a vertex more than once: walking round it, a vertex met again
+    closes the loop since its first meeting (the vertex stays, for the loop round it);
+    what is left at the end is the last loop.  Loops of under three corners are dropped."""
+    out, stack, at = [], [], {}
+    for c in ring:
+        v = int(corners[c])
+        if v in at:
+            loop = stack[at[v]:]
+            del stack[at[v]:]
+            for w in loop:
+                at.pop(int(corners[w]), None)
+            out.append(loop)
+        at[v] = len(stack)
+        stack.append(c)
+    out.append(stack)
+    return [np.array(loop, dtype=np.int64) for loop in out if len(loop) >= 3]
 
 
 def _candidates(mesh, vertices, faces, distance):
