@@ -15,6 +15,7 @@ cost is a few sorts of the boundary edges, whatever the number of receivers.
 """
 import numpy as np
 
+from . import jit
 from .tolerance import TOL, Tolerance
 
 
@@ -256,35 +257,47 @@ def chain_meets(edges, e_unit, base, base_count, scale, tol: Tolerance = TOL):
     """Whether an edge of each unit's 2-chain ``(edges (e, 2, 2), e_unit (e,))`` enters
     the inside of the unit's convex counter-clockwise ``base`` ``(u, k, 2)`` polygon (by
     more than ``tol.clip`` of its ``scale``): ``(u,) bool``.  Where none does, the winding
-    number is the same all over the polygon, so it is wholly in the union or wholly out."""
+    number is the same all over the polygon, so it is wholly in the union or wholly out.
+    One compiled loop over the edges (whole-array steps over ``(e, k)`` were seconds on
+    a scan's million edges)."""
     out = np.zeros(len(base_count), dtype=bool)
     if not len(edges):
         return out
-    k = base.shape[1]
-    poly = base[e_unit]
-    count = base_count[e_unit]
-    nxt = poly[np.arange(len(poly))[:, None], (np.arange(k)[None, :] + 1) % np.maximum(count, 1)[:, None]]
-    valid = np.arange(k)[None, :] < count[:, None]
-    side = nxt - poly
-    length = np.linalg.norm(side, axis=2)
-
-    def inside(p):
-        d = p[:, None, :] - poly
-        return side[:, :, 0] * d[:, :, 1] - side[:, :, 1] * d[:, :, 0]
-    f0, f1 = inside(edges[:, 0]), inside(edges[:, 1])
-    # Strictly inside each side by eps: the segment's part there is (t_lo, t_hi).
-    margin = (tol.clip * scale[e_unit])[:, None] * length
-    g0, g1 = f0 - margin, f1 - margin
-    real = valid & (length > 0)
-    rising = real & (g1 > g0)
-    falling = real & (g1 < g0)
-    flat_out = real & (g1 == g0) & (g0 <= 0)
-    t = -g0 / np.where(g1 != g0, g1 - g0, 1.0)
-    t_lo = np.maximum(0.0, np.where(rising, t, 0.0).max(axis=1))
-    t_hi = np.minimum(1.0, np.where(falling, t, 1.0).min(axis=1))
-    meets = (t_lo < t_hi) & ~flat_out.any(axis=1)
-    out[e_unit[meets]] = True
+    _meets(np.ascontiguousarray(edges, dtype=np.float64), np.asarray(e_unit, dtype=np.int64),
+           np.ascontiguousarray(base, dtype=np.float64), np.asarray(base_count, dtype=np.int64),
+           tol.clip * np.asarray(scale, dtype=np.float64), out)
     return out
+
+
+@jit.kernel
+def _meets(edges, e_unit, base, base_count, eps, out):
+    for e in range(len(e_unit)):
+        u = e_unit[e]
+        if out[u]:
+            continue
+        n = base_count[u]
+        t_lo, t_hi, flat_out = 0.0, 1.0, False
+        for i in range(n):
+            j = i + 1 if i + 1 < n else 0
+            sx, sy = base[u, j, 0] - base[u, i, 0], base[u, j, 1] - base[u, i, 1]
+            length = np.sqrt(sx * sx + sy * sy)
+            if not length > 0:
+                continue
+            margin = eps[u] * length
+            # Strictly inside this side by eps: the segment's part there is (t_lo, t_hi).
+            g0 = sx * (edges[e, 0, 1] - base[u, i, 1]) - sy * (edges[e, 0, 0] - base[u, i, 0]) - margin
+            g1 = sx * (edges[e, 1, 1] - base[u, i, 1]) - sy * (edges[e, 1, 0] - base[u, i, 0]) - margin
+            if g1 == g0:
+                if g0 <= 0:
+                    flat_out = True
+                continue
+            t = -g0 / (g1 - g0)
+            if g1 > g0:
+                t_lo = max(t_lo, t)
+            else:
+                t_hi = min(t_hi, t)
+        if t_lo < t_hi and not flat_out:
+            out[u] = True
 
 
 def chain_winding(points, edges, e_unit):
