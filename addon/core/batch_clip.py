@@ -47,6 +47,15 @@ def areas(points, count):
     return np.where(count >= 3, 0.5 * np.where(valid, cross, 0.0).sum(axis=1), 0.0)
 
 
+def full_areas(points):
+    """Signed areas ``(n,)`` of polygons ``(n, k, 2)`` that use all ``k`` corners (a
+    repeated corner adds nothing): :func:`areas` without its gathers, for the millions
+    of shadows of a scan."""
+    x, y = points[:, :, 0], points[:, :, 1]
+    nx, ny = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    return np.where(points.shape[1] >= 3, 0.5 * (x * ny - nx * y).sum(axis=1), 0.0)
+
+
 def _compact(slots, mask):
     """Rows of ``slots`` ``(n, s, 2)`` keeping the entries ``mask`` ``(n, s)``, in order."""
     count = mask.sum(axis=1).astype(np.int64)
@@ -195,7 +204,7 @@ def split_units(base, base_count, shadows, shadow_unit, fragment_area):
     shadows = shadows.reshape((-1,) + (shadows.shape[1:] if shadows.ndim == 3 else (3, 2)))
     j = shadows.shape[1]
     shadow_unit = np.asarray(shadow_unit, dtype=np.int64)
-    s_area = areas(shadows, np.full(len(shadows), j, dtype=np.int64))
+    s_area = full_areas(shadows)
     keep = np.abs(s_area) > limit[shadow_unit]
     shadows = np.where((s_area < 0)[:, None, None], shadows[:, ::-1], shadows)[keep]
     shadow_unit = shadow_unit[keep]

@@ -270,7 +270,7 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                                                                 shadow_receiver, tol)
     # Each unit's largest shadows first: what they cover leaves the rounds' lit pieces
     # early, so the smaller ones after them meet fewer pieces (and cut fewer fragments).
-    by_size = np.lexsort((-np.abs(bc.areas(u_shadows, np.full(len(u_shadows), u_shadows.shape[1]))), u_shadow_unit))
+    by_size = np.lexsort((-np.abs(bc.full_areas(u_shadows)), u_shadow_unit))
     u_shadows, u_shadow_unit = u_shadows[by_size], u_shadow_unit[by_size]
     (lit_pts, lit_cnt, lit_unit), (sh_pts, sh_cnt, sh_unit) = bc.split_units(
         u_pts, u_cnt, u_shadows, u_shadow_unit, tol.fragment_area)
