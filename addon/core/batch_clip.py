@@ -109,10 +109,10 @@ def split_linear(points, count, values):
 def to_convex(points, count, hull):
     """The part of each polygon inside its counter-clockwise convex ``hull`` ``(n, h, 2)``
     (all of ``h`` corners), as ``polygon2d.clip_to_convex``."""
-    h = hull.shape[1]
-    for i in range(h):
-        points, count = half_plane(points, count, hull[:, i], hull[:, (i + 1) % h])
-    return points, count
+    from .split_kernel import clip_convex
+    # Compiled: the half-plane steps' whole-array gathers were seconds on a scan's huge
+    # shadows and quadtree cells.
+    return clip_convex(points, count, hull)
 
 
 def pad(points, k):

@@ -211,3 +211,37 @@ def _emit(points, count, unit, lit, n_points, n_pieces, poly, n, u, is_lit):
         points[n_points + c, 0], points[n_points + c, 1] = poly[c, 0], poly[c, 1]
     count[n_pieces], unit[n_pieces], lit[n_pieces] = n, u, is_lit
     return points, count, unit, lit, n_points + n, n_pieces + 1
+
+
+def clip_convex(points, count, hull):
+    """The part of each polygon ``points`` ``(n, k, 2)`` (``count`` ``(n,)`` corners)
+    inside its counter-clockwise convex ``hull`` ``(n, h, 2)``, all ``h`` corners: one
+    half-plane step per hull edge, as ``batch_clip.to_convex`` and with its expressions,
+    in one compiled loop.  Returns ``(points (n, k', 2), count (n,))``, zero-padded."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    hull = np.ascontiguousarray(hull, dtype=np.float64)
+    count = np.asarray(count, dtype=np.int64)
+    width = max(3, points.shape[1] + 2 * hull.shape[1])  # at most two corners more per step
+    out = np.zeros((len(count), width, 2))
+    n_out = np.zeros(len(count), dtype=np.int64)
+    _clip_convex(points, count, hull, out, n_out)
+    k = max(3, int(n_out.max(initial=0)))
+    return out[:, :k], n_out
+
+
+@jit.kernel
+def _clip_convex(points, count, hull, out, n_out):
+    h = hull.shape[1]
+    a = np.empty((out.shape[1], 2))
+    b = np.empty((out.shape[1], 2))
+    for i in range(len(count)):
+        m = count[i]
+        for c in range(m):
+            a[c, 0], a[c, 1] = points[i, c, 0], points[i, c, 1]
+        for e in range(h):
+            f = e + 1 if e + 1 < h else 0
+            m = _half(a, m, hull[i, e, 0], hull[i, e, 1], hull[i, f, 0], hull[i, f, 1], b)
+            a, b = b, a
+        for c in range(m):
+            out[i, c, 0], out[i, c, 1] = a[c, 0], a[c, 1]
+        n_out[i] = m
