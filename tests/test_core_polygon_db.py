@@ -312,3 +312,14 @@ def test_a_fragment_whose_corner_gets_a_near_twin_in_both_edges_is_kept_not_drop
     for s, k in zip(starts, mesh.sizes):
         assert len(set(mesh.corners[s:s + k])) == k
         assert _area(mesh.vertices[mesh.corners[s:s + k]]) == pytest.approx(0.1, rel=1e-6)
+
+
+def test_the_memory_estimate_lets_a_200k_scene_build_within_the_default_budget():
+    # Issue 14: the 200k-triangle sphere over a plane (5.4 M candidate pairs) peaks at
+    # 0.96 GB over the process's start, but was estimated at 7.7 GB and refused at the
+    # default 4 GB.  The estimate must stay above what was measured on the bunny (1.07 GB
+    # for 69k triangles and 1.76 M pairs), where the build holds the most per pair.
+    from addon.core.polygon_db import estimated_bytes
+    assert estimated_bytes(199_810, 5_405_373) < 4e9
+    assert estimated_bytes(69_453, 1_763_461) > 1.07e9
+    assert estimated_bytes(199_810, 5_405_373) > 0.96e9

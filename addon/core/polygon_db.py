@@ -148,11 +148,15 @@ def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
     return lit, shadowed
 
 
-#: Bytes the build holds at its peak per candidate pair and per triangle: a deliberately
-#: high first estimate (Spot, traced with tracemalloc: 99 MB at its peak, estimated
-#: 189 MB; see docs/polygon-database.md).
-BYTES_PER_PAIR = 1200
-BYTES_PER_TRIANGLE = 6000
+#: Bytes the build holds at its peak per candidate pair and per triangle, fitted on the
+#: process's peak over its start through the build, the mesh writes and two views
+#: (issue 14, docs/polygon-database.md): the bunny (69k triangles, 1.76 M pairs) 1.07 GB
+#: measured, 1.27 GB estimated; a 200k sphere over a plane (5.4 M pairs) 0.96 GB
+#: measured, 3.75 GB estimated (its closed caster's back faces cast nothing, which the
+#: pairs do not know).  The first calibration (1200 and 6000, on Spot alone) refused the
+#: 200k sphere at the default 4 GB with an estimate of 7.7 GB.
+BYTES_PER_PAIR = 250
+BYTES_PER_TRIANGLE = 12000
 
 
 def estimated_bytes(n_triangles, n_pairs):
