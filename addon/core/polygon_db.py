@@ -148,11 +148,15 @@ def split_in_cells(receiver, shadows, tol: Tolerance = TOL):
     return lit, shadowed
 
 
-#: Bytes the build holds at its peak per candidate pair and per triangle: a deliberately
-#: high first estimate (Spot, traced with tracemalloc: 99 MB at its peak, estimated
-#: 189 MB; see docs/polygon-database.md).
-BYTES_PER_PAIR = 1200
-BYTES_PER_TRIANGLE = 6000
+#: Bytes the build holds at its peak per candidate pair and per triangle, fitted on the
+#: process's peak over its start through the build, the mesh writes and two views
+#: (issue 14, docs/polygon-database.md): the bunny (69k triangles, 1.76 M pairs) 1.07 GB
+#: measured, 1.27 GB estimated; a 200k sphere over a plane (5.4 M pairs) 0.96 GB
+#: measured, 3.75 GB estimated (its closed caster's back faces cast nothing, which the
+#: pairs do not know).  The first calibration (1200 and 6000, on Spot alone) refused the
+#: 200k sphere at the default 4 GB with an estimate of 7.7 GB.
+BYTES_PER_PAIR = 250
+BYTES_PER_TRIANGLE = 12000
 
 
 def estimated_bytes(n_triangles, n_pairs):
@@ -270,7 +274,7 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
                                                                 shadow_receiver, tol)
     # Each unit's largest shadows first: what they cover leaves the rounds' lit pieces
     # early, so the smaller ones after them meet fewer pieces (and cut fewer fragments).
-    by_size = np.lexsort((-np.abs(bc.areas(u_shadows, np.full(len(u_shadows), u_shadows.shape[1]))), u_shadow_unit))
+    by_size = np.lexsort((-np.abs(bc.full_areas(u_shadows)), u_shadow_unit))
     u_shadows, u_shadow_unit = u_shadows[by_size], u_shadow_unit[by_size]
     (lit_pts, lit_cnt, lit_unit), (sh_pts, sh_cnt, sh_unit) = bc.split_units(
         u_pts, u_cnt, u_shadows, u_shadow_unit, tol.fragment_area)
