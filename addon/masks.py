@@ -361,17 +361,15 @@ def _unproject(matrix, depth, size):
 
 def scanline_preprocess(scene, depsgraph):
     """The scan-line method's light-centred preprocessing of the rendered scene:
-    ``(light, vertices, faces, owners, pairs)``."""
-    from .core.angular import angular_bounds, shadow_pairs
+    ``(light, vertices, faces, owners, pairs)`` (see addon.core.scanline.scanline_pairs)."""
+    from .core.scanline import scanline_pairs
     refuse_light_on(scene, depsgraph)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     meshes = scene_read.render_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
-    pairs = shadow_pairs(angular_bounds(vertices, faces, light))
+    # An object Cycles' shadow rays pass through shadows nothing.
     casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
-    if len(meshes) and not casts.all():
-        # An object Cycles' shadow rays pass through shadows nothing.
-        pairs = pairs.only_shadowers(casts[owners])
+    pairs = scanline_pairs(vertices, faces, light, owners if len(meshes) else None, casts)
     return light, vertices, faces, owners, pairs
 
 
@@ -420,7 +418,9 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
                     else np.full(len(sel), np.inf))
             own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[owners == index])
     shadow = image.shadow | own.reshape(image.shadow.shape)
-    info = {"pairs": int(pairs.size), "polygons": int(len(faces)), "shadow_projections": image.shadow_triangles}
+    # The pairs of the polygons the view shows: the only lists the render reads.
+    info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),
+            "shadow_projections": image.shadow_triangles}
     return shadow, info, image.shaded
 
 

@@ -128,15 +128,110 @@ def _plane_bounds(vertices, faces, light):
     u = np.cross(helper, w)
     u /= np.linalg.norm(u)
     v = np.cross(w, u)
-    x, y, depth = vertices @ u, vertices @ v, -(vertices @ w)  # depth grows away from the sun
-    fx, fy, fd = x[faces], y[faces], depth[faces]
-    return AngularBounds(fx.min(axis=1), fx.max(axis=1), fy.min(axis=1), fy.max(axis=1),
-                         fd.min(axis=1), fd.max(axis=1), False)
+    # Depth grows away from the sun.
+    out = _face_ranges(np.ascontiguousarray(vertices), np.ascontiguousarray(faces), np.stack([u, v, -w]))
+    return AngularBounds(*out, False)
 
 
-def shadow_pairs(bounds: AngularBounds, max_cells=64):
+@jit.parallel_kernel
+def _face_ranges(vertices, faces, axes):
+    """Per face, the smallest and largest of its corners' coordinates along each of the
+    three ``axes`` ``(3, 3)``: ``(lo_0, hi_0, lo_1, hi_1, lo_2, hi_2)``, each ``(m,)``."""
+    m = len(faces)
+    out = np.empty((6, m))
+    for f in jit.prange(m):
+        for k in range(3):
+            ax, ay, az = axes[k, 0], axes[k, 1], axes[k, 2]
+            lo, hi = np.inf, -np.inf
+            for c in range(3):
+                v = faces[f, c]
+                t = vertices[v, 0] * ax + vertices[v, 1] * ay + vertices[v, 2] * az
+                lo, hi = min(lo, t), max(hi, t)
+            out[2 * k, f] = lo
+            out[2 * k + 1, f] = hi
+    return out[0], out[1], out[2], out[3], out[4], out[5]
+
+
+def shadow_pairs(bounds: AngularBounds, max_cells=64, planes=None, casters=None):
+    """The polygons that may shadow each polygon, for every polygon: the lists of
+    :func:`light_space_index` (see there), as :class:`ShadowPairs`."""
+    index = light_space_index(bounds, max_cells, planes, casters)
+    return ShadowPairs(*index.lists(np.arange(index.m, dtype=np.int64)))
+
+
+class LightSpaceIndex:
+    """The light-space grid of :func:`light_space_index`, which lists the candidate
+    shadowers of any polygons asked for."""
+
+    def __init__(self, m, args):
+        self.m = m
+        self._args = args
+
+    def lists(self, receivers):
+        """The candidate shadowers of ``receivers`` ``(r,) int64`` in CSR form: ``(start
+        (r + 1,), shadowers (k,))``, the shadowers of ``receivers[i]`` sorted at
+        ``shadowers[start[i]:start[i + 1]]``."""
+        which = np.ascontiguousarray(receivers, dtype=np.int64)
+        empty = np.zeros(0, dtype=np.int64)
+        if self._args is None or len(which) == 0:
+            return np.zeros(len(which) + 1, dtype=np.int64), empty
+        jit.set_threads()
+        # Each run of receivers has its marks (one per polygon): few runs for few receivers.
+        chunks = max(1, min(len(which) // 4096 + 1, 8 * jit.thread_count()))
+        count = np.zeros(len(which), dtype=np.int64)
+        _pairs(*self._args, which, chunks, count, empty, empty)
+        start = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
+        shadower = np.empty(int(start[-1]), dtype=np.int64)
+        if len(shadower):
+            _pairs(*self._args, which, chunks, count, start, shadower)
+        return start, shadower
+
+
+class IndexedPairs:
+    """:class:`ShadowPairs` read from a :class:`LightSpaceIndex` as they are asked for:
+    :meth:`pairs_of` lists the given receivers' shadowers only (a view needs those of
+    the polygons it shows); ``start``, ``shadowers``, ``size`` and :meth:`of` list every
+    polygon's, once."""
+
+    def __init__(self, index: LightSpaceIndex):
+        self.index = index
+        self._all = None
+
+    def _every(self):
+        if self._all is None:
+            self._all = ShadowPairs(*self.index.lists(np.arange(self.index.m, dtype=np.int64)))
+        return self._all
+
+    start = property(lambda self: self._every().start)
+    shadowers = property(lambda self: self._every().shadowers)
+    size = property(lambda self: self._every().size)
+
+    def of(self, i):
+        return self._every().of(i)
+
+    def only_shadowers(self, keep):
+        return self._every().only_shadowers(keep)
+
+    def pairs_of(self, receivers):
+        """As :meth:`ShadowPairs.pairs_of`, from the index unless every list is made."""
+        if self._all is not None:
+            return self._all.pairs_of(receivers)
+        receivers = np.asarray(receivers, dtype=np.int64)
+        start, shadower = self.index.lists(receivers)
+        return shadower, np.repeat(receivers, np.diff(start))
+
+
+def light_space_index(bounds: AngularBounds, max_cells=64, planes=None, casters=None):
     """The polygons that may shadow each polygon: those whose (theta, psi) bounds overlap
     its own and that come nearer the light somewhere than it goes far.
+
+    With ``planes`` = ``(normal (m, 3), offset (m,), vertices (n, 3), faces (m, 3),
+    margin)`` (each polygon's unit normal turned to the light, ``normal . x = offset`` on
+    its plane, the polygons' corners, and a distance), a polygon whose corners all lie behind another's plane or
+    less than ``margin`` in front of it (seen from the light) is not listed for it
+    either: no part of it is between that plane and the light, so it shadows nothing
+    there (on a closed mesh, the faces lit by the light have their neighbours there).
+    With ``casters`` ``(m,) bool``, only those polygons are listed as shadowers.
 
     Overlaps are found on a uniform grid over (theta, psi), about as fine as a typical
     polygon's bounds: polygons sharing a cell are candidates.  Polygons that would span
@@ -145,8 +240,8 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
 
     Returns
     -------
-    ShadowPairs
-        A superset of the true shadowing pairs; no polygon lists itself.
+    LightSpaceIndex
+        Its lists are a superset of the true shadowing pairs; no polygon lists itself.
     """
     m = len(bounds.lo)
     lo, hi, plo, phi = bounds.lo, bounds.hi, bounds.psi_lo, bounds.psi_hi
@@ -159,31 +254,31 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
         phi = np.concatenate([phi, phi[wrap_hi], phi[wrap_lo]])
         ids = np.concatenate([ids, ids[wrap_hi], ids[wrap_lo]])
     if m < 2:
-        return ShadowPairs(np.zeros(m + 1, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        return LightSpaceIndex(m, None)
     width = np.maximum(hi - lo, 0.0)
     height = np.maximum(phi - plo, 0.0)
     cell = max(float(np.median(width)), float(np.median(height)), 1e-12)
+    # The grid is dense (a cell's entries are found by its index, not searched for), so
+    # it is kept to a few cells per interval: a coarser grid finds the same pairs.
+    extent = max(float(hi.max() - lo.min()), 0.0), max(float(phi.max() - plo.min()), 0.0)
+    most = 8 * len(lo) + 4096
+    while (extent[0] / cell + 2) * (extent[1] / cell + 2) > most:
+        cell *= 1.5
     x0, x1 = np.floor((lo - lo.min()) / cell).astype(np.int64), np.floor((hi - lo.min()) / cell).astype(np.int64)
     y0, y1 = np.floor((plo - plo.min()) / cell).astype(np.int64), np.floor((phi - plo.min()) / cell).astype(np.int64)
     nx, ny = x1 - x0 + 1, y1 - y0 + 1
     big = nx * ny > max_cells
     # The grid only finds candidates: the pairs are exactly the overlapping bounds (two
     # intervals that overlap share a cell).  Small intervals are entered in each cell
-    # they cover, as (cell key, interval) sorted by key; large ones stay out of it and
-    # are tested against every interval directly.
-    small = np.flatnonzero(~big)
-    cells_per = (nx * ny)[small]
-    entry = np.repeat(small, cells_per)
-    k = np.arange(len(entry)) - np.repeat(np.cumsum(cells_per) - cells_per, cells_per)
+    # they cover (a counting sort by cell); large ones stay out of it and are tested
+    # against every interval directly.
     span = int(y1.max()) + 1
-    key = (x0[entry] + k % nx[entry]) * span + y0[entry] + k // nx[entry]
-    order = np.argsort(key, kind="stable")
-    key, entry = key[order], entry[order]
-    del order, k
-    cell_key = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    cell_start = np.append(cell_key, len(key)).astype(np.int64)
-    cell_key = key[cell_key]
-    del key
+    n_cells = (int(x1.max()) + 1) * span
+    cell_start = np.zeros(n_cells + 1, dtype=np.int64)
+    _count_cells(x0, x1, y0, y1, big, span, cell_start)
+    cell_start = np.cumsum(cell_start)
+    entry = np.empty(int(cell_start[-1]), dtype=np.int64)
+    _fill_cells(x0, x1, y0, y1, big, span, cell_start.copy(), entry)
     # Each polygon's intervals (itself and its copies across +-pi).
     by_poly = np.argsort(ids, kind="stable")
     poly_start = np.searchsorted(ids[by_poly], np.arange(m + 1)).astype(np.int64)
@@ -191,33 +286,39 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64):
     ids = ids.astype(np.int64)
     # The cells' entries carry their own bounds, so a cell is read in one sweep.
     cells = np.stack([lo[entry], hi[entry], plo[entry], phi[entry], near[ids[entry]]])
+    if planes is None:
+        normal, offset, corners, corner_of, margin = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), \
+            np.zeros((0, 3), dtype=np.int64), 0.0
+    else:
+        normal, offset, corners = (np.ascontiguousarray(x, dtype=np.float64) for x in planes[:3])
+        corner_of, margin = np.ascontiguousarray(planes[3], dtype=np.int64), float(planes[4])
+    casters = np.ones(m, dtype=bool) if casters is None else np.ascontiguousarray(casters, dtype=bool)
     args = (lo, hi, plo, phi, ids, big, np.arange(len(lo), dtype=np.int64), np.flatnonzero(big), x0, x1, y0, y1, span,
-            cell_key, cell_start, cells, ids[entry], by_poly.astype(np.int64), poly_start, near, far)
-    jit.set_threads()
-    chunks = max(1, min(m, 64 * jit.thread_count()))
-    count = np.zeros(m, dtype=np.int64)
-    _pairs(*args, chunks, count, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    start = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
-    shadower = np.empty(int(start[-1]), dtype=np.int64)
-    _pairs(*args, chunks, count, start, shadower)
-    return ShadowPairs(start, shadower)
+            cell_start, cells, ids[entry], by_poly.astype(np.int64), poly_start, near, far, normal, offset, corners,
+            corner_of, margin, casters)
+    return LightSpaceIndex(m, args)
 
 
 @jit.parallel_kernel
-def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_key, cell_start, cells, cell_id, by_poly,
-           poly_start, near, far, chunks, count, start, shadower):
-    """Per polygon ``a``, the polygons ``b != a`` with an interval whose bounds overlap one
-    of ``a``'s and that come nearer the light than ``a`` goes far: counted into
-    ``count[a]`` when ``shadower`` is empty, else written sorted from ``start[a]``.
-    Polygons are split into ``chunks`` runs, each with its own marks."""
+def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_start, cells, cell_id, by_poly,
+           poly_start, near, far, normal, offset, corners, corner_of, margin, casters, which, chunks, count, start,
+           shadower):
+    """Per polygon ``a = which[q]``, the polygons ``b != a`` with an interval whose bounds
+    overlap one of ``a``'s and that come nearer the light than ``a`` goes far (and, with
+    planes, reach in front of ``a``'s plane): counted into ``count[q]`` when
+    ``shadower`` is empty, else written sorted from ``start[q]``.  Receivers are split
+    into ``chunks`` runs, each with its own marks."""
     m = len(poly_start) - 1
+    r = len(which)
+    use_planes = len(offset) > 0
     fill = len(shadower) > 0
-    size = (m + chunks - 1) // chunks
+    size = (r + chunks - 1) // chunks
     for c in jit.prange(chunks):
         mark = np.full(m, -1, dtype=np.int64)
-        for a in range(c * size, min((c + 1) * size, m)):
+        for q in range(c * size, min((c + 1) * size, r)):
+            a = which[q]
             n = 0
-            at = start[a] if fill else 0
+            at = start[q] if fill else 0
             for t in range(poly_start[a], poly_start[a + 1]):
                 i = by_poly[t]
                 # A large interval against every interval; the others against the large
@@ -225,8 +326,10 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_k
                 for j in (every if big[i] else bigs):
                     b = ids[j]
                     if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
-                            and b != a and near[b] < far[a] and mark[b] != a:
-                        mark[b] = a
+                            and b != a and near[b] < far[a] and casters[b] and mark[b] != q:
+                        mark[b] = q
+                        if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
+                            continue
                         if fill:
                             shadower[at + n] = b
                         n += 1
@@ -235,16 +338,66 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_k
                 li, hi_i, pli, phi_i, far_a = lo[i], hi[i], plo[i], phi[i], far[a]
                 for cx in range(x0[i], x1[i] + 1):
                     for cy in range(y0[i], y1[i] + 1):
-                        g = np.searchsorted(cell_key, cx * span + cy)
+                        g = cx * span + cy
                         for e in range(cell_start[g], cell_start[g + 1]):
                             b = cell_id[e]
                             if li <= cells[1, e] and cells[0, e] <= hi_i and pli <= cells[3, e] \
-                                    and cells[2, e] <= phi_i and cells[4, e] < far_a and b != a and mark[b] != a:
-                                mark[b] = a
+                                    and cells[2, e] <= phi_i and cells[4, e] < far_a and b != a and casters[b] \
+                                    and mark[b] != q:
+                                mark[b] = q
+                                if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
+                                    continue
                                 if fill:
                                     shadower[at + n] = b
                                 n += 1
-            if fill:
+            if fill and n > 32:
                 shadower[at:at + n].sort()
+            elif fill:
+                _insertion_sort(shadower, at, at + n)
             else:
-                count[a] = n
+                count[q] = n
+
+
+@jit.kernel
+def _count_cells(x0, x1, y0, y1, big, span, count):
+    """``count[g + 1]``: how many small intervals cover grid cell ``g``."""
+    for i in range(len(x0)):
+        if not big[i]:
+            for cx in range(x0[i], x1[i] + 1):
+                for cy in range(y0[i], y1[i] + 1):
+                    count[cx * span + cy + 1] += 1
+
+
+@jit.kernel
+def _fill_cells(x0, x1, y0, y1, big, span, at, entry):
+    """The small intervals of each cell, in interval order, from ``at[g]`` on."""
+    for i in range(len(x0)):
+        if not big[i]:
+            for cx in range(x0[i], x1[i] + 1):
+                for cy in range(y0[i], y1[i] + 1):
+                    g = cx * span + cy
+                    entry[at[g]] = i
+                    at[g] += 1
+
+
+@jit.kernel
+def _behind(corners, corner_of, b, normal, offset, margin, a):
+    """True when every corner of polygon ``b`` is strictly behind polygon ``a``'s plane."""
+    for k in range(3):
+        v = corner_of[b, k]
+        if normal[a, 0] * corners[v, 0] + normal[a, 1] * corners[v, 1] + normal[a, 2] * corners[v, 2] \
+                - offset[a] >= margin:
+            return False
+    return True
+
+
+@jit.kernel
+def _insertion_sort(x, first, last):
+    """Sort ``x[first:last]`` in place (a receiver's few shadowers)."""
+    for i in range(first + 1, last):
+        v = x[i]
+        j = i - 1
+        while j >= first and x[j] > v:
+            x[j + 1] = x[j]
+            j -= 1
+        x[j + 1] = v

@@ -8,11 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .angular import ShadowPairs
+from . import jit
+from . import scanline_kernels as kernels
+from .angular import IndexedPairs, ShadowPairs, angular_bounds, light_space_index
 from .clip import clip_triangles
 from .geometry import Light
 from .projection import apply_homogeneous
-from .raster import _screen_vertices, clip_near
+from .raster import _screen_vertices
 from .tolerance import TOL, Tolerance
 
 
@@ -22,44 +24,55 @@ class ScanlineImage:
     were given); ``shaded`` ``(h, w) float64`` (Lambert with the light, shadowed and unlit
     parts at the ambient level, 0 where empty); ``face`` ``(h, w) int64`` (-1 where empty);
     ``shadow_triangles``, how many shadow projections were built; ``shadow_own`` ``(h, w)
-    bool``, shadows a face's own object casts on it."""
+    bool``, shadows a face's own object casts on it; ``pairs``, the candidate pairs of
+    the ``seen`` faces (those the image shows)."""
 
     shadow: np.ndarray
     shaded: np.ndarray
     face: np.ndarray
     shadow_triangles: int
     shadow_own: np.ndarray = None
+    pairs: int = 0
+    seen: int = 0
 
 
-def _edge_table(sx, sy, n_tri):
-    """Every triangle's three edges walked from their upper end: ``(tri, ya, yb, xa, slope)``,
-    sorted by the first row each edge crosses (the edge table)."""
-    i = np.array([0, 1, 2])
-    j = np.array([1, 2, 0])
-    tri = np.repeat(np.arange(n_tri), 3)
-    y0, y1 = sy[i].T.reshape(-1), sy[j].T.reshape(-1)
-    x0, x1 = sx[i].T.reshape(-1), sx[j].T.reshape(-1)
-    down = y0 <= y1
-    ya, yb = np.where(down, y0, y1), np.where(down, y1, y0)
-    xa, xb = np.where(down, x0, x1), np.where(down, x1, x0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(yb > ya, (xb - xa) / (yb - ya), 0.0)
-    first = np.ceil(ya)
-    last = np.ceil(yb) - 1  # half-open in y: rows ya <= y < yb
-    keep = last >= first
-    order = np.argsort(first[keep], kind="stable")
-    sel = np.flatnonzero(keep)[order]
-    return tri[sel], ya[sel], xa[sel], slope[sel], first[sel].astype(np.int64), last[sel].astype(np.int64)
+def scanline_pairs(vertices, faces, light: Light, owners=None, casts=None, tol: Tolerance = TOL):
+    """The light-centred preprocessing (:mod:`addon.core.angular`): for each face, the
+    faces that may shadow it, as a light-space index that lists them for the faces
+    asked for (a view asks for those it shows).
 
+    Besides the overlap of their (theta, psi) bounds, a shadower must reach in front of
+    the receiver's plane by more than half the clipping distance the renderer cuts with
+    (what lies nearer the plane or behind it shadows nothing there; on a smooth closed
+    mesh the neighbours of a face lit by the light lie there), and its object must cast
+    shadows.
 
-def _row_spans(active, tri, ya, xa, slope, y):
-    """Spans ``(tri, x_left, x_right)`` of the triangles the active edges cross at row ``y``."""
-    x = xa[active] + (y - ya[active]) * slope[active]
-    t = tri[active]
-    order = np.lexsort((x, t))
-    t, x = t[order], x[order]
-    # The half-open rule gives every triangle on the row exactly two crossings.
-    return t[0::2], x[0::2], x[1::2]
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    owners : (m,) int64, optional
+        The object of each face.
+    casts : (o,) bool, optional
+        Whether each object casts shadows at all (Cycles' shadow ray visibility).
+
+    Returns
+    -------
+    IndexedPairs
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    bounds = angular_bounds(vertices, faces, light, tol)
+    if len(faces) < 2:
+        return IndexedPairs(light_space_index(bounds))
+    unit, offset = kernels.face_planes(vertices, faces, np.asarray(light.vector, dtype=np.float64),
+                                       light.kind == "POINT")
+    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
+    casters = None
+    if casts is not None and owners is not None and not np.all(casts):
+        casters = np.asarray(casts, dtype=bool)[np.asarray(owners, dtype=np.int64)]
+    return IndexedPairs(light_space_index(bounds, planes=(unit, offset, vertices, faces, 0.5 * tol.clip * scale),
+                                          casters=casters))
 
 
 def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pairs: ShadowPairs,
@@ -74,15 +87,16 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     faces : (m, 3) int64
     light : Light
     pairs : ShadowPairs
-        For each face, the faces that may shadow it.
+        For each face, the faces that may shadow it (only the lists of the faces seen
+        are read).
     owners : (m,) int64, optional
         The object of each face: a face's own object's shadows come apart in
         ``shadow_own``, for the caller's shadow-terminator handling.
     drawn : (m,) bool, optional
         The faces the camera sees (default all); the others still shadow, through ``pairs``.
     """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
     face_map = np.full((height, width), -1, dtype=np.int64)
     shadow = np.zeros((height, width), dtype=bool)
     shaded = np.zeros((height, width))
@@ -102,73 +116,73 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     gx = ((sz[1] - sz[0]) * (sy[2] - sy[0]) - (sz[2] - sz[0]) * (sy[1] - sy[0])) / safe
     gy = ((sx[1] - sx[0]) * (sz[2] - sz[0]) - (sx[2] - sx[0]) * (sz[1] - sz[0])) / safe
     # Edge-on triangles (no area on screen) have no spans: they stay out of the table.
-    live = np.flatnonzero(ok)
-    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(sx[:, live], sy[:, live], len(live))
-    et_tri = live[et_tri]
-
+    table = kernels.edge_table(sx, sy, np.flatnonzero(ok), height)
     # Pass 1, visibility: the active edge list walks down the rows; along each row the
     # spans of the active triangles are z-tested at the pixel centres they cover.
-    next_edge = 0
-    active = np.zeros(0, dtype=np.int64)
-    last_row = min(height - 1, int(et_last.max(initial=-1)))
-    for y in range(max(0, int(et_first.min(initial=0))), last_row + 1):
-        # The edge table is sorted by first row: the edges that join at this row are the
-        # next run of it.
-        start, next_edge = next_edge, int(np.searchsorted(et_first, y, side="right"))
-        active = np.concatenate([active, np.arange(start, next_edge)])
-        # Edges leave the list after their last row (edges that began above the image
-        # may have ended before its first row).
-        active = active[et_last[active] >= y]
-        if len(active) == 0:
-            if next_edge >= len(et_first):
-                break
-            continue
-        t, xl, xr = _row_spans(active, et_tri, et_ya, et_xa, et_slope, y)
-        c0 = np.maximum(np.ceil(xl), 0).astype(np.int64)
-        c1 = np.minimum(np.ceil(xr) - 1, width - 1).astype(np.int64)
-        n = np.maximum(c1 - c0 + 1, 0)
-        if n.sum() == 0:
-            continue
-        frag = np.repeat(np.arange(len(t)), n)
-        col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
-        tt = t[frag]
-        z = sz[0, tt] + gx[tt] * (col - sx[0, tt]) + gy[tt] * (y - sy[0, tt])
-        inside = (z >= -1.0) & (z <= 1.0)
-        col, tt, z = col[inside], tt[inside], z[inside]
-        row_z = np.full(width, np.inf)
-        np.minimum.at(row_z, col, z)
-        win = z <= row_z[col]
-        face_map[y, col[win]] = face_id[tt[win]]
+    threads = jit.set_threads()
+    bands = int(min(height, 1 if threads == 1 else 4 * threads))
+    kernels.visibility(*table, np.ascontiguousarray(sx[0]), np.ascontiguousarray(sy[0]), np.ascontiguousarray(sz[0]),
+                       gx, gy, np.ascontiguousarray(face_id, dtype=np.int64), width, height, bands, face_map)
 
     # Pass 2, shadows: for each visible face, its candidate shadowers' shadows on its
     # plane, projected to the screen, scan-converted into the rows of its spans.
     seen = np.unique(face_map[face_map >= 0])
-    tri_v = vertices[faces]
+    tri_v = vertices[faces[seen]]
     normals = np.cross(tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0])
     n_len = np.linalg.norm(normals, axis=1)
     to_light_c = light.directions_to_light(tri_v.mean(axis=1))
     # Two-sided faces: the side the camera sees is the one lit or not.
     sided = normals * _eye_side(cam_matrix, tri_v.mean(axis=1), normals)[:, None]
-    facing_light = np.einsum("ij,ij->i", sided, to_light_c) > tol.facing * np.maximum(n_len, tol.zero)
+    facing_light = np.zeros(len(faces), dtype=bool)
+    facing_light[seen] = np.einsum("ij,ij->i", sided, to_light_c) > tol.facing * np.maximum(n_len, tol.zero)
     # Every visible face gets its shadows, those turned away from the light too (smooth
     # shading may light them): on the plane with its normal turned to the light.
     toward = normals * np.where(np.einsum("ij,ij->i", normals, to_light_c) >= 0, 1.0, -1.0)[:, None]
-    receivers = seen[n_len[seen] > tol.zero]
-    a, b = pairs.pairs_of(receivers)
-    shadow_tris, pair_of = _shadows_on_planes(vertices, faces, a, b, toward, light, cam_matrix,
-                                              width, height, tol)
+    has_plane = n_len > tol.zero
+    receivers = seen[has_plane]
     shadow_own = np.zeros_like(shadow)
-    if len(shadow_tris):
-        same = np.zeros(len(pair_of), dtype=bool) if owners is None else owners[a[pair_of]] == owners[b[pair_of]]
-        shadow |= _cover_rows(shadow_tris[~same], b[pair_of[~same]], face_map, width, height)
-        shadow_own |= _cover_rows(shadow_tris[same], b[pair_of[same]], face_map, width, height)
-    lit_value = np.clip(np.abs(np.einsum("ij,ij->i", normals, to_light_c)) / np.maximum(n_len, 1e-300), 0, 1)
+    built, listed = _cover(vertices, faces, pairs, receivers, toward[has_plane], owners, light, cam_matrix, face_map,
+                           shadow, shadow_own, tol)
+    lit_value = np.zeros(len(faces))
+    lit_value[seen] = np.clip(np.abs(np.einsum("ij,ij->i", normals, to_light_c)) / np.maximum(n_len, 1e-300), 0, 1)
     visible = face_map >= 0
     f = np.maximum(face_map, 0)
     lit = visible & ~shadow & ~shadow_own & facing_light[f]
     shaded[visible] = ambient
     shaded[lit] = ambient + (1 - ambient) * lit_value[f[lit]]
-    return ScanlineImage(shadow & visible, shaded, face_map, len(shadow_tris), shadow_own & visible)
+    return ScanlineImage(shadow & visible, shaded, face_map, built, shadow_own & visible, listed, len(seen))
+
+
+def _cover(vertices, faces, pairs, receivers, toward, owners, light, cam_matrix, face_map, shadow, shadow_own, tol):
+    """Scan-convert the shadows of every pair whose receiver is one of ``receivers``
+    ``(r,)`` (with ``toward`` ``(r, 3)``, their normals turned to the light) into
+    ``shadow`` (other objects' shadows) and ``shadow_own`` (their own object's), both
+    ``(h, w) bool``, in place; returns how many shadow projections were built and how
+    many pairs were listed."""
+    height, width = face_map.shape
+    b, a = pairs.pairs_of(receivers)
+    slot_of = np.full(len(faces), -1, dtype=np.int64)
+    slot_of[receivers] = np.arange(len(receivers))
+    slot = slot_of[a]
+    same = np.zeros(len(a), dtype=bool) if owners is None else owners[a] == owners[b]
+    if len(b) == 0:
+        return 0, 0
+    normal = toward / np.maximum(np.linalg.norm(toward, axis=1, keepdims=True), 1e-300)
+    offset = np.einsum("ij,ij->i", normal, vertices[faces[receivers, 0]])
+    point = light.kind == "POINT"
+    light_height = normal @ light.vector - offset if point else np.zeros(len(receivers))
+    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
+    box = kernels.face_boxes(face_map, slot_of, len(receivers))
+    threads = jit.set_threads()
+    chunks = int(min(max(len(b) // 4096, 1), 2 * threads))
+    out = np.zeros((chunks, 2, height, width), dtype=bool)
+    built = np.zeros(chunks, dtype=np.int64)
+    kernels.cover_shadows(vertices, faces, b, slot, same, normal, offset, light_height, box, receivers, point,
+                          np.asarray(light.vector, dtype=np.float64), np.ascontiguousarray(cam_matrix, dtype=np.float64),
+                          tol.clip * scale, tol.zero, face_map, chunks, out, built)
+    np.any(out[:, 0], axis=0, out=shadow)
+    np.any(out[:, 1], axis=0, out=shadow_own)
+    return int(built.sum()), len(b)
 
 
 def _eye_side(cam_matrix, points, normals):
@@ -181,22 +195,6 @@ def _eye_side(cam_matrix, points, normals):
     # Perspective: the eye is where clip x, y and w all vanish.
     eye = np.linalg.solve(m[[0, 1, 3], :3], -m[[0, 1, 3], 3])
     return np.where(np.einsum("ij,ij->i", normals, eye - points) > 0, 1.0, -1.0)
-
-
-def _shadows_on_planes(vertices, faces, shadower, receiver, sided, light, cam_matrix, width, height, tol):
-    """Screen triangles ``(k, 3, 2)`` of the shadow of face ``shadower[p]`` on the plane of
-    face ``receiver[p]`` for every pair p, with the pair of each ``(k,)``."""
-    on_plane, pair = shadows_on_receiver_planes(vertices, faces, shadower, receiver, sided, light, tol)
-    if len(on_plane) == 0:
-        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64)
-    clip = apply_homogeneous(cam_matrix, on_plane.reshape(-1, 3))
-    tri, sub = clip_near(clip, np.arange(len(clip)).reshape(-1, 3))
-    w = tri[:, :, 3]
-    keep = np.all(w > tol.zero, axis=1)
-    tri, w, sub = tri[keep], w[keep], sub[keep]
-    sx = (tri[:, :, 0] / w * 0.5 + 0.5) * width - 0.5
-    sy = (0.5 - tri[:, :, 1] / w * 0.5) * height - 0.5
-    return np.stack([sx, sy], axis=2), pair[sub]
 
 
 def shadows_on_receiver_planes(vertices, faces, shadower, receiver, toward, light: Light, tol: Tolerance = TOL):
@@ -254,46 +252,3 @@ def shadows_on_receiver_planes(vertices, faces, shadower, receiver, toward, ligh
         hl = light_height[pair][:, None]
         on_plane = light.vector + (corners - light.vector) * (hl / np.maximum(hl - h, 1e-300))[:, :, None]
     return on_plane, pair
-
-
-def _cover_rows(tris, owner, face_map, width, height):
-    """Pixels ``(h, w) bool`` inside one of the screen triangles ``tris`` ``(k, 3, 2)`` whose
-    ``owner`` face is the face visible there: the shadowed segments of the spans.  Each
-    triangle is only walked over the rows and columns where its owner is visible."""
-    shadow = np.zeros((height, width), dtype=bool)
-    if len(tris) == 0:
-        return shadow
-    rows_v, cols_v = np.nonzero(face_map >= 0)
-    faces_v = face_map[rows_v, cols_v]
-    n_faces = int(max(faces_v.max(initial=0), owner.max(initial=0))) + 1
-    rmin = np.full(n_faces, height)
-    rmax = np.full(n_faces, -1)
-    cmin = np.full(n_faces, width)
-    cmax = np.full(n_faces, -1)
-    np.minimum.at(rmin, faces_v, rows_v)
-    np.maximum.at(rmax, faces_v, rows_v)
-    np.minimum.at(cmin, faces_v, cols_v)
-    np.maximum.at(cmax, faces_v, cols_v)
-    sx, sy = tris[:, :, 0].T, tris[:, :, 1].T
-    et_tri, et_ya, et_xa, et_slope, et_first, et_last = _edge_table(sx, sy, len(tris))
-    o = owner[et_tri]
-    lo = np.maximum(np.clip(et_first, 0, height), rmin[o])
-    hi = np.minimum(np.clip(et_last + 1, 0, height), rmax[o] + 1)
-    count = np.maximum(hi - lo, 0)
-    edge = np.repeat(np.arange(len(et_tri)), count)
-    y = lo[edge] + (np.arange(len(edge)) - np.repeat(np.cumsum(count) - count, count))
-    x = et_xa[edge] + (y - et_ya[edge]) * et_slope[edge]
-    t = et_tri[edge]
-    order = np.lexsort((x, y, t))
-    t, y, x = t[order], y[order], x[order]
-    # Two crossings per (triangle, row): the shadow's segment on that row.
-    t, y, xl, xr = t[0::2], y[0::2], x[0::2], x[1::2]
-    c0 = np.maximum(np.ceil(xl), cmin[owner[t]]).astype(np.int64)
-    c1 = np.minimum(np.ceil(xr) - 1, cmax[owner[t]]).astype(np.int64)
-    n = np.maximum(c1 - c0 + 1, 0)
-    frag = np.repeat(np.arange(len(t)), n)
-    col = c0[frag] + (np.arange(len(frag)) - np.repeat(np.cumsum(n) - n, n))
-    row = y[frag]
-    mine = face_map[row, col] == owner[t[frag]]
-    shadow[row[mine], col[mine]] = True
-    return shadow

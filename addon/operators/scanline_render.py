@@ -40,7 +40,8 @@ class UMBRA_OT_scanline_render(InputsPollMixin, bpy.types.Operator):
         finally:
             wm.progress_end()
         mesh_write.grey_image(SCANLINE_IMAGE, shaded)
-        n = info["polygons"]
+        n, seen = info["polygons"], info["polygons_seen"]
         self.report({'INFO'}, f"{SCANLINE_IMAGE}: {int(shadow.sum())} shadowed pixels; {info['pairs']} shadow "
-                              f"pairs for {n} polygons ({info['pairs'] / max(n * n, 1):.2%} of n^2)")
+                              f"pairs for the {seen} polygons seen, of {n} ({info['pairs'] / max(seen * n, 1):.2%} "
+                              "of all pairs they could have)")
         return {'FINISHED'}
