@@ -406,17 +406,23 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         raster_depth = _face_depth(matrix, vertices, faces, masked, size)
         points = _unproject_pixels(matrix, raster_depth, size, pix)
         lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
-        band = amount > 0
-        for index in np.unique(owners[face_of_pixel[band]]):
-            sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
-            # Left lit by its own object where it casts nothing (itself included).
-            if not casts[index]:
-                own[pix[sel]] = False
-                continue
+        sel = np.flatnonzero(amount > 0)
+        owner_of = owners[face_of_pixel[sel]]
+        # Left lit by its own object where it casts nothing (itself included).
+        own[pix[sel[~casts[owner_of]]]] = False
+        sel, owner_of = sel[casts[owner_of]], owner_of[casts[owner_of]]
+        if len(sel):
+            # Every object's band points against its own faces, in one ray query (the
+            # tolerances from the whole scene's size, as one query per object had).
+            held = np.zeros(len(meshes), dtype=bool)
+            held[owner_of] = True
+            face_ids = np.flatnonzero(held[owners])
             to_light = light.directions_to_light(lifted[sel])
             dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
                     else np.full(len(sel), np.inf))
-            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[owners == index])
+            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[face_ids],
+                                     scale=float(np.abs(vertices).max()) + 1.0, ray_owner=owner_of,
+                                     face_owner=owners[face_ids])
     shadow = image.shadow | own.reshape(image.shadow.shape)
     # The pairs of the polygons the view shows: the only lists the render reads.
     info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),

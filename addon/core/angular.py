@@ -92,34 +92,61 @@ def angular_bounds(vertices, faces, light: Light, tol: Tolerance = TOL):
     r = np.linalg.norm(d, axis=1)
     scale = scene_scale(vertices)
     unit = np.divide(d, r[:, None], out=np.zeros_like(d), where=r[:, None] > tol.clip * scale)
-    corners = unit[faces]
-    centre = corners.sum(axis=1)
-    c_len = np.linalg.norm(centre, axis=1)
-    centre = np.divide(centre, c_len[:, None], out=np.zeros_like(centre), where=c_len[:, None] > tol.zero)
-    cos = np.clip(np.einsum("kij,kj->ki", corners, centre), -1.0, 1.0)
-    alpha = np.arccos(cos.min(axis=1))
-    psi_c = np.arcsin(np.clip(centre[:, 2], -1.0, 1.0))
-    theta_c = np.arctan2(centre[:, 1], centre[:, 0])
-    psi_lo = np.maximum(psi_c - alpha, -np.pi / 2)
-    psi_hi = np.minimum(psi_c + alpha, np.pi / 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        half = np.arcsin(np.clip(np.sin(alpha) / np.cos(psi_c), -1.0, 1.0))
-    pole = (np.abs(psi_c) + alpha >= np.pi / 2 - 1e-12) | ~np.isfinite(half)
-    # A cap of 90 degrees or more, a zero-length centre (the light inside or on the
-    # triangle) or a corner at the light: the triangle may cover any direction.
-    everywhere = (alpha >= np.pi / 2) | (c_len <= tol.zero) | np.any(r[faces] <= tol.clip * scale, axis=1)
-    lo = np.where(pole, -np.pi, theta_c - half)
-    hi = np.where(pole, np.pi, theta_c + half)
-    lo, hi = np.where(everywhere, -np.pi, lo), np.where(everywhere, np.pi, hi)
-    psi_lo, psi_hi = np.where(everywhere, -np.pi / 2, psi_lo), np.where(everywhere, np.pi / 2, psi_hi)
-    # Nearest: the plane's distance is a lower bound; farthest: a corner.
-    tri = vertices[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n_len = np.linalg.norm(n, axis=1)
-    plane = np.abs(np.einsum("ij,ij->i", n, light.vector - tri[:, 0])) / np.maximum(n_len, 1e-300)
-    near = np.where(n_len > tol.zero, plane, r[faces].min(axis=1))
-    near = np.minimum(near, r[faces].min(axis=1))
-    return AngularBounds(lo, hi, psi_lo, psi_hi, near, r[faces].max(axis=1), True)
+    out = _cap_bounds(np.ascontiguousarray(unit), np.ascontiguousarray(r), np.ascontiguousarray(vertices),
+                      np.ascontiguousarray(faces), np.asarray(light.vector, dtype=np.float64), tol.clip * scale,
+                      tol.zero)
+    return AngularBounds(*out, True)
+
+
+@jit.parallel_kernel
+def _cap_bounds(unit, r, vertices, faces, light, at_light, zero):
+    """Per face, from its corners' unit directions ``unit`` ``(n, 3)`` from the light and
+    distances ``r`` ``(n,)``: ``(lo, hi, psi_lo, psi_hi, near, far)`` (see
+    :func:`angular_bounds`), each ``(m,)``."""
+    m = len(faces)
+    out = np.empty((6, m))
+    half_pi = np.pi / 2
+    for f in jit.prange(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        cx = unit[a, 0] + unit[b, 0] + unit[c, 0]
+        cy = unit[a, 1] + unit[b, 1] + unit[c, 1]
+        cz = unit[a, 2] + unit[b, 2] + unit[c, 2]
+        c_len = np.sqrt(cx * cx + cy * cy + cz * cz)
+        if c_len > zero:
+            cx, cy, cz = cx / c_len, cy / c_len, cz / c_len
+        else:
+            cx, cy, cz = 0.0, 0.0, 0.0
+        low = np.inf
+        for v in (a, b, c):
+            low = min(low, min(max(unit[v, 0] * cx + unit[v, 1] * cy + unit[v, 2] * cz, -1.0), 1.0))
+        alpha = np.arccos(low)
+        psi_c = np.arcsin(min(max(cz, -1.0), 1.0))
+        theta_c = np.arctan2(cy, cx)
+        ratio = np.sin(alpha) / np.cos(psi_c)
+        half = np.arcsin(min(max(ratio, -1.0), 1.0)) if ratio == ratio else np.nan
+        pole = abs(psi_c) + alpha >= half_pi - 1e-12 or not np.isfinite(half)
+        r_lo, r_hi = min(r[a], min(r[b], r[c])), max(r[a], max(r[b], r[c]))
+        # A cap of 90 degrees or more, a zero-length centre (the light inside or on the
+        # triangle) or a corner at the light: the triangle may cover any direction.
+        if alpha >= half_pi or c_len <= zero or r_lo <= at_light:
+            out[0, f], out[1, f], out[2, f], out[3, f] = -np.pi, np.pi, -half_pi, half_pi
+        else:
+            out[0, f] = -np.pi if pole else theta_c - half
+            out[1, f] = np.pi if pole else theta_c + half
+            out[2, f] = max(psi_c - alpha, -half_pi)
+            out[3, f] = min(psi_c + alpha, half_pi)
+        # Nearest: the plane's distance is a lower bound; farthest: a corner.
+        u0, u1, u2 = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+        w0, w1, w2 = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+        n0, n1, n2 = u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0
+        n_len = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        near = r_lo
+        if n_len > zero:
+            near = abs(n0 * (light[0] - vertices[a, 0]) + n1 * (light[1] - vertices[a, 1])
+                       + n2 * (light[2] - vertices[a, 2])) / max(n_len, 1e-300)
+        out[4, f] = min(near, r_lo)
+        out[5, f] = r_hi
+    return out[0], out[1], out[2], out[3], out[4], out[5]
 
 
 def _plane_bounds(vertices, faces, light):
