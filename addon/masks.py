@@ -361,17 +361,15 @@ def _unproject(matrix, depth, size):
 
 def scanline_preprocess(scene, depsgraph):
     """The scan-line method's light-centred preprocessing of the rendered scene:
-    ``(light, vertices, faces, owners, pairs)``."""
-    from .core.angular import angular_bounds, shadow_pairs
+    ``(light, vertices, faces, owners, pairs)`` (see addon.core.scanline.scanline_pairs)."""
+    from .core.scanline import scanline_pairs
     refuse_light_on(scene, depsgraph)
     light = scene_read.light_of(scene_read.chosen_light(scene), depsgraph)
     meshes = scene_read.render_meshes(scene)
     vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
-    pairs = shadow_pairs(angular_bounds(vertices, faces, light))
+    # An object Cycles' shadow rays pass through shadows nothing.
     casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
-    if len(meshes) and not casts.all():
-        # An object Cycles' shadow rays pass through shadows nothing.
-        pairs = pairs.only_shadowers(casts[owners])
+    pairs = scanline_pairs(vertices, faces, light, owners if len(meshes) else None, casts)
     return light, vertices, faces, owners, pairs
 
 
@@ -408,19 +406,27 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         raster_depth = _face_depth(matrix, vertices, faces, masked, size)
         points = _unproject_pixels(matrix, raster_depth, size, pix)
         lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
-        band = amount > 0
-        for index in np.unique(owners[face_of_pixel[band]]):
-            sel = np.flatnonzero(band & (owners[face_of_pixel] == index))
-            # Left lit by its own object where it casts nothing (itself included).
-            if not casts[index]:
-                own[pix[sel]] = False
-                continue
+        sel = np.flatnonzero(amount > 0)
+        owner_of = owners[face_of_pixel[sel]]
+        # Left lit by its own object where it casts nothing (itself included).
+        own[pix[sel[~casts[owner_of]]]] = False
+        sel, owner_of = sel[casts[owner_of]], owner_of[casts[owner_of]]
+        if len(sel):
+            # Every object's band points against its own faces, in one ray query (the
+            # tolerances from the whole scene's size, as one query per object had).
+            held = np.zeros(len(meshes), dtype=bool)
+            held[owner_of] = True
+            face_ids = np.flatnonzero(held[owners])
             to_light = light.directions_to_light(lifted[sel])
             dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
                     else np.full(len(sel), np.inf))
-            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[owners == index])
+            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[face_ids],
+                                     scale=float(np.abs(vertices).max()) + 1.0, ray_owner=owner_of,
+                                     face_owner=owners[face_ids])
     shadow = image.shadow | own.reshape(image.shadow.shape)
-    info = {"pairs": int(pairs.size), "polygons": int(len(faces)), "shadow_projections": image.shadow_triangles}
+    # The pairs of the polygons the view shows: the only lists the render reads.
+    info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),
+            "shadow_projections": image.shadow_triangles}
     return shadow, info, image.shaded
 
 
