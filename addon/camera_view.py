@@ -49,6 +49,6 @@ def visible_surface(scene, depsgraph, objects, size=None):
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)
     face = raster.face.reshape(-1)[covered]
-    points = _unproject(matrix, raster.depth, size)[covered]
+    points = _unproject(matrix, raster.depth, size, np.flatnonzero(covered))
     weights = barycentric(points, vertices[faces[face]]) if len(face) else np.zeros((0, 3))
     return VisibleSurface(covered, face, points, weights, vertices, faces, owners)

@@ -28,9 +28,10 @@ def resolution_from_view(scene, depsgraph, probe_views, target):
     covered = raster.covered.reshape(-1)
     if not covered.any():
         return FALLBACK, f"{FALLBACK} (the camera sees no receiver)"
-    here = _unproject(matrix, raster.depth, size, 0.5)[covered]
+    pix = np.flatnonzero(covered)
+    here = _unproject(matrix, raster.depth, size, 0.5, pix)
     # A pixel's world size at each point: its right-hand neighbour's ray at the same depth.
-    pixel = np.linalg.norm(_unproject(matrix, raster.depth, size, 1.5)[covered] - here, axis=1)
+    pixel = np.linalg.norm(_unproject(matrix, raster.depth, size, 1.5, pix) - here, axis=1)
     counts = [c for c in (receiver_pixels(v, here, pixel) for v in probe_views) if c is not None]
     if not counts:
         return FALLBACK, f"{FALLBACK} (no receiver the camera sees is in the light's view)"
@@ -45,11 +46,8 @@ def resolution_from_view(scene, depsgraph, probe_views, target):
     return setting, note
 
 
-def _unproject(matrix, depth, size, dx):
-    """World points ``(h * w, 3)`` at ``dx`` pixels right of each pixel's left edge, at its depth."""
-    from .core.projection import apply_homogeneous
-    width, height = size
-    rows, cols = np.divmod(np.arange(width * height), width)
-    ndc = np.column_stack([(cols + dx) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, np.asarray(depth).reshape(-1)])
-    world = apply_homogeneous(np.linalg.inv(matrix), ndc)
-    return world[:, :3] / world[:, 3:]
+def _unproject(matrix, depth, size, dx, pix):
+    """World points ``(k, 3)`` at ``dx`` pixels right of the left edge of each pixel of
+    ``pix`` (flat indices), at its depth."""
+    from .core.raster import unproject
+    return unproject(np.linalg.inv(matrix), depth, pix, size[0], size[1], dx)

@@ -328,10 +328,18 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)
-    points = _unproject(matrix, raster.depth, size)[covered]
-    face_of_pixel = raster.face.reshape(-1)[covered]
-    # Normals of the faces the camera sees, once per face rather than once per pixel.
-    seen, which = np.unique(face_of_pixel, return_inverse=True)
+    pix = np.flatnonzero(covered)
+    points = _unproject(matrix, raster.depth, size, pix)
+    face_of_pixel = raster.face.reshape(-1)[pix]
+    # Normals of the faces the camera sees, once per face rather than once per pixel:
+    # the faces marked in a table of all faces (np.unique's sorted faces and inverse,
+    # without its sort of every pixel).
+    shown = np.zeros(len(faces), dtype=bool)
+    shown[face_of_pixel] = True
+    seen = np.flatnonzero(shown)
+    slot = np.empty(len(faces), dtype=np.int64)
+    slot[seen] = np.arange(len(seen))
+    which = slot[face_of_pixel]
     f = faces[seen]
     normals = np.cross(vertices[f[:, 1]] - vertices[f[:, 0]], vertices[f[:, 2]] - vertices[f[:, 0]])[which]
     # Near a smooth terminator, look the map up where Cycles starts its shadow ray.
@@ -348,15 +356,13 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     return shadow.reshape(size[1], size[0]), info
 
 
-def _unproject(matrix, depth, size):
-    """World points ``(h * w, 3)`` of every pixel centre at its depth."""
-    from .core.projection import apply_homogeneous
+def _unproject(matrix, depth, size, pix=None):
+    """World points ``(k, 3)`` of the pixel centres ``pix`` (flat indices; every pixel,
+    ``(h * w, 3)``, when None) at their depth."""
+    from .core.raster import unproject
     width, height = size
-    rows, cols = np.divmod(np.arange(width * height), width)
-    ndc = np.column_stack([(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2,
-                           np.asarray(depth).reshape(-1)])
-    world = apply_homogeneous(np.linalg.inv(matrix), ndc)
-    return world[:, :3] / world[:, 3:]
+    pix = np.arange(width * height) if pix is None else pix
+    return unproject(np.linalg.inv(matrix), depth, pix, width, height)
 
 
 def scanline_preprocess(scene, depsgraph):

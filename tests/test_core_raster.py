@@ -229,3 +229,50 @@ def test_faces_across_the_near_plane_give_the_bits_of_one_concatenated_list():
         ok = z >= -1.0
         for mine, want in zip(got, (pix[ok], z[ok], face_id[tri[ok]], front[tri[ok]])):
             np.testing.assert_array_equal(mine, want)
+
+
+def test_views_with_most_of_the_scene_behind_them_give_the_bits_of_one_concatenated_list():
+    """A cube map's faces look away from most of the scene: only the faces across the
+    near plane are cut (not those wholly behind it), with the same pieces as before."""
+    from addon.core import raster
+    from addon.core.raster import depth_map
+    from pipeline.scene_build import uv_sphere_arrays
+    clip, faces = _floor_behind_the_camera()
+    # A second dense sphere wholly behind the camera (eye space z > 0 is behind).
+    v, f = uv_sphere_arrays(48, 24, 1.0, (0, 0, 0))
+    proj = np.array([[1.2, 0, 0, 0], [0, 1.2, 0, 0], [0, 0, -1.004, -0.2004], [0, 0, -1, 0]])
+    behind_clip = np.column_stack([v + (0, 0, 4.0), np.ones(len(v))]) @ proj.T
+    assert (behind_clip[:, 2] + behind_clip[:, 3] < 0).all()
+    clip = np.vstack([behind_clip, clip])
+    faces = np.vstack([f, faces + len(v)])
+    for width, height in ((96, 64), (128, 128)):
+        vx, vy, vz, tris, face_id, row0, row1, front, crossing = _concatenated_view(clip, faces, width, height)
+        assert crossing[0] > len(f) and crossing[1] >= 4
+        live = np.flatnonzero(row0 >= 0)
+        zbuf = np.full(width * height, np.inf)
+        fbuf = np.full(width * height, -1, dtype=np.int64)
+        raster._zbuffer_bands(vx, vy, vz, tris, face_id, live, row0, row1, 1, width, height, True, zbuf, fbuf)
+        r = rasterize(clip, faces, width, height)
+        np.testing.assert_array_equal(r.face.reshape(-1), fbuf)
+        np.testing.assert_array_equal(depth_map(clip, faces, width, height).reshape(-1), zbuf)
+        zbuf[fbuf < 0] = 1.0
+        np.testing.assert_array_equal(r.depth.reshape(-1), zbuf)
+
+
+def test_unproject_is_the_numpy_expression_of_every_pixel_bit_for_bit():
+    from addon.core.projection import apply_homogeneous
+    from addon.core.raster import unproject
+    clip, faces = _floor_behind_the_camera()
+    width, height = 80, 60
+    r = rasterize(clip, faces, width, height)
+    matrix = np.array([[1.2, 0, 0, 0], [0, 0.72, 0.96, -2.4], [0, 0.8016, -0.6024, 1.5054], [0, 0.8, -0.6, 3.5]])
+    inv = np.linalg.inv(matrix)
+    for dx in (0.5, 1.5):
+        rows, cols = np.divmod(np.arange(width * height), width)
+        ndc = np.column_stack([(cols + dx) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, r.depth.reshape(-1)])
+        world = apply_homogeneous(inv, ndc)
+        want = world[:, :3] / world[:, 3:]
+        pix = np.flatnonzero(r.covered.reshape(-1))
+        assert 100 < len(pix) < width * height
+        np.testing.assert_array_equal(unproject(inv, r.depth, pix, width, height, dx), want[pix])
+        np.testing.assert_array_equal(unproject(inv, r.depth, np.arange(width * height), width, height, dx), want)

@@ -350,9 +350,14 @@ def _screen_parts(clip, faces, width, height, tol):
     parts = [(vx, vy, vz, faces, np.arange(len(faces)))]
     if front.all():
         return parts
-    whole = np.empty(len(faces), dtype=np.bool_)
-    _all_front(faces, front, whole)
-    crossing = np.flatnonzero(~whole)
+    # Only the faces with one or two corners in front are cut: a face wholly behind the
+    # near plane has no piece (clip_near drops it), and in a cube map's face most of the
+    # scene is behind.
+    count = np.empty(len(faces), dtype=np.int8)
+    _front_count(faces, front, count)
+    crossing = np.flatnonzero((count == 1) | (count == 2))
+    if len(crossing) == 0:
+        return parts
     tri, sub = clip_near(clip, faces[crossing])
     ok = np.all(tri[:, :, 3] > tol.zero, axis=1)
     tri = np.ascontiguousarray(tri[ok].reshape(-1, 4))
@@ -403,6 +408,36 @@ def _project(clip, width, height, zero, cut, vx, vy, vz, front):
 
 
 @jit.parallel_kernel
-def _all_front(faces, front, whole):
+def _front_count(faces, front, count):
+    """How many of each face's corners :func:`_project` found in front, ``(m,) int8``."""
     for i in jit.prange(len(faces)):
-        whole[i] = front[faces[i, 0]] and front[faces[i, 1]] and front[faces[i, 2]]
+        count[i] = np.int8(front[faces[i, 0]]) + np.int8(front[faces[i, 1]]) + np.int8(front[faces[i, 2]])
+
+
+def unproject(inverse, depth, pix, width, height, dx=0.5):
+    """World points ``(k, 3)`` of the pixels ``pix`` ``(k,) int64`` (flat, ``row * width +
+    col``) at their NDC ``depth`` ``(h * w,)``, ``dx`` pixels right of each pixel's left
+    edge (0.5: its centre), under ``inverse`` ``(4, 4)``, the inverse of the view's
+    world-to-clip matrix.  Only the pixels asked for are worked out."""
+    inverse = np.ascontiguousarray(inverse, dtype=np.float64)
+    depth = np.ascontiguousarray(depth, dtype=np.float64).reshape(-1)
+    pix = np.ascontiguousarray(pix, dtype=np.int64)
+    out = np.empty((len(pix), 3))
+    jit.set_threads()
+    _unproject(inverse, depth, pix, int(width), int(height), float(dx), out)
+    return out
+
+
+@jit.parallel_kernel
+def _unproject(m, depth, pix, width, height, dx, out):
+    # The operations of the numpy expressions this replaced, in their order (NDC from
+    # the pixel, then x m0 + y m1 + z m2 + m3 per row, then the division by w).
+    for i in jit.prange(len(pix)):
+        p = pix[i]
+        row, col = p // width, p % width
+        x = (col + dx) / width * 2 - 1
+        y = 1 - (row + 0.5) / height * 2
+        z = depth[p]
+        w = x * m[3, 0] + y * m[3, 1] + z * m[3, 2] + m[3, 3]
+        for r in range(3):
+            out[i, r] = (x * m[r, 0] + y * m[r, 1] + z * m[r, 2] + m[r, 3]) / w

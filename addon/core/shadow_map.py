@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import jit
 from .errors import DegenerateInputError, UmbraError
 from .geometry import Light, scene_scale
 from .projection import apply_homogeneous
@@ -227,15 +228,27 @@ def render_map(views, vertices, faces, note=""):
 
 
 def _linear_depth(view, ndc_z):
-    """Distance along the view axis of NDC depths ``ndc_z`` (+inf stays +inf)."""
-    finite = np.isfinite(ndc_z)
-    z = np.where(finite, ndc_z, 0.0)
-    if view.ortho:
-        d = 0.5 * (z + 1.0) * (view.far - view.near) + view.near
-    else:
-        n, f = view.near, view.far
-        d = 2.0 * f * n / ((f + n) - z * (f - n))
-    return np.where(finite, d, np.inf)
+    """Distance along the view axis of NDC depths ``ndc_z`` (+inf stays +inf), written
+    over ``ndc_z`` (pass 1's own buffer): one compiled pass instead of numpy's five
+    temporaries of the map's size."""
+    out = np.ascontiguousarray(ndc_z, dtype=np.float64)
+    jit.set_threads()
+    _to_linear(out.reshape(-1), bool(view.ortho), float(view.near), float(view.far))
+    return out
+
+
+@jit.parallel_kernel
+def _to_linear(z, ortho, near, far):
+    # The same operations in the same order as the numpy expressions this replaced
+    # (0.5 (z + 1) (f - n) + n; 2 f n / ((f + n) - z (f - n))), so the same bits.
+    span, total, twice = far - near, far + near, 2.0 * far * near
+    for i in jit.prange(len(z)):
+        if not np.isfinite(z[i]):
+            z[i] = np.inf
+        elif ortho:
+            z[i] = 0.5 * (z[i] + 1.0) * span + near
+        else:
+            z[i] = twice / (total - z[i] * span)
 
 
 def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, slope=2.0, kernel=1,
@@ -271,70 +284,113 @@ def lookup(shadow_map: ShadowMap, points, normals, light: Light, *, bias=1.0, sl
         Fraction of the kernel's texels that find the point lit; points outside every
         view (or beyond its far plane) count as lit, since the map says nothing of them.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
     lit = np.ones(len(points))
     if len(points) == 0:
         return lit
-    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    n_len = np.linalg.norm(n, axis=1)
+    n = np.ascontiguousarray(np.asarray(normals, dtype=np.float64).reshape(-1, 3))
+    n_hat = np.empty_like(n)
+    jit.set_threads()
     # Relative to the longest normal: a scene modelled at 1e-6 keeps its normals.
-    known = n_len > tol.zero * float(n_len.max(initial=0.0))
-    n_hat = np.divide(n, n_len[:, None], out=np.zeros_like(n), where=known[:, None])
-    face = _choose_view(shadow_map.views, points, light)
+    _unit_rows(n, tol.zero, n_hat)
+    face = None if len(shadow_map.views) == 1 else _choose_view(shadow_map.views, points, light)
     half = kernel // 2
-    offsets = [(dy, dx) for dy in range(-half, kernel - half) for dx in range(-half, kernel - half)]
+    offsets = np.array([(dy, dx) for dy in range(-half, kernel - half) for dx in range(-half, kernel - half)],
+                       dtype=np.int64).reshape(-1, 2)
     for i, view in enumerate(shadow_map.views):
-        sel = np.flatnonzero(face == i)
+        sel = np.arange(len(points)) if face is None else np.flatnonzero(face == i)
         if len(sel) == 0:
             continue
-        clip = apply_homogeneous(view.matrix, points[sel])
-        w = clip[:, 3]
-        inside = w > 0
-        ndc = clip[:, :3] / np.where(inside, w, 1.0)[:, None]
-        eye = apply_homogeneous(view.view, points[sel])[:, :3]
-        depth = -eye[:, 2]
-        inside &= (np.abs(ndc[:, 0]) <= 1) & (np.abs(ndc[:, 1]) <= 1) & (depth >= view.near) & (depth <= view.far)
-        r = view.resolution
-        col_f = (ndc[:, 0] * 0.5 + 0.5) * r
-        row_f = (0.5 - ndc[:, 1] * 0.5) * r
-        col = np.rint(col_f - 0.5).astype(np.int64)
-        row = np.rint(row_f - 0.5).astype(np.int64)
-        texel = view.texel if view.ortho else view.texel * depth
-        rise = _plane_rise(view, eye, n_hat[sel] @ view.view[:3, :3].T, tol)
-        hits = np.zeros(len(sel))
-        for dy, dx in offsets:
-            rr, cc = np.clip(row + dy, 0, r - 1), np.clip(col + dx, 0, r - 1)
-            # The texel centre's offset from the point, in world units at the point.
-            step_x = (cc + 0.5 - col_f) * texel
-            step_y = (row_f - (rr + 0.5)) * texel
-            towards = np.maximum(-(rise[0] * step_x + rise[1] * step_y), 0.0)
-            allowed = depth - texel * bias - slope * towards
-            hits += allowed <= shadow_map.depths[i][rr, cc]
-        lit[sel] = np.where(inside, hits / len(offsets), 1.0)
+        depths = np.ascontiguousarray(shadow_map.depths[i], dtype=np.float64)
+        _lookup_view(np.ascontiguousarray(view.matrix, dtype=np.float64),
+                     np.ascontiguousarray(view.view, dtype=np.float64), bool(view.ortho), float(view.near),
+                     float(view.far), int(view.resolution), float(view.texel), float(tol.facing), float(bias),
+                     float(slope), offsets, depths, points, n_hat, sel, lit)
     return lit
 
 
-def _plane_rise(view, eye, n_eye, tol):
-    """How the receiver's plane deepens per unit of sideways step at each point:
-    ``(gx (k,), gy (k,))``, so that a step ``(sx, sy)`` in the view's x and y (world
-    units at the point's depth) meets the plane ``gx sx + gy sy`` deeper along the ray
-    through the stepped-to texel (first order; exact for an orthographic view).
+# Pass 2 per point, compiled: numpy's version made about forty temporaries the size of
+# the camera's points (2 GB at 2048 x 2048) for a handful of operations a point.  The
+# operations and their order are those of the numpy expressions it replaced (the
+# transforms as projection.apply_homogeneous sums them), so each point's depth, texel
+# and bias come out the same.
 
-    The denominator is the normal's component along the ray (the cosine to the light):
-    edge-on surfaces (below ``tol.facing``) get that floor, a large, finite rise.
-    """
-    nx, ny, nz = n_eye[:, 0], n_eye[:, 1], n_eye[:, 2]
-    if view.ortho:
-        den, ray = nz, np.ones(len(nz))
-    else:
-        # The ray from the light through the point runs along (x/d, y/d, -1).
-        d = np.maximum(-eye[:, 2], 1e-300)
-        den = nz - (nx * eye[:, 0] + ny * eye[:, 1]) / d
-        ray = np.sqrt(1.0 + (eye[:, 0] ** 2 + eye[:, 1] ** 2) / (d * d))
-    floor = tol.facing * ray
-    den = np.where(np.abs(den) < floor, np.where(den < 0, -floor, floor), den)
-    scale = np.where((nx == 0) & (ny == 0) & (nz == 0), 0.0, 1.0 / den)
-    return nx * scale, ny * scale
+@jit.parallel_kernel
+def _unit_rows(n, zero, out):
+    """Unit rows of ``n`` ``(k, 3)``; zero where a row is shorter than ``zero`` times the
+    longest (unknown normals)."""
+    k = len(n)
+    length = np.empty(k)
+    for i in jit.prange(k):
+        length[i] = np.sqrt(n[i, 0] * n[i, 0] + n[i, 1] * n[i, 1] + n[i, 2] * n[i, 2])
+    longest = 0.0
+    for i in range(k):
+        longest = max(longest, length[i])
+    for i in jit.prange(k):
+        known = length[i] > zero * longest
+        for c in range(3):
+            out[i, c] = n[i, c] / length[i] if known else 0.0
+
+
+@jit.parallel_kernel
+def _lookup_view(matrix, view, ortho, near, far, r, texel0, facing, bias, slope, offsets, depths, points,
+                 n_hat, sel, lit):
+    """:func:`lookup` of the points ``sel`` in one view, into ``lit``."""
+    for j in jit.prange(len(sel)):
+        p = sel[j]
+        x, y, z = points[p, 0], points[p, 1], points[p, 2]
+        w = x * matrix[3, 0] + y * matrix[3, 1] + z * matrix[3, 2] + matrix[3, 3]
+        if not w > 0:
+            lit[p] = 1.0
+            continue
+        ndc_x = (x * matrix[0, 0] + y * matrix[0, 1] + z * matrix[0, 2] + matrix[0, 3]) / w
+        ndc_y = (x * matrix[1, 0] + y * matrix[1, 1] + z * matrix[1, 2] + matrix[1, 3]) / w
+        ex = x * view[0, 0] + y * view[0, 1] + z * view[0, 2] + view[0, 3]
+        ey = x * view[1, 0] + y * view[1, 1] + z * view[1, 2] + view[1, 3]
+        ez = x * view[2, 0] + y * view[2, 1] + z * view[2, 2] + view[2, 3]
+        depth = -ez
+        if not (abs(ndc_x) <= 1 and abs(ndc_y) <= 1 and depth >= near and depth <= far):
+            lit[p] = 1.0
+            continue
+        col_f = (ndc_x * 0.5 + 0.5) * r
+        row_f = (0.5 - ndc_y * 0.5) * r
+        col = int(np.rint(col_f - 0.5))
+        row = int(np.rint(row_f - 0.5))
+        texel = texel0 if ortho else texel0 * depth
+        # How the receiver's plane deepens per unit of sideways step (rise_x, rise_y): a
+        # step (sx, sy) in the view's x and y (world units at the point's depth) meets the
+        # plane rise_x sx + rise_y sy deeper along the ray through the stepped-to texel
+        # (first order; exact for an orthographic view).  The denominator is the normal's
+        # component along the ray (the cosine to the light): edge-on surfaces (below
+        # tol.facing) get that floor, a large, finite rise.  The ray from the light
+        # through the point runs along (x/d, y/d, -1).
+        nx0, ny0, nz0 = n_hat[p, 0], n_hat[p, 1], n_hat[p, 2]
+        nx = nx0 * view[0, 0] + ny0 * view[0, 1] + nz0 * view[0, 2]
+        ny = nx0 * view[1, 0] + ny0 * view[1, 1] + nz0 * view[1, 2]
+        nz = nx0 * view[2, 0] + ny0 * view[2, 1] + nz0 * view[2, 2]
+        if ortho:
+            den, ray = nz, 1.0
+        else:
+            d = max(-ez, 1e-300)
+            den = nz - (nx * ex + ny * ey) / d
+            ray = np.sqrt(1.0 + (ex * ex + ey * ey) / (d * d))
+        floor = facing * ray
+        if abs(den) < floor:
+            den = -floor if den < 0 else floor
+        scale = 0.0 if (nx == 0 and ny == 0 and nz == 0) else 1.0 / den
+        rise_x, rise_y = nx * scale, ny * scale
+        hits = 0.0
+        for o in range(len(offsets)):
+            rr = min(max(row + offsets[o, 0], 0), r - 1)
+            cc = min(max(col + offsets[o, 1], 0), r - 1)
+            # The texel centre's offset from the point, in world units at the point.
+            step_x = (cc + 0.5 - col_f) * texel
+            step_y = (row_f - (rr + 0.5)) * texel
+            towards = max(-(rise_x * step_x + rise_y * step_y), 0.0)
+            allowed = depth - texel * bias - slope * towards
+            if allowed <= depths[rr, cc]:
+                hits += 1.0
+        lit[p] = hits / len(offsets)
 
 
 def _choose_view(views, points, light):
