@@ -276,3 +276,40 @@ def test_unproject_is_the_numpy_expression_of_every_pixel_bit_for_bit():
         assert 100 < len(pix) < width * height
         np.testing.assert_array_equal(unproject(inv, r.depth, pix, width, height, dx), want[pix])
         np.testing.assert_array_equal(unproject(inv, r.depth, np.arange(width * height), width, height, dx), want)
+
+
+def test_faces_sorted_into_cube_views_draw_each_view_bit_for_bit():
+    """raster.faces_in_views: each cube face drawn from its own faces gives the depths,
+    face ids and fragment stream of drawing every face, while the six lists together
+    hold far fewer faces than six times the scene."""
+    from addon.core.geometry import Light
+    from addon.core.raster import depth_map, faces_in_views, fragment_batches, to_clip
+    from addon.core.shadow_map import cube_views
+    from pipeline.scene_build import uv_sphere_arrays
+    vertices, faces, offset = [], [], 0
+    # Spheres all round the light, one of them around it (every view cuts it at the near
+    # plane), and a large floor that runs under the light through four views.
+    for centre, radius in (((0, 0, 0), 0.3), ((3, 0, 0), 1), ((-2, 1, 0.5), 1), ((0, 2.5, -1), 1),
+                           ((0.5, -3, 0), 1), ((0, 0, 3), 1)):
+        v, f = uv_sphere_arrays(32, 16, radius, centre)
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    vertices.append(np.array([[-8, -8, -1.5], [8, -8, -1.5], [8, 8, -1.5], [-8, 8, -1.5]], float))
+    faces.append(offset + np.array([[0, 1, 2], [0, 2, 3]]))
+    vertices, faces = np.vstack(vertices), np.vstack(faces)
+    views = cube_views(Light.point((0.1, 0.05, 0.0)), vertices, 48)
+    subsets = faces_in_views([v.matrix for v in views], vertices, faces)
+    assert sum(len(s) for s in subsets) < 2.5 * len(faces)
+    for view, sub in zip(views, subsets):
+        clip = to_clip(view.matrix, vertices)
+        full, part = rasterize(clip, faces, 48, 48), rasterize(clip, faces[sub], 48, 48)
+        assert full.covered.any()
+        np.testing.assert_array_equal(np.where(part.covered, sub[np.maximum(part.face, 0)], -1), full.face)
+        np.testing.assert_array_equal(part.depth, full.depth)
+        np.testing.assert_array_equal(depth_map(clip, faces[sub], 48, 48), depth_map(clip, faces, 48, 48))
+        want = [np.concatenate(p) for p in zip(*fragment_batches(clip, faces, 48, 48))]
+        got = [np.concatenate(p) for p in zip(*fragment_batches(clip, faces[sub], 48, 48))]
+        got[2] = sub[got[2]]
+        for mine, theirs in zip(got, want):
+            np.testing.assert_array_equal(mine, theirs)

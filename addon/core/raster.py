@@ -441,3 +441,103 @@ def _unproject(m, depth, pix, width, height, dx, out):
         w = x * m[3, 0] + y * m[3, 1] + z * m[3, 2] + m[3, 3]
         for r in range(3):
             out[i, r] = (x * m[r, 0] + y * m[r, 1] + z * m[r, 2] + m[r, 3]) / w
+
+
+def faces_in_views(matrices, vertices, faces, tol: Tolerance = TOL):
+    """For several views of one scene (a cube map's six), the faces each view may draw.
+
+    Parameters
+    ----------
+    matrices : (v, 4, 4) float64
+        World-to-clip matrices, at most 6.
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    list of (t,) int64
+        Per view, the indices of the faces it may show, in input order: every face but
+        those wholly behind its near plane and those in front of it and wholly beyond one
+        side of its image.  Drawing only these gives the view's depths, face ids and
+        fragments bit for bit, so a cube map's faces each cull their own part of the
+        scene instead of all of it.
+    """
+    matrices = np.ascontiguousarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
+    if len(matrices) > 6:
+        raise ValueError("faces_in_views takes at most 6 views")
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.ascontiguousarray(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
+    codes = np.empty(len(vertices), dtype=np.uint32)
+    keep = np.empty(len(faces), dtype=np.uint32)
+    jit.set_threads()
+    _outcodes(matrices, vertices, tol.zero, codes)
+    _keep_in_views(faces, codes, len(matrices), keep)
+    count = np.zeros(len(matrices), dtype=np.int64)
+    _list_views(keep, count, count[:0], np.empty(0, dtype=np.int64))
+    out = np.empty(int(count.sum()), dtype=np.int64)
+    start = np.cumsum(count) - count
+    _list_views(keep, count, start, out)
+    return [out[a:a + n] for a, n in zip(start, count)]
+
+
+@jit.parallel_kernel
+def _outcodes(matrices, vertices, zero, codes):
+    """Five bits per vertex and view (view k's from bit 5 k): bit 0 in front of the near
+    plane (as :func:`_project` decides it), bits 1-4 beyond the image's right, left, top
+    and bottom edge (x > w, x < -w, y > w, y < -w).  The clip coordinates are summed as
+    projection.apply_homogeneous sums them, so they are the very numbers the rasterizer
+    projects: with w > 0, x > w gives x / w >= 1 (division rounds monotonically), a
+    pixel x of at least width - 0.5, right of every pixel centre the image has."""
+    for i in jit.prange(len(vertices)):
+        px, py, pz = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+        code = 0
+        for k in range(len(matrices)):
+            x = px * matrices[k, 0, 0] + py * matrices[k, 0, 1] + pz * matrices[k, 0, 2] + matrices[k, 0, 3]
+            y = px * matrices[k, 1, 0] + py * matrices[k, 1, 1] + pz * matrices[k, 1, 2] + matrices[k, 1, 3]
+            z = px * matrices[k, 2, 0] + py * matrices[k, 2, 1] + pz * matrices[k, 2, 2] + matrices[k, 2, 3]
+            w = px * matrices[k, 3, 0] + py * matrices[k, 3, 1] + pz * matrices[k, 3, 2] + matrices[k, 3, 3]
+            if z + w >= 0 and w > zero:
+                bits = 1
+                if x > w:
+                    bits |= 2
+                if x < -w:
+                    bits |= 4
+                if y > w:
+                    bits |= 8
+                if y < -w:
+                    bits |= 16
+                code |= bits << (5 * k)
+        codes[i] = code
+
+
+@jit.parallel_kernel
+def _keep_in_views(faces, codes, n_views, keep):
+    """Bit k of ``keep[i]``: face i may show in view k.  A face with no corner in front
+    has no part in front (the near plane's cut leaves nothing); one with every corner in
+    front and all beyond the same edge covers no pixel centre; one across the near plane
+    is always kept (its pieces are new points)."""
+    for i in jit.prange(len(faces)):
+        a, b, c = codes[faces[i, 0]], codes[faces[i, 1]], codes[faces[i, 2]]
+        some, every = a | b | c, a & b & c
+        bits = 0
+        for k in range(n_views):
+            s, e = (some >> (5 * k)) & 31, (every >> (5 * k)) & 31
+            if (s & 1) and not ((e & 1) and (e & 30)):
+                bits |= 1 << k
+        keep[i] = bits
+
+
+@jit.kernel
+def _list_views(keep, count, start, out):
+    """Per view, its faces in input order: counted into ``count`` when ``out`` is empty,
+    else written from ``start``."""
+    fill = len(out) > 0
+    at = start.copy()
+    for i in range(len(keep)):
+        for k in range(len(count)):
+            if keep[i] >> k & 1:
+                if fill:
+                    out[at[k]] = i
+                    at[k] += 1
+                else:
+                    count[k] += 1

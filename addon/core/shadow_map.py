@@ -14,7 +14,7 @@ from . import jit
 from .errors import DegenerateInputError, UmbraError
 from .geometry import Light, scene_scale
 from .projection import apply_homogeneous
-from .raster import depth_map
+from .raster import depth_map, faces_in_views
 from .tolerance import TOL, Tolerance
 
 #: The six cube faces: view axis and up vector (OpenGL's cube-map convention).
@@ -220,11 +220,29 @@ def render_map(views, vertices, faces, note=""):
     Refuses (MapTooLargeError) a map over the memory budget before any work."""
     if views:
         check_memory(views[0].resolution, len(views))
+    faces = np.ascontiguousarray(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
+    # A cube map's faces each see a sixth of the scene: one pass over the vertices sorts
+    # the faces into the views that may show them, and each view culls only its own.
+    own = faces_in_views([v.matrix for v in views], vertices, faces) if len(views) > 1 else [None]
     depths = []
-    for v in views:
-        ndc = depth_map(apply_homogeneous(v.matrix, vertices), faces, v.resolution, v.resolution)
+    for v, sub in zip(views, own):
+        points, tris = (vertices, faces) if sub is None else _compact(vertices, faces[sub])
+        ndc = depth_map(apply_homogeneous(v.matrix, points), tris, v.resolution, v.resolution)
         depths.append(_linear_depth(v, ndc))
     return ShadowMap(list(views), depths, note)
+
+
+def _compact(vertices, faces):
+    """``(vertices, faces)``, or only the vertices ``faces`` use (renumbered) where that is
+    a small part of them, so a view that shows little of the scene transforms little."""
+    if 4 * faces.size >= len(vertices):
+        return vertices, faces
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces.reshape(-1)] = True
+    keep = np.flatnonzero(used)
+    number = np.empty(len(vertices), dtype=np.int64)
+    number[keep] = np.arange(len(keep))
+    return vertices[keep], number[faces]
 
 
 def _linear_depth(view, ndc_z):
