@@ -22,7 +22,8 @@ def resolution_from_view(scene, depsgraph, probe_views, target):
     if scene.camera is None:
         return FALLBACK, f"{FALLBACK} (no camera to size it from)"
     size = scene_read.render_size(scene)
-    vertices, faces, _ = scene_read.merged_triangles(scene_read.camera_meshes(scene), depsgraph)
+    from .masks import merged_once
+    vertices, faces, _ = merged_once(scene_read.camera_meshes(scene), depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)

@@ -311,8 +311,26 @@ def shadow_map_pass1(scene, depsgraph, resolution=None, near=None):
     if resolution <= 0:
         resolution, note = resolution_from_view(scene, depsgraph, views_at(1024), settings.auto_target_iou)
     views = views_at(resolution)
-    vertices, faces, _ = scene_read.merged_triangles(meshes, depsgraph)
+    vertices, faces, _ = merged_once(meshes, depsgraph)
     return light, render_map(views, vertices, faces, note)
+
+
+def merged_once(meshes, depsgraph):
+    """``scene_read.merged_triangles(meshes, depsgraph)``, merged once per
+    ``scene_read.reading_once`` block for the same list of source objects (read-only
+    arrays then): the shadow map's pass 1, its mask and the map's default resolution
+    usually read the same meshes, whose merge at a million triangles costs about a tenth
+    of a Cycles sample."""
+    store = scene_read.reading_once._store
+    if store is None or any(scene_read.is_umbra_output(o) for o in meshes):
+        return scene_read.merged_triangles(meshes, depsgraph)
+    key = ("merged", tuple(o.as_pointer() for o in meshes))
+    if key not in store:
+        arrays = scene_read.merged_triangles(meshes, depsgraph)
+        for a in arrays:
+            a.flags.writeable = False
+        store[key] = arrays
+    return store[key]
 
 
 def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
@@ -324,7 +342,7 @@ def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):
     size = size or scene_read.render_size(scene)
     settings = scene.umbra
     meshes = scene_read.camera_meshes(scene)
-    vertices, faces, owners = scene_read.merged_triangles(meshes, depsgraph)
+    vertices, faces, owners = merged_once(meshes, depsgraph)
     matrix = scene_read.camera_matrix(scene, depsgraph, size)
     raster = rasterize(to_clip(matrix, vertices), faces, size[0], size[1])
     covered = raster.covered.reshape(-1)

@@ -470,22 +470,44 @@ def merged_triangles(objects, depsgraph):
     Returns ``(vertices (n, 3), faces (m, 3), owner (m,) int64)`` where ``owner`` is the
     index into ``objects`` of each face's object.
     """
-    vertices, faces, owner, offset = [], [], [], 0
-    for i, obj in enumerate(objects):
-        v, f = world_triangles(obj, depsgraph)
-        vertices.append(v)
-        faces.append(f + offset)
-        owner.append(np.full(len(f), i, dtype=np.int64))
-        offset += len(v)
     if not objects:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
-    return np.concatenate(vertices), np.concatenate(faces), np.concatenate(owner)
+    parts = [world_triangles(obj, depsgraph) for obj in objects]
+    # Each part is written once into arrays of the final size (a million triangles made
+    # a temporary per part and a copy of each before).
+    n_v, n_f = sum(len(v) for v, _ in parts), sum(len(f) for _, f in parts)
+    vertices = np.empty((n_v, 3), dtype=np.result_type(*(v.dtype for v, _ in parts)))
+    faces = np.empty((n_f, 3), dtype=np.result_type(np.int64, *(f.dtype for _, f in parts)))
+    owner = np.empty(n_f, dtype=np.int64)
+    v0 = f0 = 0
+    for i, (v, f) in enumerate(parts):
+        vertices[v0:v0 + len(v)] = v
+        np.add(f, v0, out=faces[f0:f0 + len(f)])
+        owner[f0:f0 + len(f)] = i
+        v0, f0 = v0 + len(v), f0 + len(f)
+    return vertices, faces, owner
 
 
 def scene_boxes(scene, depsgraph):
-    """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name."""
+    """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name.
+    Inside a :class:`reading_once` block they are worked out once for the same rendered
+    objects (read-only arrays; a new dict each call)."""
+    objects = render_meshes(scene)
+    store = reading_once._store
+    if store is None:
+        return _scene_boxes(objects, depsgraph)
+    key = ("boxes", tuple(o.as_pointer() for o in objects))
+    if key not in store:
+        boxes = _scene_boxes(objects, depsgraph)
+        for box in boxes.values():
+            box.flags.writeable = False
+        store[key] = boxes
+    return dict(store[key])
+
+
+def _scene_boxes(objects, depsgraph):
     boxes = {}
-    for obj in render_meshes(scene):
+    for obj in objects:
         if instancer(obj):
             # An instancer's own box leaves its instances out: box its world mesh.
             vertices = world_mesh(obj, depsgraph)[0]
@@ -708,7 +730,19 @@ def placement(scene, depsgraph, light_obj=None):
         return found
     boxes = scene_boxes(scene, depsgraph)
     shadowing = {o.name for o in shadow_meshes(scene)}
-    for obj in render_meshes(scene):
+    objects = render_meshes(scene)
+    if not objects:
+        return found
+    # All boxes at once, with twice the slack, to find the few objects near a point;
+    # those are then tested one by one exactly as before.
+    every = np.stack([boxes[o.name] for o in objects])
+    lo_all, hi_all = every.min(axis=1), every.max(axis=1)
+    wide = 2e-6 * np.maximum(np.sqrt(((hi_all - lo_all) ** 2).sum(axis=1)), 1e-30)[:, None]
+    maybe = np.zeros(len(objects), dtype=bool)
+    for p in points.values():
+        maybe |= np.all(p >= lo_all - wide, axis=1) & np.all(p <= hi_all + wide, axis=1)
+    for i in np.flatnonzero(maybe):
+        obj = objects[i]
         box = boxes[obj.name]
         lo, hi = box.min(axis=0), box.max(axis=0)
         slack = 1e-6 * max(float(np.linalg.norm(hi - lo)), 1e-30)
