@@ -192,9 +192,32 @@ def world_corner_normals(obj, depsgraph, triangles):
                  for mesh, matrix in _surfaces(obj, depsgraph)]
         return np.concatenate(parts)[triangles] if parts else np.zeros((len(triangles), 3, 3))
     evaluated = obj.evaluated_get(depsgraph)
+    matrix = checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
     with _evaluated_mesh(evaluated) as mesh:
-        normals = _mesh_corner_normals(mesh, triangles)
-    return _corner_normals_to_world(normals, checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world)))
+        normals = _vertex_domain_normals(obj, depsgraph, mesh, triangles, matrix)
+        if normals is None:
+            normals = _mesh_corner_normals(mesh, triangles)
+    return _corner_normals_to_world(normals, matrix)
+
+
+def _vertex_domain_normals(obj, depsgraph, mesh, triangles, matrix):
+    """:func:`_mesh_corner_normals` of a mesh whose normals are per vertex (Blender's
+    Point normals domain: no sharp face or edge, no custom normals), where Blender's
+    corner normals are its vertex normals gathered by each corner's vertex: read from
+    the vertex normals and the faces :func:`world_mesh` already holds (a fraction of the
+    corner normals and corners), else None."""
+    if getattr(mesh, "normals_domain", None) != 'POINT':
+        return None
+    faces = world_mesh(obj, depsgraph)[1]
+    if len(faces) != len(mesh.loops) - 2 * len(mesh.polygons):
+        return None  # not this mesh's triangles (a polygon of k corners is k - 2 of them)
+    from .core.projection import determinant
+    corners = faces[triangles]
+    if determinant(matrix[:3, :3]) < 0:
+        corners = corners[:, ::-1]  # world_mesh turned the mirrored faces round
+    vertex = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertex_normals.foreach_get("vector", vertex)
+    return vertex.reshape(-1, 3)[corners].astype(np.float64)
 
 
 def _corner_normals_to_world(normals, matrix):

@@ -46,6 +46,33 @@ def test_one_thread_and_two_threads_give_the_same_bits(monkeypatch):
         assert one.dtype == two.dtype and np.array_equal(one, two)
 
 
+def test_shadow_map_passes_give_the_same_bits_on_one_and_two_threads(monkeypatch):
+    """Pass 1 (a cube map: its faces sorted into views, each banded) and pass 2 (the
+    compiled lookup, per point) do not depend on the number of threads."""
+    from addon.core.geometry import Light
+    from addon.core.raster import unproject
+    from addon.core.shadow_map import cube_views, lookup, render_map
+    if jit.numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba started with one thread on this machine")
+    v, f = uv_sphere_arrays(96, 48, 1.0, (0, 0, 1.2))
+    v = np.vstack([v, [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]]])
+    f = np.vstack([f, len(v) - 4 + np.array([[0, 1, 2], [0, 2, 3]])])
+    lamp = Light.point((0.8, -0.5, 4.0))
+    clip, _ = _scene()
+    camera = rasterize(clip, f, 120, 100)
+    pix = np.flatnonzero(camera.covered.reshape(-1))
+    results = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("UMBRA_THREADS", threads)
+        shadow_map = render_map(cube_views(lamp, v, 96), v, f)
+        points = unproject(np.eye(4), camera.depth, pix, 120, 100)
+        normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+        results[threads] = shadow_map.depths + [points, lookup(shadow_map, points, normals, lamp, kernel=3)]
+    assert 0 < (results["1"][-1] < 0.5).sum() < len(pix)
+    for one, two in zip(results["1"], results["2"]):
+        assert np.array_equal(one, two)
+
+
 def test_umbra_threads_caps_the_setting_and_bad_values_fall_back(monkeypatch):
     monkeypatch.setenv("UMBRA_THREADS", "1")
     jit.use_threads(2)
