@@ -23,17 +23,21 @@ def checked_matrix(name, matrix):
     import math
 
     from .core.errors import NonFiniteError, SingularTransformError
-    from .core.projection import determinant
     from .core.tolerance import TOL
     matrix = np.asarray(matrix, dtype=np.float64)
     # On 16 Python floats: this runs for every object read, where numpy's per-call cost
-    # on tiny arrays was most of the time on scenes of thousands of objects.
+    # on tiny arrays was most of the time on scenes of thousands of objects (and a
+    # generator over them, a frame per float, most of what was left).
     rows = matrix.tolist()
-    if not all(math.isfinite(x) for row in rows for x in row):
+    if not all(map(math.isfinite, [x for row in rows for x in row])):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
-    columns = math.prod(math.sqrt(rows[0][j] ** 2 + rows[1][j] ** 2 + rows[2][j] ** 2) for j in range(3))
-    if abs(determinant(matrix[:3, :3])) <= TOL.zero * columns:
+    a, b, c = rows[0], rows[1], rows[2]
+    columns = math.sqrt(a[0] ** 2 + b[0] ** 2 + c[0] ** 2) * math.sqrt(a[1] ** 2 + b[1] ** 2 + c[1] ** 2) \
+        * math.sqrt(a[2] ** 2 + b[2] ** 2 + c[2] ** 2)
+    # projection.determinant's closed form of the upper 3 x 3, on the same floats.
+    det = a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+    if abs(det) <= TOL.zero * columns:
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
     return matrix

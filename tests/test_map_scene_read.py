@@ -54,3 +54,37 @@ def test_corner_normals_by_vertex_normals_are_the_corner_normals_bits(bpy_module
         assert got.shape == (len(triangles), 3, 3)
         np.testing.assert_array_equal(got, want, err_msg=label)
     assert domains == {"POINT", "FACE", "CORNER"}
+
+
+def test_checked_matrix_decides_as_the_numpy_determinant_did():
+    """checked_matrix works its determinant out on the floats it already holds; it must
+    refuse and accept exactly the transforms it did (the closed form of projection)."""
+    import math
+
+    from addon.core.errors import NonFiniteError, SingularTransformError
+    from addon.core.projection import determinant
+    from addon.core.tolerance import TOL
+    from addon.scene_read import checked_matrix
+    rng = np.random.default_rng(3)
+    decided = set()
+    for k in range(3000):
+        m = np.eye(4)
+        m[:3, :4] = rng.normal(size=(3, 4)) * 10.0 ** rng.integers(-8, 8)
+        if k % 3 == 0:  # near the threshold: a column almost in the plane of the others
+            m[:3, 2] = m[:3, 0] + m[:3, 1] * 1.0000001 + rng.normal(size=3) * 10.0 ** -rng.integers(5, 16)
+        if k % 101 == 0:
+            m[rng.integers(0, 4), rng.integers(0, 4)] = [np.nan, np.inf, -np.inf][k % 3]
+        rows = m.tolist()
+        if not all(math.isfinite(x) for row in rows for x in row):
+            want = NonFiniteError
+        else:
+            columns = math.prod(math.sqrt(rows[0][j] ** 2 + rows[1][j] ** 2 + rows[2][j] ** 2) for j in range(3))
+            want = SingularTransformError if abs(determinant(m[:3, :3])) <= TOL.zero * columns else None
+        try:
+            checked_matrix("o", m)
+            got = None
+        except (NonFiniteError, SingularTransformError) as err:
+            got = type(err)
+        assert got is want
+        decided.add(want)
+    assert decided == {None, NonFiniteError, SingularTransformError}
