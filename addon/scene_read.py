@@ -26,15 +26,17 @@ def checked_matrix(name, matrix):
     from .core.tolerance import TOL
     matrix = np.asarray(matrix, dtype=np.float64)
     # On 16 Python floats: this runs for every object read, where numpy's per-call cost
-    # on tiny arrays was most of the time on scenes of thousands of objects.
+    # on tiny arrays was most of the time on scenes of thousands of objects (and a
+    # generator over them, a frame per float, most of what was left).
     rows = matrix.tolist()
-    if not all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
+    if not all(map(math.isfinite, [x for row in rows for x in row])):
         raise NonFiniteError(f"'{name}' has a transform with NaN or infinite values: reset its location, "
                              "rotation and scale (Object > Clear) or those of its parents")
-    (a0, a1, a2, _), (b0, b1, b2, _), (c0, c1, c2, _) = rows[:3]
-    columns = math.hypot(a0, b0, c0) * math.hypot(a1, b1, c1) * math.hypot(a2, b2, c2)
-    # The determinant as addon.core.projection.determinant works it out (rows a, b, c).
-    det = a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
+    a, b, c = rows[0], rows[1], rows[2]
+    columns = math.sqrt(a[0] ** 2 + b[0] ** 2 + c[0] ** 2) * math.sqrt(a[1] ** 2 + b[1] ** 2 + c[1] ** 2) \
+        * math.sqrt(a[2] ** 2 + b[2] ** 2 + c[2] ** 2)
+    # projection.determinant's closed form of the upper 3 x 3, on the same floats.
+    det = a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0])
     if abs(det) <= TOL.zero * columns:
         raise SingularTransformError(f"'{name}' has zero scale on an axis (its transform flattens it): give "
                                      "every axis of its scale (and its parents') a non-zero value")
@@ -194,9 +196,32 @@ def world_corner_normals(obj, depsgraph, triangles):
                  for mesh, matrix in _surfaces(obj, depsgraph)]
         return np.concatenate(parts)[triangles] if parts else np.zeros((len(triangles), 3, 3))
     evaluated = obj.evaluated_get(depsgraph)
+    matrix = checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
     with _evaluated_mesh(evaluated) as mesh:
-        normals = _mesh_corner_normals(mesh, triangles)
-    return _corner_normals_to_world(normals, checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world)))
+        normals = _vertex_domain_normals(obj, depsgraph, mesh, triangles, matrix)
+        if normals is None:
+            normals = _mesh_corner_normals(mesh, triangles)
+    return _corner_normals_to_world(normals, matrix)
+
+
+def _vertex_domain_normals(obj, depsgraph, mesh, triangles, matrix):
+    """:func:`_mesh_corner_normals` of a mesh whose normals are per vertex (Blender's
+    Point normals domain: no sharp face or edge, no custom normals), where Blender's
+    corner normals are its vertex normals gathered by each corner's vertex: read from
+    the vertex normals and the faces :func:`world_mesh` already holds (a fraction of the
+    corner normals and corners), else None."""
+    if getattr(mesh, "normals_domain", None) != 'POINT':
+        return None
+    faces = world_mesh(obj, depsgraph)[1]
+    if len(faces) != len(mesh.loops) - 2 * len(mesh.polygons):
+        return None  # not this mesh's triangles (a polygon of k corners is k - 2 of them)
+    from .core.projection import determinant
+    corners = faces[triangles]
+    if determinant(matrix[:3, :3]) < 0:
+        corners = corners[:, ::-1]  # world_mesh turned the mirrored faces round
+    vertex = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertex_normals.foreach_get("vector", vertex)
+    return vertex.reshape(-1, 3)[corners].astype(np.float64)
 
 
 def _corner_normals_to_world(normals, matrix):
@@ -472,23 +497,45 @@ def merged_triangles(objects, depsgraph):
     Returns ``(vertices (n, 3), faces (m, 3), owner (m,) int64)`` where ``owner`` is the
     index into ``objects`` of each face's object.
     """
-    vertices, faces, owner, offset = [], [], [], 0
-    for i, obj in enumerate(objects):
-        v, f = world_triangles(obj, depsgraph)
-        vertices.append(v)
-        faces.append(f + offset)
-        owner.append(np.full(len(f), i, dtype=np.int64))
-        offset += len(v)
     if not objects:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
-    return np.concatenate(vertices), np.concatenate(faces), np.concatenate(owner)
+    parts = [world_triangles(obj, depsgraph) for obj in objects]
+    # Each part is written once into arrays of the final size (a million triangles made
+    # a temporary per part and a copy of each before).
+    n_v, n_f = sum(len(v) for v, _ in parts), sum(len(f) for _, f in parts)
+    vertices = np.empty((n_v, 3), dtype=np.result_type(*(v.dtype for v, _ in parts)))
+    faces = np.empty((n_f, 3), dtype=np.result_type(np.int64, *(f.dtype for _, f in parts)))
+    owner = np.empty(n_f, dtype=np.int64)
+    v0 = f0 = 0
+    for i, (v, f) in enumerate(parts):
+        vertices[v0:v0 + len(v)] = v
+        np.add(f, v0, out=faces[f0:f0 + len(f)])
+        owner[f0:f0 + len(f)] = i
+        v0, f0 = v0 + len(v), f0 + len(f)
+    return vertices, faces, owner
 
 
 def scene_boxes(scene, depsgraph):
-    """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name."""
+    """World bounding-box corners ``(8, 3)`` of every rendered mesh, by object name.
+    Inside a :class:`reading_once` block they are worked out once for the same rendered
+    objects (read-only arrays; a new dict each call)."""
+    objects = render_meshes(scene)
+    store = reading_once._store
+    if store is None:
+        return _scene_boxes(objects, depsgraph)
+    key = ("boxes", tuple(o.as_pointer() for o in objects))
+    if key not in store:
+        boxes = _scene_boxes(objects, depsgraph)
+        for box in boxes.values():
+            box.flags.writeable = False
+        store[key] = boxes
+    return dict(store[key])
+
+
+def _scene_boxes(objects, depsgraph):
     from .core.geometry import bounds
     boxes = {}
-    for obj in render_meshes(scene):
+    for obj in objects:
         if instancer(obj):
             # An instancer's own box leaves its instances out: box its world mesh.
             vertices = world_mesh(obj, depsgraph)[0]
@@ -714,7 +761,19 @@ def placement(scene, depsgraph, light_obj=None):
         return found
     boxes = scene_boxes(scene, depsgraph)
     shadowing = {o.name for o in shadow_meshes(scene)}
-    for obj in render_meshes(scene):
+    objects = render_meshes(scene)
+    if not objects:
+        return found
+    # All boxes at once, with twice the slack, to find the few objects near a point;
+    # those are then tested one by one exactly as before.
+    every = np.stack([boxes[o.name] for o in objects])
+    lo_all, hi_all = every.min(axis=1), every.max(axis=1)
+    wide = 2e-6 * np.maximum(np.sqrt(((hi_all - lo_all) ** 2).sum(axis=1)), 1e-30)[:, None]
+    maybe = np.zeros(len(objects), dtype=bool)
+    for p in points.values():
+        maybe |= np.all(p >= lo_all - wide, axis=1) & np.all(p <= hi_all + wide, axis=1)
+    for i in np.flatnonzero(maybe):
+        obj = objects[i]
         box = boxes[obj.name]
         lo, hi = box.min(axis=0), box.max(axis=0)
         slack = 1e-6 * max(float(np.linalg.norm(hi - lo)), 1e-30)
