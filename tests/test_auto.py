@@ -15,17 +15,21 @@ def test_each_branch_of_the_choice():
     assert choose_method(crowd).method == "shadow_volume"
     # A few views: volumes per view cost less than cutting the database.  Many views of
     # a caster that volumes cannot count (an edge of three faces) and a smooth one (no
-    # map): the database, cut once, costs less than the scan-line rows of every view.
+    # map): the database, cut once, costs less than the scan-line rows of every view (at
+    # 512 x 512; the compiled rows cost less per view at a quarter of the pixels).
     # (Measured on today's database, its view costs no less than a volume count, so the
     # volumes, built once too, keep the views where they can count.)
-    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3)).method == "shadow_volume"
-    many = choose_method(SceneFacts(closed=True, manifold=False, triangles=900, views=100, smooth_casters=1))
+    # (A smooth caster: no map, which on 900 flat triangles may be as quick.)
+    assert choose_method(SceneFacts(closed=True, manifold=True, triangles=900, views=3,
+                                    smooth_casters=1)).method == "shadow_volume"
+    many = choose_method(SceneFacts(closed=True, manifold=False, triangles=900, views=100, smooth_casters=1,
+                                    pixels=512 * 512))
     assert many.method == "polygon_db" and "100 views" in many.why
     assert choose_method(SceneFacts(closed=True, manifold=False, triangles=900, views=1,
                                     smooth_casters=1)).method == "scanline"
     # Open casters cut the database slowly: the same views go to the volumes.
-    assert choose_method(SceneFacts(closed=False, manifold=True, triangles=900, views=100)).method \
-        == "shadow_volume"
+    assert choose_method(SceneFacts(closed=False, manifold=True, triangles=900, views=100,
+                                    smooth_casters=1)).method == "shadow_volume"
     open_manifold = choose_method(SceneFacts(manifold=True, triangles=900, thinnest=0.0))
     assert open_manifold.method == "shadow_volume" and "two faces" in open_manifold.why
     # An edge of three faces: volumes cannot count it, the scan-line method can; a map

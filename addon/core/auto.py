@@ -51,12 +51,17 @@ SCANLINE_LIMIT = 200_000
 #: 9, probes of 23 to 46 ms): est/ours 0.72 to 1.10 on those rows.
 VOLUME_BUILD_COST = (0.95, 8.1e-5)
 VOLUME_VIEW_COST = (1.27, 5.1e-5, 1.6e-5)
-SCANLINE_BUILD_COST = (0.40, 1.74e-3)
-SCANLINE_VIEW_COST = (8.31, 9.7e-4, 1.4e-4)
+#: The scan-line method's were refitted the same way when its preprocessing became a
+#: light-space index and its rows were compiled (issue 17): est/ours 0.49 to 1.18 on an
+#: all-method ``bench --scans --sizes 256,512 --repeats 1`` run, probes of 7 to 15 ms.
+SCANLINE_BUILD_COST = (0.48, 6.9e-5)
+SCANLINE_VIEW_COST = (2.6, 2.66e-4, 2.76e-5)
 #: A shadow map's two passes: (fixed, per triangle, per map texel, per texel squared,
 #: per pixel).  A texel costs more in a larger map (a 4096^2 map, 134 MB of depths, about
 #: 110 probes; a 2048^2 one about 11): the square term.
-MAP_COST = (7.0, 1e-5, 1.17e-6, 3.17e-13, 6e-5)
+#: Divided by 2.85, the median est/ours of the same run, when both passes were compiled
+#: (issue 17): est/ours 0.52 to 1.61 after.
+MAP_COST = (2.45, 3.5e-6, 4.1e-7, 1.11e-13, 2.1e-5)
 #: Ground-plane shadows: (fixed, per triangle of the scene, per pixel).
 GROUND_COST = (3.49, 4.78e-4, 1.62e-6)
 #: The polygon database: its cut once as (fixed, per triangle), then a view as (fixed,
