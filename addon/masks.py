@@ -115,10 +115,12 @@ def _grazing(meshes, vertices, faces, light, face_map):
     shown = np.zeros(len(faces), dtype=bool)
     shown[face_map[face_map >= 0]] = True
     seen = np.flatnonzero(shown)
-    tri = vertices[faces[seen]]
-    ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
-    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light(tri.mean(axis=1)))
+    f = faces[seen]
+    a, b, c = vertices[f[:, 0]], vertices[f[:, 1]], vertices[f[:, 2]]
+    ng = np.cross(b - a, c - a)
+    ng /= np.maximum(np.sqrt(np.einsum("ij,ij->i", ng, ng))[:, None], 1e-300)
+    # (The centre as a sum of rows: numpy's mean down the corners' axis is slower.)
+    ngl = np.einsum("ij,ij->i", ng, light.directions_to_light((a + b + c) / 3.0))
     widest = max([compat.terminator_offset(obj) for obj in meshes], default=0.0)
     out = np.zeros(len(faces), dtype=bool)
     out[seen] = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
