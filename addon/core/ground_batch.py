@@ -16,6 +16,7 @@ import numpy as np
 from .errors import DegenerateInputError, LightPlacementError, UmbraError
 from .geometry import Light, Plane
 from .ground_shadow import PolygonMesh, _check_grazing, _cut_to_hull, check_light, ground_shadow
+from .polygon2d import sweep_pairs
 from .projection import apply_homogeneous, shadow_matrix
 from .silhouette import boundary_edges
 from .tolerance import TOL, Tolerance
@@ -378,15 +379,9 @@ def _loops_simple(pts, loop, starts, sizes, check, extent, tol):
     key_hi = 4.0 * lp + (hi[:, 0] - x_min[lp]) / width[lp]
     order = np.lexsort((lo[:, 0], lp))
     xs = key_lo[order]
-    m = len(at)
-    stop = np.searchsorted(xs, key_hi[order], side="right")
-    count = np.maximum(stop - np.arange(m) - 1, 0)
-    total = int(count.sum())
-    if total == 0:
+    ii, jj = sweep_pairs(order, np.searchsorted(xs, key_hi[order], side="right"))
+    if len(ii) == 0:
         return result
-    i_sorted = np.repeat(np.arange(m), count)
-    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-    ii, jj = order[i_sorted], order[i_sorted + 1 + within]
     near = (lo[jj, 0] <= hi[ii, 0]) & (lo[ii, 1] <= hi[jj, 1]) & (lo[jj, 1] <= hi[ii, 1])
     gap = np.abs(pos[ii] - pos[jj])
     near &= (gap != 1) & (gap != k[ii] - 1)

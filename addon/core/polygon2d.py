@@ -48,14 +48,9 @@ def is_simple(poly, tol: Tolerance = TOL):
     order = np.argsort(lo[:, 0], kind="stable")
     xmin = lo[order, 0]
     # For the i-th edge in x order, the candidates are the next ones starting before it ends.
-    stop = np.searchsorted(xmin, hi[order, 0], side="right")
-    count = np.maximum(stop - np.arange(k) - 1, 0)
-    total = int(count.sum())
-    if total == 0:
+    ii, jj = sweep_pairs(order, np.searchsorted(xmin, hi[order, 0], side="right"))
+    if len(ii) == 0:
         return True
-    first = np.repeat(np.arange(k), count)
-    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-    ii, jj = order[first], order[first + 1 + within]
     near = (lo[ii, 1] <= hi[jj, 1]) & (lo[jj, 1] <= hi[ii, 1])
     gap = np.abs(ii - jj)
     near &= (gap != 1) & (gap != k - 1)
@@ -70,6 +65,20 @@ def is_simple(poly, tol: Tolerance = TOL):
     apart_j = (np.abs(d1) > eps) & (np.abs(d2) > eps) & (np.sign(d1) == np.sign(d2))
     apart_i = (np.abs(d3) > eps) & (np.abs(d4) > eps) & (np.sign(d3) == np.sign(d4))
     return not np.any(~apart_j & ~apart_i)
+
+
+def sweep_pairs(order, stop):
+    """The candidate pairs of a sweep: items ``order`` ``(k,)`` sorted by where they
+    start, ``stop`` ``(k,)`` for each (in that order) how far the sorted list reaches
+    before it ends; every item is paired with each later one before its stop.
+
+    Returns ``(ii, jj)``, both ``(p,) int64`` indices into what ``order`` sorts."""
+    k = len(order)
+    count = np.maximum(np.asarray(stop) - np.arange(k) - 1, 0)
+    total = int(count.sum())
+    first = np.repeat(np.arange(k), count)
+    within = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+    return order[first], order[first + 1 + within]
 
 
 def convex_hull(points):
