@@ -354,12 +354,8 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_s
                     b = ids[j]
                     if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
                             and b != a and near[b] < far[a] and casters[b] and mark[b] != q:
-                        mark[b] = q
-                        if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
-                            continue
-                        if fill:
-                            shadower[at + n] = b
-                        n += 1
+                        n = _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset, margin,
+                                  fill, shadower, at, n)
                 if big[i]:
                     continue
                 li, hi_i, pli, phi_i, far_a = lo[i], hi[i], plo[i], phi[i], far[a]
@@ -371,12 +367,8 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_s
                             if li <= cells[1, e] and cells[0, e] <= hi_i and pli <= cells[3, e] \
                                     and cells[2, e] <= phi_i and cells[4, e] < far_a and b != a and casters[b] \
                                     and mark[b] != q:
-                                mark[b] = q
-                                if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
-                                    continue
-                                if fill:
-                                    shadower[at + n] = b
-                                n += 1
+                                n = _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset,
+                                          margin, fill, shadower, at, n)
             if fill and n > 32:
                 shadower[at:at + n].sort()
             elif fill:
@@ -405,6 +397,19 @@ def _fill_cells(x0, x1, y0, y1, big, span, at, entry):
                     g = cx * span + cy
                     entry[at[g]] = i
                     at[g] += 1
+
+
+@jit.kernel
+def _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset, margin, fill, shadower, at, n):
+    """Receiver ``a`` (the ``q``-th asked for) meets candidate ``b`` for the first time:
+    mark it, and list it (in ``shadower`` from ``at``, when filling) unless it lies wholly
+    behind ``a``'s plane.  Returns how many are listed now."""
+    mark[b] = q
+    if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
+        return n
+    if fill:
+        shadower[at + n] = b
+    return n + 1
 
 
 @jit.kernel
