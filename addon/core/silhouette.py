@@ -186,21 +186,10 @@ def chain_loops(edges, n_vertices, coords=None):
             return None
         following = _pinch_successors(edges, out_degree, coords)
         return None if following is None else _edge_loops(edges, following)
-    successor = np.full(n_vertices, -1, dtype=np.int64)
-    successor[edges[:, 0]] = edges[:, 1]
-    seen = np.zeros(n_vertices, dtype=bool)
-    loops = []
-    for start in edges[:, 0]:
-        if seen[start]:
-            continue
-        loop = []
-        v = start
-        while not seen[v]:
-            seen[v] = True
-            loop.append(v)
-            v = successor[v]
-        loops.append(np.array(loop, dtype=np.int64))
-    return loops
+    # One edge leaves each vertex: each edge goes on along the one leaving its end.
+    leaving = np.empty(n_vertices, dtype=np.int64)
+    leaving[edges[:, 0]] = np.arange(len(edges))
+    return _edge_loops(edges, leaving[edges[:, 1]])
 
 
 def _pinch_successors(edges, out_degree, coords):
