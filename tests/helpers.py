@@ -20,6 +20,15 @@ def on_ground(*parts):
     return np.vstack(vs), np.vstack(fs)
 
 
+def tilted_camera(near=0.1, far=50.0):
+    """World to clip space ``(4, 4)`` of a perspective camera looking down at a floor
+    from above and behind it, whose near plane cuts what lies just in front of it."""
+    proj = np.array([[1.2, 0, 0, 0], [0, 1.2, 0, 0],
+                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
+    view = np.array([[1, 0, 0, 0], [0, 0.6, 0.8, -2.0], [0, -0.8, 0.6, -3.5], [0, 0, 0, 1]], float)
+    return proj @ view
+
+
 def cube_arrays(size=1.0, centre=(0, 0, 0)):
     """A closed, outward-facing cube: ``(vertices (8, 3), faces (12, 3))``."""
     h = size / 2.0

@@ -8,6 +8,7 @@ from addon.core.clip import clip_triangles
 from addon.core.metrics import compare_masks
 from addon.core.polygon2d import clip_to_convex, convex_hull, is_simple, signed_area
 from addon.core.raster import rasterize
+from tests.helpers import tilted_camera
 
 ORTHO = np.eye(4)  # clip space = world: x, y in [-1, 1] fill the image
 
@@ -165,11 +166,7 @@ def _floor_behind_the_camera():
     grid = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
     faces = np.vstack([f, len(v) + grid])
     vertices = np.vstack([v, floor])
-    near, far = 0.1, 50.0
-    proj = np.array([[1.2, 0, 0, 0], [0, 1.2, 0, 0],
-                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
-    view = np.array([[1, 0, 0, 0], [0, 0.6, 0.8, -2.0], [0, -0.8, 0.6, -3.5], [0, 0, 0, 1]], float)
-    return to_clip(proj @ view, vertices), faces
+    return to_clip(tilted_camera(), vertices), faces
 
 
 def _concatenated_view(clip, faces, width, height):

@@ -9,6 +9,7 @@ import pytest
 from addon.core import jit
 from addon.core.raster import depth_map, fragment_batches, rasterize, to_clip
 from pipeline.scene_build import uv_sphere_arrays
+from tests.helpers import tilted_camera
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -19,11 +20,7 @@ def _scene():
     floor = np.array([[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], float)
     v = np.vstack([v, floor])
     f = np.vstack([f, len(v) - 4 + np.array([[0, 1, 2], [0, 2, 3]])])
-    near, far = 0.1, 50.0
-    proj = np.array([[1.2, 0, 0, 0], [0, 1.2, 0, 0],
-                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
-    view = np.array([[1, 0, 0, 0], [0, 0.6, 0.8, -2.0], [0, -0.8, 0.6, -3.5], [0, 0, 0, 1]], float)
-    return to_clip(proj @ view, v), f
+    return to_clip(tilted_camera(), v), f
 
 
 def _everything(clip, f, w, h):
