@@ -214,6 +214,24 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     return lifted, amount
 
 
+def _own_shadow_rays(lifted, owner_of, light, vertices, faces, owners):
+    """``(k,) bool``: the shadow ray from each lifted terminator point ``(k, 3)`` towards
+    ``light`` meets a face of the point's own object (``owner_of`` ``(k,)``; ``owners``
+    the merged ``faces``' objects).  Every object's points in one ray query, against
+    only the faces of the objects that hold points; the tolerances take the scene's
+    size, as they did one object at a time."""
+    from .core.terminator import occluded
+    held = np.zeros(int(owners.max()) + 1 if len(owners) else 0, dtype=bool)
+    held[owner_of] = True
+    face_ids = np.flatnonzero(held[owners])
+    to_light = light.directions_to_light(lifted)
+    dist = (np.linalg.norm(light.vector - lifted, axis=1) if light.kind == "POINT"
+            else np.full(len(lifted), np.inf))
+    scale = float(np.abs(vertices).max()) + 1.0 if len(vertices) else 1.0
+    return occluded(lifted, to_light, dist, vertices, faces[face_ids], scale=scale, ray_owner=owner_of,
+                    face_owner=owners[face_ids])
+
+
 def _unit_normals(tri):
     """Unit geometric normals ``(k, 3)`` of triangles ``(k, 3, 3)``."""
     ng = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -229,7 +247,6 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     ...}``: the count each volume was given, and how terminator points were resolved.
     """
     from .core.shadow_volume import count_volumes
-    from .core.terminator import occluded
     size = size or scene_read.render_size(scene)
     built = scene_volumes(scene, depsgraph)
     volumes = [v for _, v in built]
@@ -258,18 +275,8 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     band = band[volume_of[owner_of_band] >= 0]
     owner_of_band = owners[face_of_pixel[band]]
     skip[pix[band]] = volume_of[owner_of_band]
-    # Every object's band points against its own faces, in one ray query; the tolerances
-    # take the scene's size, as they did one object at a time.
-    scale = float(np.abs(vertices).max()) + 1.0 if len(vertices) else 1.0
     if len(band):
-        own = np.zeros(len(meshes), dtype=bool)
-        own[owner_of_band] = True
-        face_ids = np.flatnonzero(own[owners])
-        to_light = light.directions_to_light(lifted[band])
-        dist = (np.linalg.norm(light.vector - lifted[band], axis=1) if light.kind == "POINT"
-                else np.full(len(band), np.inf))
-        own_hit[band] = occluded(lifted[band], to_light, dist, vertices, faces[face_ids], scale=scale,
-                                 ray_owner=owner_of_band, face_owner=owners[face_ids])
+        own_hit[band] = _own_shadow_rays(lifted[band], owner_of_band, light, vertices, faces, owners)
     count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
     shadow = (count.reshape(-1) > 0)
     shadow[pix[own_hit]] = True
@@ -408,7 +415,6 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     projected shadows count as the others' do.
     """
     from .core.scanline import scanline_render
-    from .core.terminator import occluded
     refuse_camera_inside(scene, depsgraph, "the scan-line method")
     size = size or scene_read.render_size(scene)
     light, vertices, faces, owners, pairs = prepared
@@ -438,17 +444,7 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         own[pix[sel[~casts[owner_of]]]] = False
         sel, owner_of = sel[casts[owner_of]], owner_of[casts[owner_of]]
         if len(sel):
-            # Every object's band points against its own faces, in one ray query (the
-            # tolerances from the whole scene's size, as one query per object had).
-            held = np.zeros(len(meshes), dtype=bool)
-            held[owner_of] = True
-            face_ids = np.flatnonzero(held[owners])
-            to_light = light.directions_to_light(lifted[sel])
-            dist = (np.linalg.norm(light.vector - lifted[sel], axis=1) if light.kind == "POINT"
-                    else np.full(len(sel), np.inf))
-            own[pix[sel]] = occluded(lifted[sel], to_light, dist, vertices, faces[face_ids],
-                                     scale=float(np.abs(vertices).max()) + 1.0, ray_owner=owner_of,
-                                     face_owner=owners[face_ids])
+            own[pix[sel]] = _own_shadow_rays(lifted[sel], owner_of, light, vertices, faces, owners)
     shadow = image.shadow | own.reshape(image.shadow.shape)
     # The pairs of the polygons the view shows: the only lists the render reads.
     info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),
