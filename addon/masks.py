@@ -330,16 +330,10 @@ def merged_once(meshes, depsgraph):
     arrays then): the shadow map's pass 1, its mask and the map's default resolution
     usually read the same meshes, whose merge at a million triangles costs about a tenth
     of a Cycles sample."""
-    store = scene_read.reading_once._store
-    if store is None or any(scene_read.is_umbra_output(o) for o in meshes):
+    if any(scene_read.is_umbra_output(o) for o in meshes):
         return scene_read.merged_triangles(meshes, depsgraph)
-    key = ("merged", tuple(o.as_pointer() for o in meshes))
-    if key not in store:
-        arrays = scene_read.merged_triangles(meshes, depsgraph)
-        for a in arrays:
-            a.flags.writeable = False
-        store[key] = arrays
-    return store[key]
+    return scene_read.reading_once.kept(("merged", tuple(o.as_pointer() for o in meshes)),
+                                        lambda: scene_read.merged_triangles(meshes, depsgraph))
 
 
 def shadow_map_mask(scene, depsgraph, light, shadow_map, size=None):

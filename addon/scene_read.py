@@ -394,24 +394,32 @@ class reading_once:
         reading_once._store = self._outer
         return False
 
+    @staticmethod
+    def kept(key, compute):
+        """``compute()`` (arrays: a tuple, or a dict of them), worked out once per open
+        block for ``key`` and handed out read-only after; worked out afresh each call
+        outside a block."""
+        store = reading_once._store
+        if store is None:
+            return compute()
+        if key not in store:
+            value = compute()
+            for a in (value.values() if isinstance(value, dict) else value):
+                if a is not None:
+                    a.flags.writeable = False
+            store[key] = value
+        return store[key]
+
 
 def world_mesh(obj, depsgraph):
     """The evaluated mesh of ``obj`` (modifiers applied) in world space.
 
     Returns ``(vertices (n, 3) float64, faces (m, 3) int64, face_edges (m, 3) int64 or None)``.
     """
-    store = reading_once._store
     # Umbra's own outputs are replaced as methods run; only sources stay put.
-    if store is None or is_umbra_output(obj):
+    if is_umbra_output(obj):
         return _read_world_mesh(obj, depsgraph)
-    key = obj.as_pointer()
-    if key not in store:
-        arrays = _read_world_mesh(obj, depsgraph)
-        for a in arrays:
-            if a is not None:
-                a.flags.writeable = False
-        store[key] = arrays
-    return store[key]
+    return reading_once.kept(obj.as_pointer(), lambda: _read_world_mesh(obj, depsgraph))
 
 
 def _read_world_mesh(obj, depsgraph):
@@ -520,16 +528,8 @@ def scene_boxes(scene, depsgraph):
     Inside a :class:`reading_once` block they are worked out once for the same rendered
     objects (read-only arrays; a new dict each call)."""
     objects = render_meshes(scene)
-    store = reading_once._store
-    if store is None:
-        return _scene_boxes(objects, depsgraph)
-    key = ("boxes", tuple(o.as_pointer() for o in objects))
-    if key not in store:
-        boxes = _scene_boxes(objects, depsgraph)
-        for box in boxes.values():
-            box.flags.writeable = False
-        store[key] = boxes
-    return dict(store[key])
+    return dict(reading_once.kept(("boxes", tuple(o.as_pointer() for o in objects)),
+                                  lambda: _scene_boxes(objects, depsgraph)))
 
 
 def _scene_boxes(objects, depsgraph):
