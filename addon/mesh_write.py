@@ -52,9 +52,9 @@ def outputs_of(kind, sources=None):
     return found
 
 
-def reusable_output(collection, kind):
-    """One of Umbra's mesh objects of ``kind`` in ``collection`` whose mesh nothing else
-    uses, to be filled again in place (:func:`polygon_mesh` ``into=``), or None.
+def reusable_output(collection, kind, name):
+    """Umbra's mesh object ``name`` of ``kind`` in ``collection``, when nothing else uses
+    its mesh, to be filled again in place (:func:`polygon_mesh` ``into=``), or None.
 
     Why: adding or removing an object (or a mesh) makes Blender rebuild the dependency
     graph of the whole scene, over a second on a scene of thousands of objects, where
@@ -62,8 +62,8 @@ def reusable_output(collection, kind):
     import bpy
     for obj in outputs_of(kind):
         data = obj.data
-        if isinstance(data, bpy.types.Mesh) and data.users == 1 and data.shape_keys is None \
-                and obj.name in collection.objects:
+        if obj.name == name and isinstance(data, bpy.types.Mesh) and data.users == 1 \
+                and data.shape_keys is None and obj.name in collection.objects:
             return obj
     return None
 
@@ -426,14 +426,15 @@ def grey_image(name, grey):
     return image
 
 
-def sourced_polygon_mesh(name, mesh, source, sources):
+def sourced_polygon_mesh(name, mesh, source, sources, into=None):
     """A new Mesh datablock of ``mesh`` (a ``PolygonMesh``) whose faces come from several
     sources: written through :func:`clean_polygons`, each written face's integer FACE
     attribute ``umbra_source`` the ``source`` ``(f,)`` of the face it came from, an index
     into the mesh's custom property ``umbra_sources`` (the ``sources`` names), then
-    validated (the attribute follows any face it drops)."""
+    validated (the attribute follows any face it drops).  ``into``: a Mesh to fill again
+    instead (:func:`reusable_output`)."""
     cleaned, face, _ = clean_polygons(mesh)
-    data = polygon_mesh(name, cleaned, validate=False, clean=False)
+    data = polygon_mesh(name, cleaned, validate=False, clean=False, into=into)
     face_attribute(data, "umbra_source", 'INT', np.asarray(source, dtype=np.int64)[face])
     data["umbra_sources"] = [str(s) for s in sources]
     data.validate(clean_customdata=False)

@@ -98,6 +98,26 @@ def test_rerun_replaces_and_never_changes_the_casters(bpy_module, scene):
     assert len(sphere.data.polygons) == n_faces and sphere.name == "Ball"
 
 
+def test_a_rerun_fills_the_same_shadow_object_again(bpy_module, scene):
+    # A new object (or mesh) costs a rebuild of the whole scene's dependency graph: a
+    # rerun writes the new shadows into the object and mesh it made before, with its one
+    # material, and they follow the light.
+    bpy = bpy_module
+    _, _, sun = _basic(scene)
+    bpy.ops.umbra.ground_shadow()
+    first = _shadows(bpy)[0]
+    pointers, centre = (first.as_pointer(), first.data.as_pointer()), _vertices(first).mean(axis=0)
+    sun.rotation_mode = 'XYZ'
+    sun.rotation_euler = (0.3, 0.2, 0.0)
+    bpy.ops.umbra.ground_shadow()
+    again = _shadows(bpy)
+    assert len(again) == 1 and (again[0].as_pointer(), again[0].data.as_pointer()) == pointers
+    assert [m.name for m in again[0].data.materials] == ["Umbra Shadow"]
+    assert set(_sources(again[0])) == {"Ball"}
+    assert not np.allclose(_vertices(again[0]).mean(axis=0), centre)
+    assert again[0].data.validate(verbose=False) is False
+
+
 def test_a_rerun_replaces_the_per_caster_shadows_of_an_older_file(bpy_module, scene):
     """Files written before the joined layout hold one object per caster ("Ball Shadow"):
     a run takes them away with the rest."""

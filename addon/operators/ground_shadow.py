@@ -144,10 +144,19 @@ def write_shadows(scene, casters, built, color):
     made when no shadow falls on the ground."""
     from .. import mesh_write
     collection = mesh_write.output_collection(scene, SHADOW_COLLECTION)
-    # Each run replaces the last one whole, per-caster objects of older files included.
-    mesh_write.remove_outputs(collection, SHADOW_KIND)
+    # Each run replaces the last one whole, per-caster objects of older files included,
+    # in the same object when there is one: a new object costs a rebuild of the whole
+    # scene's dependency graph (as for the volumes).
+    reuse = mesh_write.reusable_output(collection, SHADOW_KIND, SHADOW_OBJECT) if built.mesh.n_faces else None
+    mesh_write.remove_outputs(collection, SHADOW_KIND, keep=reuse)
     if built.mesh.n_faces == 0:
         return None
     material = mesh_write.dark_material("Umbra Shadow", color)
-    data = mesh_write.sourced_polygon_mesh(SHADOW_OBJECT, built.mesh, built.source, [c.name for c in casters])
-    return mesh_write.link_output(collection, SHADOW_OBJECT, data, SHADOW_KIND, "", material)
+    data = mesh_write.sourced_polygon_mesh(SHADOW_OBJECT, built.mesh, built.source, [c.name for c in casters],
+                                           into=None if reuse is None else reuse.data)
+    if reuse is None:
+        return mesh_write.link_output(collection, SHADOW_OBJECT, data, SHADOW_KIND, "", material)
+    if list(data.materials) != [material]:
+        data.materials.clear()
+        data.materials.append(material)
+    return reuse

@@ -123,7 +123,7 @@ class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
         # Each build replaces the last one whole (one mesh holds every caster's volume),
         # in the same object when there is one: a new object costs a rebuild of the whole
         # scene's dependency graph.
-        reuse = mesh_write.reusable_output(collection, VOLUME_KIND) if built else None
+        reuse = mesh_write.reusable_output(collection, VOLUME_KIND, VOLUME_OBJECT) if built else None
         mesh_write.remove_outputs(collection, VOLUME_KIND, keep=reuse)
         if built:
             obj = write_volumes(collection, built, reuse)
