@@ -196,15 +196,11 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     if len(cand) == 0:
         return lifted, amount
     tri, to_light = tri[near], to_light[near]
+    from .scene_batch import corner_normals
     starts = np.searchsorted(owners, np.arange(len(meshes)))
-    normals = np.zeros((len(cand), 3, 3))
-    # Corner normals of the objects that hold candidates only, each object's at once.
+    # Corner normals of the objects that hold candidates only, all of them in one batch.
     own = owners[face_of_pixel[cand]]
-    order = np.argsort(own, kind="stable")
-    held, first = np.unique(own[order], return_index=True)
-    for i, lo, hi in zip(held, first, np.append(first[1:], len(order))):
-        sel = order[lo:hi]
-        normals[sel] = scene_read.world_corner_normals(meshes[i], depsgraph, face_of_pixel[cand[sel]] - starts[i])
+    normals = corner_normals(meshes, depsgraph, own, face_of_pixel[cand] - starts[own])
     # Each object has its own cutoff (its shadow_terminator_geometry_offset).
     cand_cut = cutoffs[owners[face_of_pixel[cand]]]
     for cutoff in np.unique(cand_cut):

@@ -225,8 +225,10 @@ def _vertex_domain_normals(obj, depsgraph, mesh, triangles, matrix):
 
 
 def _corner_normals_to_world(normals, matrix):
+    from .core.batch_transform import rows_times
     from .core.projection import determinant, inverse
-    world = normals @ inverse(matrix[:3, :3])
+    # (The products and sums the batched read of many objects makes too: the same bits.)
+    world = rows_times(normals, inverse(matrix[:3, :3]))
     if determinant(matrix[:3, :3]) < 0:
         world = world[:, ::-1]  # world_mesh turns mirrored faces round
     return world / np.maximum(np.linalg.norm(world, axis=2, keepdims=True), 1e-300)
@@ -507,19 +509,15 @@ def merged_triangles(objects, depsgraph):
     """
     if not objects:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
-    parts = [world_triangles(obj, depsgraph) for obj in objects]
-    # Each part is written once into arrays of the final size (a million triangles made
-    # a temporary per part and a copy of each before).
-    n_v, n_f = sum(len(v) for v, _ in parts), sum(len(f) for _, f in parts)
-    vertices = np.empty((n_v, 3), dtype=np.result_type(*(v.dtype for v, _ in parts)))
-    faces = np.empty((n_f, 3), dtype=np.result_type(np.int64, *(f.dtype for _, f in parts)))
-    owner = np.empty(n_f, dtype=np.int64)
-    v0 = f0 = 0
-    for i, (v, f) in enumerate(parts):
-        vertices[v0:v0 + len(v)] = v
-        np.add(f, v0, out=faces[f0:f0 + len(f)])
-        owner[f0:f0 + len(f)] = i
-        v0, f0 = v0 + len(v), f0 + len(f)
+    from .scene_batch import world_meshes
+    parts = world_meshes(objects, depsgraph)
+    n_v = np.array([len(v) for v, _, _ in parts], dtype=np.int64)
+    n_f = np.array([len(f) for _, f, _ in parts], dtype=np.int64)
+    # Each part once into arrays of the final size, the faces' offsets in one pass.
+    vertices = np.concatenate([v for v, _, _ in parts]).astype(np.float64, copy=False).reshape(-1, 3)
+    faces = np.concatenate([f for _, f, _ in parts]).astype(np.int64, copy=False).reshape(-1, 3)
+    faces += np.repeat(np.cumsum(n_v) - n_v, n_f)[:, None]
+    owner = np.repeat(np.arange(len(parts), dtype=np.int64), n_f)
     return vertices, faces, owner
 
 
@@ -533,24 +531,28 @@ def scene_boxes(scene, depsgraph):
 
 
 def _scene_boxes(objects, depsgraph):
+    from .scene_batch import boxes
+    return boxes(objects, depsgraph)
+
+
+def object_box(obj, depsgraph):
+    """World bounding-box corners ``(8, 3)`` of one rendered mesh (:func:`scene_boxes`)."""
     from .core.geometry import bounds
-    boxes = {}
-    for obj in objects:
-        if instancer(obj):
-            # An instancer's own box leaves its instances out: box its world mesh.
-            vertices = world_mesh(obj, depsgraph)[0]
-            lo, hi = bounds(vertices) if len(vertices) else (np.zeros(3), np.zeros(3))
-            boxes[obj.name] = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                        for z in (lo[2], hi[2])], dtype=np.float64)
-            continue
-        evaluated = obj.evaluated_get(depsgraph)
-        # Blender's float32 corners in one copy (a tuple per corner cost 30 times more).
-        corners = np.empty(24, dtype=np.float32)
-        evaluated.bound_box.foreach_get(corners)
-        box = checked_points(obj.name, corners.reshape(8, 3).astype(np.float64))
-        matrix = checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
-        boxes[obj.name] = box @ matrix[:3, :3].T + matrix[:3, 3]
-    return boxes
+    from .core.projection import apply_homogeneous
+    if instancer(obj):
+        # An instancer's own box leaves its instances out: box its world mesh.
+        vertices = world_mesh(obj, depsgraph)[0]
+        lo, hi = bounds(vertices) if len(vertices) else (np.zeros(3), np.zeros(3))
+        return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                         for z in (lo[2], hi[2])], dtype=np.float64)
+    evaluated = obj.evaluated_get(depsgraph)
+    # Blender's float32 corners in one copy (a tuple per corner cost 30 times more).
+    corners = np.empty(24, dtype=np.float32)
+    evaluated.bound_box.foreach_get(corners)
+    box = checked_points(obj.name, corners.reshape(8, 3).astype(np.float64))
+    matrix = checked_matrix(obj.name, matrix_to_numpy(evaluated.matrix_world))
+    # (The sums of apply_homogeneous, as the batched read of many objects makes them.)
+    return apply_homogeneous(matrix[:3], box)
 
 
 def light_of(obj, depsgraph):
@@ -800,8 +802,8 @@ def check_scene(scene, depsgraph):
     """Read every rendered mesh, the chosen light and the camera once, so that a scene
     Umbra cannot read (NaN or infinite coordinates, a zero scale) is refused, naming the
     object, before any work; the pipeline calls it before its reference renders."""
-    for obj in render_meshes(scene):
-        world_mesh(obj, depsgraph)
+    from .scene_batch import world_meshes
+    world_meshes(render_meshes(scene), depsgraph)
     light = chosen_light(scene)
     if light is not None:
         light_of(light, depsgraph)
