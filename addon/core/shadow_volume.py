@@ -95,11 +95,26 @@ class VolumeScene:
         light, size = self.light, self.size
         if light.kind == "SUN":
             if caster is not None and self.n_points and len(caster):
-                along = -light.vector
-                need = self.along_max - float((np.asarray(caster, dtype=np.float64) @ along).min())
+                need = self.along_max - float(_along(np.asarray(caster, dtype=np.float64), -light.vector).min())
                 return max(need, 0.0) + 0.01 * size + 1e-9
             return 1.1 * size + 1e-9
         return 1.1 * self.farthest + 0.1 * size + 1e-9
+
+    def reaches(self, casters):
+        """:meth:`reach` of each of ``casters`` (a list of ``(k, 3)``), the same numbers, in
+        one pass over all their vertices."""
+        light, size = self.light, self.size
+        casters = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in casters]
+        out = np.full(len(casters), self.reach(), dtype=np.float64)
+        if light.kind != "SUN" or not self.n_points:
+            return [float(r) for r in out]
+        sizes = np.array([len(v) for v in casters], dtype=np.int64)
+        some = np.flatnonzero(sizes > 0)
+        if len(some):
+            depth = _along(np.concatenate([casters[k] for k in some]), -light.vector)
+            need = self.along_max - np.minimum.reduceat(depth, np.cumsum(sizes[some]) - sizes[some])
+            out[some] = np.maximum(need, 0.0) + 0.01 * size + 1e-9
+        return [float(r) for r in out]
 
     def far_plane(self, caster, reach=None):
         """:func:`far_plane` of the scene for ``caster`` ``(k, 3)``: a Plane or None."""
@@ -156,6 +171,12 @@ class VolumeScene:
             if np.isfinite(c) and (baseline is None or c < baseline[j]):
                 out[i] = Plane(-away[best[j]], -float(level[best[j], j]))
         return out
+
+
+def _along(points, direction):
+    """``points @ direction`` for ``(n, 3)`` points as two sums of three products, in the
+    same order for one caster or many (a matrix-vector product's order is BLAS's)."""
+    return points[:, 0] * direction[0] + points[:, 1] * direction[1] + points[:, 2] * direction[2]
 
 
 def scene_reach(light: Light, points, caster=None):
@@ -302,19 +323,20 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
         faces = np.concatenate([f for _, f in parts]) if c else np.zeros((0, 3), np.int64)
         faces += np.repeat(v_start, nf)[:, None]
     v_owner, f_owner = np.repeat(np.arange(c), nv), np.repeat(np.arange(c), nf)
-    # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs.
+    # Edge ids, kept apart per caster: Blender's where given, else from the vertex pairs
+    # (every caster's at once: per caster, a few numpy calls each were most of the time
+    # on scenes of thousands).
+    given = np.array([e is not None for _, _, e in casters], dtype=bool)
+    plain = np.repeat(~given, nf)
     ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
-    plain = np.zeros(len(faces), dtype=bool)
-    for k, (_, _, e) in enumerate(casters):
-        if e is None:
-            plain[f_start[k]:f_start[k] + nf[k]] = True
-        elif nf[k]:
-            e = np.asarray(e, dtype=np.int64).reshape(-1, 3)
-            if c == 1:
-                ids = e
-            else:
-                ids[f_start[k]:f_start[k] + nf[k]] = e + next_id
-            next_id += int(e.max()) + 1
+    with_ids = np.flatnonzero(given & (nf > 0))
+    if len(with_ids):
+        given_ids = np.concatenate([np.asarray(casters[k][2], dtype=np.int64).reshape(-1, 3) for k in with_ids])
+        sizes = nf[with_ids]
+        span = np.maximum.reduceat(given_ids.max(axis=1), np.cumsum(sizes) - sizes) + 1
+        shift = np.cumsum(span) - span
+        ids[~plain] = given_ids + np.repeat(shift, sizes)[:, None]
+        next_id = int(shift[-1] + span[-1])
     if plain.any():
         f = faces[plain]
         start, end = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
@@ -334,7 +356,16 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     dropped = np.bincount(f_owner[~keep], minlength=c)
     closed = (open_edges == 0) & (dropped == 0)
     if light.kind == "POINT":
-        for k in np.flatnonzero(closed & (nf > 0)):
+        inside = closed & (nf > 0)
+        if inside.any():
+            # Only a caster whose box holds the light can hold it (and have it wind).
+            lo = np.minimum.reduceat(vertices, v_start[nv > 0], axis=0)
+            hi = np.maximum.reduceat(vertices, v_start[nv > 0], axis=0)
+            slack = 1e-6 * np.maximum(np.linalg.norm(hi - lo, axis=1), 1e-30)[:, None]
+            held = np.zeros(c, dtype=bool)
+            held[nv > 0] = np.all((light.vector >= lo - slack) & (light.vector <= hi + slack), axis=1)
+            inside &= held
+        for k in np.flatnonzero(inside):
             sl = slice(f_start[k], f_start[k] + nf[k])
             if winding_number(vertices, faces[sl], light.vector) > 0.5:
                 # A point light inside a closed caster sees only the backs of its faces,
@@ -379,36 +410,42 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     rim, rim_ids, rim_owner = rim[by_owner], rim_ids[by_owner], rim_owner[by_owner]
     cap_bounds = np.searchsorted(cap_owner, np.arange(c + 1))
     rim_bounds = np.searchsorted(rim_owner, np.arange(c + 1))
+    # Every caster's volume at once, laid out caster after caster: its near vertices then
+    # their far points; its near cap, far cap, then the two triangles of each side.
+    m_of, r_of = np.diff(cap_bounds), np.diff(rim_bounds)
+    local = index[caps] - near_start[cap_owner][:, None]
+    rim_first = near_start[rim_owner]
+    a, b = index[rim[:, 0]] - rim_first, index[rim[:, 1]] - rim_first
+    edge_verts, corner_edge, edge_bounds = volume_kernels.volume_edges_many(
+        local, cap_ids, a, b, rim_ids, k_of, cap_bounds, rim_bounds)
+    homogeneous = np.empty((2 * len(near), 4))
+    row = np.arange(len(near)) + near_start[near_owner]
+    homogeneous[row, :3] = near
+    homogeneous[row, 3] = 1.0
+    homogeneous[row + k_of[near_owner]] = far_points
+    face_start = 2 * cap_bounds[:-1] + 2 * rim_bounds[:-1]
+    out = np.empty((2 * len(caps) + 2 * len(rim), 3), dtype=np.int64)
+    # The near cap faces the light as the caster's faces do; the far cap is turned
+    # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points away
+    # from the cap's interior.
+    row = face_start[cap_owner] + np.arange(len(caps)) - cap_bounds[cap_owner]
+    out[row] = local
+    out[row + m_of[cap_owner]] = local[:, ::-1] + k_of[cap_owner][:, None]
+    n_rim = k_of[rim_owner]
+    row = face_start[rim_owner] + 2 * m_of[rim_owner] + np.arange(len(rim)) - rim_bounds[rim_owner]
+    out[row] = np.column_stack([b, a, a + n_rim])
+    out[row + r_of[rim_owner]] = np.column_stack([b, a + n_rim, b + n_rim])
     volumes = []
     for k in range(c):
         path = "silhouette" if closed[k] else "open"
-        ck = caps[cap_bounds[k]:cap_bounds[k + 1]]
-        if len(ck) == 0:
+        m, r, n = int(m_of[k]), int(r_of[k]), int(k_of[k])
+        if m == 0:
             volumes.append(ShadowVolume(np.zeros((0, 4)), np.zeros((0, 3), np.int64), 0, path, 0))
             continue
-        first, n = near_start[k], k_of[k]
-        local = index[ck] - first
-        rk = rim[rim_bounds[k]:rim_bounds[k + 1]]
-        a, b = index[rk[:, 0]] - first, index[rk[:, 1]] - first
-        edges = volume_kernels.volume_edges(local, cap_ids[cap_bounds[k]:cap_bounds[k + 1]], a, b,
-                                            rim_ids[rim_bounds[k]:rim_bounds[k + 1]], n)
-        homogeneous = np.empty((2 * n, 4))
-        homogeneous[:n, :3] = near[first:first + n]
-        homogeneous[:n, 3] = 1.0
-        homogeneous[n:] = far_points[first:first + n]
-        # The near cap faces the light as the caster's faces do; the far cap is turned
-        # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points
-        # away from the cap's interior.
-        m, r = len(local), len(rk)
-        out = np.empty((2 * m + 2 * r, 3), dtype=np.int64)
-        out[:m] = local
-        far_cap = out[m:2 * m]
-        far_cap[:, 0], far_cap[:, 1], far_cap[:, 2] = local[:, 2] + n, local[:, 1] + n, local[:, 0] + n
-        side = out[2 * m:2 * m + r]
-        side[:, 0], side[:, 1], side[:, 2] = b, a, a + n
-        side = out[2 * m + r:]
-        side[:, 0], side[:, 1], side[:, 2] = b, a + n, b + n
-        volumes.append(ShadowVolume(homogeneous, out, m, path, r, far[k] if has_far[k] else None, edges))
+        h0, f0 = 2 * int(near_start[k]), int(face_start[k])
+        edges = (edge_verts[edge_bounds[k]:edge_bounds[k + 1]], corner_edge[f0:f0 + 2 * m + 2 * r])
+        volumes.append(ShadowVolume(homogeneous[h0:h0 + 2 * n], out[f0:f0 + 2 * m + 2 * r], m, path, r,
+                                    far[k] if has_far[k] else None, edges))
     return volumes
 
 
@@ -544,8 +581,6 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
     flat_depth = np.asarray(depth, dtype=np.float64).reshape(-1)
     matrix = np.asarray(camera_matrix, dtype=np.float64)
     skip = None if skip is None else np.asarray(skip, dtype=np.int64).reshape(-1)
-    used, parts = [], []
-    n_points = 0
     near = near_plane_corners(matrix, tol)
     # What needs_zfail and far_cap_hidden tell, for every volume at once: one product
     # and one segment reduction, not a few numpy calls per volume.
@@ -562,38 +597,15 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             normals = np.array([volumes[i].far_plane.normal for i in planes])
             offsets = np.array([volumes[i].far_plane.offset for i in planes])
             hidden = dict(zip(planes, np.all(near @ normals.T - offsets > 0, axis=0)))
-    for i, volume in enumerate(volumes):
-        if volume.empty:
-            used.append("none")
-            continue
-        how = mode if mode != "auto" else ("zfail" if zfail[i] else "zpass")
-        used.append(how)
-        # The near cap is the caster's own light-facing surface, which the camera sees
-        # (or sees something nearer than): it is never in front of the visible point.  So
-        # z-pass can leave it out and z-fail counts all of it, with no depth test to get
-        # wrong where the cap and the surface coincide.  Where no camera ray can reach the
-        # far cap before its scene point, z-pass leaves that out as well.
-        if how == "zfail":
-            first = volume.n_cap
-            parts.append((volume.faces[:first] + n_points, i, _NEAR_CAP, np.ones(first)))
-        else:
-            first = 2 * volume.n_cap if hidden.get(i, False) else volume.n_cap
-        # An open caster's volume has each terminator side twice (once from its light-
-        # facing faces, once from the others turned round): the same triangle, drawn once
-        # and counted as often as it occurs.
-        rest, times = volume.faces[first:], np.ones(len(volume.faces) - first, dtype=np.int64)
-        if volume.path == "open":
-            rest, times = _unique_rows(rest)
-        parts.append((rest + n_points, i, _ZFAIL if how == "zfail" else _ZPASS, times.astype(np.float64)))
-        n_points += len(volume.vertices)
+    used = ["none"] * len(volumes)
+    for i in live:
+        used[i] = mode if mode != "auto" else ("zfail" if zfail[i] else "zpass")
     count = np.zeros(width * height)
-    if parts:
+    parts = _counted_faces(volumes, live, used, hidden)
+    if parts is not None:
         # Every volume's faces in one pass of the rasterizer; each face carries its
         # volume, how it is counted and how many times.
-        faces = np.concatenate([p[0] for p in parts])
-        owner = np.concatenate([np.full(len(p[0]), p[1]) for p in parts])
-        kind = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
-        times = np.concatenate([p[3] for p in parts])
+        faces, owner, kind, times = parts
         pixels, weights = [], []
         # (Every live volume's clip-space vertices, in order: all_clips.)
         for pix, z, face, front in fragment_batches(all_clips, faces, width, height,
@@ -612,6 +624,50 @@ def count_volumes(volumes, camera_matrix, depth, width, height, mode="auto", ski
             count = np.bincount(np.concatenate(pixels), weights=np.concatenate(weights), minlength=width * height)
     return np.rint(count).astype(np.int64).reshape(height, width), used
 
+
+
+def _counted_faces(volumes, live, used, hidden):
+    """The faces :func:`count_volumes` rasterizes, every volume's at once: ``(faces (f, 3)
+    int64 into the live volumes' vertices in order, owner (f,), kind (f,), times (f,)
+    float64)``, or None for none; per volume, in order, its near cap where it is counted
+    by z-fail, then its other faces (from the far cap where z-pass sees it, else from the
+    sides), an open volume's repeated sides once each with their count.
+
+    The near cap is the caster's own light-facing surface, which the camera sees (or sees
+    something nearer than): it is never in front of the visible point.  So z-pass can
+    leave it out and z-fail counts all of it, with no depth test to get wrong where the
+    cap and the surface coincide.  Where no camera ray can reach the far cap before its
+    scene point, z-pass leaves that out as well.  An open caster's volume has each
+    terminator side twice (once from its light-facing faces, once from the others turned
+    round): the same triangle, drawn once and counted as often as it occurs."""
+    if not live:
+        return None
+    live = np.asarray(live, dtype=np.int64)
+    n_v = np.array([len(volumes[i].vertices) for i in live], dtype=np.int64)
+    n_f = np.array([len(volumes[i].faces) for i in live], dtype=np.int64)
+    n_cap = np.array([volumes[i].n_cap for i in live], dtype=np.int64)
+    z_fail = np.array([used[i] == "zfail" for i in live], dtype=bool)
+    is_open = np.array([volumes[i].path == "open" for i in live], dtype=bool)
+    skip_far = np.array([bool(hidden.get(i, False)) for i in live], dtype=bool) & ~z_fail
+    first = np.where(skip_far, 2 * n_cap, n_cap)
+    faces = np.concatenate([volumes[i].faces for i in live]) + np.repeat(np.cumsum(n_v) - n_v, n_f)[:, None]
+    vol = np.repeat(np.arange(len(live)), n_f)
+    j = np.arange(len(faces)) - np.repeat(np.cumsum(n_f) - n_f, n_f)
+    near_rows = np.flatnonzero(z_fail[vol] & (j < n_cap[vol]))
+    rest = j >= first[vol]
+    closed_rows = np.flatnonzero(rest & ~is_open[vol])
+    open_rows = np.flatnonzero(rest & is_open[vol])
+    rows, times = _unique_rows(faces[open_rows]) if len(open_rows) else (np.zeros((0, 3), np.int64), np.zeros(0))
+    # Each unique row's volume: its vertices lie in that volume's range.
+    open_vol = np.searchsorted(np.cumsum(n_v), rows[:, 0], side="right") if len(rows) else np.zeros(0, np.int64)
+    all_faces = np.concatenate([faces[near_rows], faces[closed_rows], rows.astype(np.int64)])
+    all_vol = np.concatenate([vol[near_rows], vol[closed_rows], open_vol])
+    group = np.concatenate([np.zeros(len(near_rows), np.int64), np.ones(len(closed_rows) + len(rows), np.int64)])
+    all_times = np.concatenate([np.ones(len(near_rows) + len(closed_rows)), np.asarray(times, dtype=np.float64)])
+    order = np.argsort(all_vol * 2 + group, kind="stable")
+    all_vol, group = all_vol[order], group[order]
+    kind = np.where(group == 0, _NEAR_CAP, np.where(z_fail[all_vol], _ZFAIL, _ZPASS))
+    return all_faces[order], live[all_vol], kind, all_times[order]
 
 
 def _unique_rows(faces):

@@ -158,3 +158,34 @@ def volume_edges(local, cap_ids, a, b, rim_ids, n):
         s = 2 * m + r + i
         corner_edge[s, 0], corner_edge[s, 1], corner_edge[s, 2] = d, n_e + rank[e], 2 * n_e + up[b[i]]
     return edge_verts, corner_edge
+
+
+@kernel
+def volume_edges_many(local, cap_ids, a, b, rim_ids, n, cap_bounds, rim_bounds):
+    """:func:`volume_edges` of every caster in one call: caster ``k``'s caps are rows
+    ``cap_bounds[k]:cap_bounds[k + 1]`` of ``local`` and ``cap_ids``, its rim edges rows
+    ``rim_bounds[k]:rim_bounds[k + 1]`` of ``a``, ``b`` and ``rim_ids``, its near vertices
+    ``n[k]``.  Returns ``(edge_verts (E, 2) int32, corner_edge (F, 3) int32, edge_bounds
+    (c + 1,) int64)``: each caster's edges (rows ``edge_bounds[k]:edge_bounds[k + 1]``) and
+    face edges (rows ``2 cap_bounds[k] + 2 rim_bounds[k]`` on), as its own call gives them."""
+    c = len(n)
+    most = 0
+    for k in range(c):
+        m, r = cap_bounds[k + 1] - cap_bounds[k], rim_bounds[k + 1] - rim_bounds[k]
+        most += 6 * m + 3 * r
+    edge_verts = np.empty((most, 2), np.int32)
+    corner_edge = np.empty((2 * len(local) + 2 * len(a), 3), np.int32)
+    edge_bounds = np.zeros(c + 1, np.int64)
+    e0 = 0
+    for k in range(c):
+        c0, c1, r0, r1 = cap_bounds[k], cap_bounds[k + 1], rim_bounds[k], rim_bounds[k + 1]
+        if c1 == c0:
+            edge_bounds[k + 1] = e0
+            continue
+        ev, ce = volume_edges(local[c0:c1], cap_ids[c0:c1], a[r0:r1], b[r0:r1], rim_ids[r0:r1], n[k])
+        edge_verts[e0:e0 + len(ev)] = ev
+        f0 = 2 * c0 + 2 * r0
+        corner_edge[f0:f0 + len(ce)] = ce
+        e0 += len(ev)
+        edge_bounds[k + 1] = e0
+    return edge_verts[:e0], corner_edge, edge_bounds

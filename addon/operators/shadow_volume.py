@@ -50,8 +50,13 @@ def build_volumes(context, casters, light, infinite):
 
     from .. import scene_read
     from ..core.shadow_volume import VolumeScene, box_normals, flat_boxes, shadow_volumes, shadows_nothing
+    from ..scene_batch import world_meshes
     depsgraph = context.evaluated_depsgraph_get()
-    boxes = scene_read.scene_boxes(context.scene, depsgraph)
+    # One read of the scene for the boxes and the casters (addon.scene_batch), kept for
+    # the mask when the caller's block is open.
+    with scene_read.reading_once():
+        boxes = scene_read.scene_boxes(context.scene, depsgraph)
+        meshes = world_meshes(casters, depsgraph)
     names = list(boxes)
     stack = np.array(list(boxes.values()), dtype=np.float64).reshape(-1, 8, 3)
     scene_points = stack.reshape(-1, 3)
@@ -59,24 +64,30 @@ def build_volumes(context, casters, light, infinite):
     # A flat object's plane (a tilted ground) is a good place for volumes to stop.
     scene = VolumeScene(light, scene_points, box_normals(stack[flat]))
     index = {name: i for i, name in enumerate(names)}
+    where = [index.get(caster.name) for caster in casters]
+    # Only flat casters (and any outside the boxes) can shadow nothing: they alone are
+    # asked, one by one, with progress; every other caster goes straight on.
+    ask = [k for k, i in enumerate(where) if i is None or flat[i]]
 
-    def prepare(caster):
-        vertices, faces, face_edges = scene_read.world_mesh(caster, depsgraph)
-        i = index.get(caster.name)
-        if i is None or flat[i]:
-            # Model no more than the scene needs: a flat receiver with everything on its
-            # lit side would get a volume that holds nothing.  (Only flat casters can.)
-            others = scene_points if i is None else np.delete(stack, i, axis=0).reshape(-1, 3)
-            if shadows_nothing(vertices, light, others, box=None if i is None else stack[i]):
-                return None
-        return (vertices, faces, face_edges), scene.reach(vertices)
+    position = {casters[k].name: k for k in ask}
 
-    prepared = per_caster(context, casters, prepare)
+    def needed(caster):
+        k = position[caster.name]
+        i = where[k]
+        # Model no more than the scene needs: a flat receiver with everything on its
+        # lit side would get a volume that holds nothing.
+        others = scene_points if i is None else np.delete(stack, i, axis=0).reshape(-1, 3)
+        return not shadows_nothing(meshes[k][0], light, others, box=None if i is None else stack[i])
+
+    kept = {position[c.name]: ok for c, ok in per_caster(context, [casters[k] for k in ask], needed)}
+    prepared = [(caster, mesh if kept.get(k, True) else None) for k, (caster, mesh) in enumerate(zip(casters, meshes))]
     todo = [p for _, p in prepared if p is not None]
-    reach = [p[1] for p in todo]
-    far = None if infinite else scene.far_planes([p[0][0] for p in todo], reach)
-    volumes = iter(shadow_volumes([p[0] for p in todo], light, reach=reach, infinite=infinite, far=far))
-    return [(caster, None if p is None else (next(volumes), p[1])) for caster, p in prepared]
+    # Every caster's reach, far plane and volume in one pass over all their vertices.
+    reach = scene.reaches([p[0] for p in todo])
+    far = None if infinite else scene.far_planes([p[0] for p in todo], reach)
+    volumes = iter(shadow_volumes(todo, light, reach=reach, infinite=infinite, far=far))
+    reaches = iter(reach)
+    return [(caster, None if p is None else (next(volumes), next(reaches))) for caster, p in prepared]
 
 
 class UMBRA_OT_shadow_volume(InputsPollMixin, bpy.types.Operator):
