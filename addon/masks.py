@@ -110,8 +110,8 @@ def scene_volumes(scene, depsgraph):
 
 def _grazing(meshes, vertices, faces, light, face_map):
     """``(m,) bool``: the faces seen in ``face_map`` that may hold terminator points (a
-    superset of _terminator's candidates: within the widest cutoff of grazing, or turned
-    away by less than 57 degrees); only the seen faces are worked out."""
+    superset of _terminator's candidates: turned towards the light by less than twice the
+    widest cutoff, with a margin for a near light; only the seen faces are worked out)."""
     shown = np.zeros(len(faces), dtype=bool)
     shown[face_map[face_map >= 0]] = True
     seen = np.flatnonzero(shown)
@@ -123,7 +123,7 @@ def _grazing(meshes, vertices, faces, light, face_map):
     ngl = np.einsum("ij,ij->i", ng, light.directions_to_light((a + b + c) / 3.0))
     widest = max([compat.terminator_offset(obj) for obj in meshes], default=0.0)
     out = np.zeros(len(faces), dtype=bool)
-    out[seen] = (np.abs(ngl) < widest + 0.1) | ((ngl < 0) & (ngl > -0.55))
+    out[seen] = ngl < 2 * widest + 0.1
     return out
 
 
@@ -162,13 +162,14 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     cutoffs = np.array([compat.terminator_offset(obj) if _smooth(obj) else 0.0 for obj in meshes])
     if not len(meshes) or not (cutoffs > 0).any():
         return lifted, amount
-    # Only points whose face is near grazing to the light can be lifted (amount > 0 needs
-    # the geometric normal within the cutoff of the horizon).  A face turned away from
-    # the light can still be lit by its smooth normals, which lean from the face normal
-    # by at most the angle between neighbouring faces: well within 60 degrees on any mesh
-    # meant to look smooth.  That test is per point; each face the pixels show is tested
-    # first, with the most its points' directions to the light can differ from its
-    # centre's (none for a sun), so only the pixels of faces that may pass are tested.
+    # A point is lifted (amount > 0) only where its shading normal faces the light and
+    # its face is turned towards the light by less than twice the cutoff (see
+    # core.terminator).  A face turned away from the light is still lit where one of its
+    # corner normals leans past the horizon, which on a coarse smooth mesh (an octahedron
+    # leans its normals 55 degrees) can be a face turned 130 degrees away: no bound on
+    # the lean is assumed, the normals decide.  Each face the pixels show is tested first
+    # against twice the cutoff, with the most its points' directions to the light can
+    # differ from its centre's (none for a sun), so only its pixels are worked out.
     shown = np.zeros(len(faces), dtype=bool)
     shown[face_of_pixel] = True
     seen = np.flatnonzero(shown & (cutoffs[owners] > 0))
@@ -184,14 +185,14 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
         slack = np.where(dist > 2 * radius, 2 * radius / np.maximum(dist, 1e-300), np.inf)
     c = cutoffs[owners[seen]]
     maybe = np.zeros(len(faces), dtype=bool)
-    maybe[seen] = (np.abs(ngl) < c + 0.05 + slack) | ((ngl - slack < 0) & (ngl + slack > -0.5))
+    maybe[seen] = ngl - slack < 2 * c
     pix = np.flatnonzero(maybe[face_of_pixel])
     tri = vertices[faces[face_of_pixel[pix]]]
     ng = _unit_normals(tri)
     to_light = light.directions_to_light(points[pix])
     cut = cutoffs[owners[face_of_pixel[pix]]]
     ngl = np.einsum("ij,ij->i", ng, to_light)
-    near = ((np.abs(ngl) < cut + 0.05) | ((ngl < 0) & (ngl > -0.5))) & (cut > 0)
+    near = (ngl < 2 * cut) & (cut > 0)
     cand = pix[near]
     if len(cand) == 0:
         return lifted, amount
@@ -214,22 +215,30 @@ def _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, point
     return lifted, amount
 
 
-def _own_shadow_rays(lifted, owner_of, light, vertices, faces, owners):
+def _lifted_shadow_rays(lifted, light, vertices, faces):
     """``(k,) bool``: the shadow ray from each lifted terminator point ``(k, 3)`` towards
-    ``light`` meets a face of the point's own object (``owner_of`` ``(k,)``; ``owners``
-    the merged ``faces``' objects).  Every object's points in one ray query, against
-    only the faces of the objects that hold points; the tolerances take the scene's
-    size, as they did one object at a time."""
+    ``light`` meets one of the casters' ``faces`` ``(m, 3)``.  Cycles starts the whole
+    shadow ray at the lifted point, so every caster is tested from there, the point's own
+    object and the others alike: on small objects packed close, a neighbour's shadow edge
+    passes between a point and its lift often enough to matter."""
     from .core.terminator import occluded
-    held = np.zeros(int(owners.max()) + 1 if len(owners) else 0, dtype=bool)
-    held[owner_of] = True
-    face_ids = np.flatnonzero(held[owners])
     to_light = light.directions_to_light(lifted)
     dist = (np.linalg.norm(light.vector - lifted, axis=1) if light.kind == "POINT"
             else np.full(len(lifted), np.inf))
     scale = float(np.abs(vertices).max()) + 1.0 if len(vertices) else 1.0
-    return occluded(lifted, to_light, dist, vertices, faces[face_ids], scale=scale, ray_owner=owner_of,
-                    face_owner=owners[face_ids])
+    return occluded(lifted, to_light, dist, vertices, faces, scale=scale)
+
+
+def _caster_triangles(scene, depsgraph, meshes, vertices, faces, owners):
+    """The shadow casters' triangles ``(vertices, faces)``: taken from the merged
+    ``meshes`` a mask already holds when they include every caster, else merged."""
+    casters = scene_read.shadow_meshes(scene)
+    held = {o.name for o in meshes}
+    if all(o.name in held for o in casters):
+        casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
+        return vertices, (faces[casts[owners]] if len(meshes) else faces)
+    v, f, _ = merged_once(casters, depsgraph)
+    return v, f
 
 
 def _unit_normals(tri):
@@ -242,8 +251,8 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     """``(h, w) bool``: visible points inside some shadow volume, by the +1/-1 count.
 
     Near a smooth surface's terminator, where Cycles lifts shadow rays off the triangle
-    (addon.core.terminator), a point's own object is tested from the lifted point with a
-    ray instead of by its own volume.  Returns the mask and ``{"count": ..., "terminator":
+    (addon.core.terminator), a ray from the lifted point to the light decides instead of
+    the count (every caster tested from there, as Cycles does).  Returns the mask and ``{"count": ..., "terminator":
     ...}``: the count each volume was given, and how terminator points were resolved.
     """
     from .core.shadow_volume import count_volumes
@@ -263,23 +272,13 @@ def shadow_volume_mask(scene, depsgraph, size=None, mode="auto"):
     points = _unproject_pixels(matrix, raster.depth, size, pix)
     lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
     band = np.flatnonzero(amount > 0)
-    # Each pixel shows one object, whose own volume (if any) is the one left out there.
-    volume_of = np.full(len(meshes), -1, dtype=np.int64)
-    where = {mesh.name: i for i, mesh in enumerate(meshes)}
-    for v, (source, _) in enumerate(built):
-        if source in where:
-            volume_of[where[source]] = v
-    skip = np.full(size[0] * size[1], -1, dtype=np.int64)
-    own_hit = np.zeros(len(pix), dtype=bool)
-    owner_of_band = owners[face_of_pixel[band]]
-    band = band[volume_of[owner_of_band] >= 0]
-    owner_of_band = owners[face_of_pixel[band]]
-    skip[pix[band]] = volume_of[owner_of_band]
-    if len(band):
-        own_hit[band] = _own_shadow_rays(lifted[band], owner_of_band, light, vertices, faces, owners)
-    count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode, skip)
+    # In the band the shadow ray starts at the lifted point, for every caster (see
+    # _lifted_shadow_rays): a ray decides there, not the volumes' count at the surface.
+    count, used = count_volumes(volumes, matrix, raster.depth, size[0], size[1], mode)
     shadow = (count.reshape(-1) > 0)
-    shadow[pix[own_hit]] = True
+    if len(band):
+        shadow[pix[band]] = _lifted_shadow_rays(
+            lifted[band], light, *_caster_triangles(scene, depsgraph, meshes, vertices, faces, owners))
     shadow &= covered
     kinds = sorted(set(used) - {"none"})
     return shadow.reshape(size[1], size[0]), {"count": kinds[0] if len(kinds) == 1 else "+".join(kinds) or "none",
@@ -404,9 +403,9 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     """``(h, w) bool`` shadow mask and the shaded image of the scan-line renderer, from the
     output of :func:`scanline_preprocess`: ``(shadow, info, shaded)``.
 
-    Near a smooth terminator (addon.core.terminator) a point's own object is tested from
-    the lifted point with a ray, as for shadow volumes; elsewhere its own object's
-    projected shadows count as the others' do.
+    Near a smooth terminator (addon.core.terminator) a ray from the lifted point decides,
+    every caster tested from there as Cycles does; elsewhere each object's projected
+    shadows count, its own included.
     """
     from .core.scanline import scanline_render
     refuse_camera_inside(scene, depsgraph, "the scan-line method")
@@ -424,7 +423,7 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     grazing = _grazing(meshes, vertices, faces, light, image.face)
     pix = np.flatnonzero((flat_face >= 0) & grazing[np.maximum(flat_face, 0)])
     face_of_pixel = flat_face[pix]
-    own = image.shadow_own.reshape(-1).copy()
+    shadow = (image.shadow | image.shadow_own).reshape(-1)
     if len(pix):
         masked = np.full(flat_face.size, -1, dtype=np.int64)
         masked[pix] = flat_face[pix]
@@ -433,13 +432,11 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         points = _unproject_pixels(matrix, raster_depth, size, pix)
         lifted, amount = _terminator(meshes, depsgraph, vertices, faces, owners, face_of_pixel, points, light)
         sel = np.flatnonzero(amount > 0)
-        owner_of = owners[face_of_pixel[sel]]
-        # Left lit by its own object where it casts nothing (itself included).
-        own[pix[sel[~casts[owner_of]]]] = False
-        sel, owner_of = sel[casts[owner_of]], owner_of[casts[owner_of]]
         if len(sel):
-            own[pix[sel]] = _own_shadow_rays(lifted[sel], owner_of, light, vertices, faces, owners)
-    shadow = image.shadow | own.reshape(image.shadow.shape)
+            # In the band the ray from the lifted point decides, for every caster.
+            shadow[pix[sel]] = _lifted_shadow_rays(lifted[sel], light, vertices,
+                                                   faces[casts[owners]] if len(meshes) else faces)
+    shadow = shadow.reshape(image.shadow.shape)
     # The pairs of the polygons the view shows: the only lists the render reads.
     info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),
             "shadow_projections": image.shadow_triangles}
