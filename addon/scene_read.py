@@ -73,13 +73,23 @@ def render_meshes(scene, view_layer=None):
     Umbra's outputs left out.  An object in a collection that is disabled in renders or
     excluded from the view layer is left out too, as a render leaves it out."""
     view_layer = view_layer or scene.view_layers[0]
+    # Inside a reading_once block the list is made once (a few RNA reads per object, six
+    # times a run on scenes of thousands); a layer that gains or loses objects (a method's
+    # output added) is listed again.
+    store = reading_once._store
+    key = ("render meshes", view_layer.as_pointer(), len(view_layer.objects))
+    if store is not None and key in store:
+        return list(store[key])
     rendered = _rendered_objects(view_layer)
     stood_in = _hidden_by_database()
     # Right after objects are removed the layer can still list them, as None.
-    return [o for o in view_layer.objects
-            if o is not None and (o.type in GEOMETRY_TYPES or instancer(o))
-            and (not o.hide_render or o.name in stood_in)
-            and not is_umbra_output(o) and o.name in rendered and not _placed_by_parent(o)]
+    found = [o for o in view_layer.objects
+             if o is not None and (o.type in GEOMETRY_TYPES or instancer(o))
+             and (not o.hide_render or o.name in stood_in)
+             and not is_umbra_output(o) and o.name in rendered and not _placed_by_parent(o)]
+    if store is not None:
+        store[key] = tuple(found)
+    return found
 
 
 #: The polygon database's collection (see addon.operators.polygon_db).

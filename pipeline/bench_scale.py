@@ -123,6 +123,7 @@ def run_row(label, method, repeats, reruns=0):
     build = time.perf_counter() - start
     timings = []
     reference = render_visibility(scene, lamp, size, timings=timings)
+    settle()
     cycles = [timings[0]]
     _emit(event="cycles", seconds=timings[0], scene_build=build)
     rss = _memory_kb("VmRSS")
@@ -142,6 +143,7 @@ def run_row(label, method, repeats, reruns=0):
             best = (seconds, run.seconds_build, run.seconds_mask)
         again = []
         render_visibility(scene, lamp, size, timings=again)
+        settle()
         cycles.append(again[0])
     peak = (_memory_kb("VmHWM") if exact_peak else _maxrss_kb()) - rss
     row = {"row": label, "method": method, "triangles": n_tris, "objects": objects, "resolution": resolution,
@@ -157,6 +159,17 @@ def run_row(label, method, repeats, reruns=0):
     else:
         row["reason"] = run.reason
     _emit(event="row", **row)
+
+
+def settle():
+    """Bring the viewport's depsgraph up to date, untimed, after a reference render: the
+    render swaps the world, a material override and render settings and puts them back,
+    which leaves every object to be evaluated again at the next update (1.2-1.8 s at
+    5,000 objects, on two cores), a cost of the harness that the next method would be
+    charged for (``bpy.ops`` updates the view layer before it runs an operator).  Cycles'
+    own renders build their depsgraph afresh, inside their timed seconds."""
+    import bpy
+    bpy.context.view_layer.update()
 
 
 def _maxrss_kb():
