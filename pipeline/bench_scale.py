@@ -17,6 +17,8 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
 #: Rows as ``(label, kind, triangles, objects, resolution, light)``.
 GRID = [
     ("sphere 100k", "sphere", 100_000, 1, 512, "SUN"),
@@ -238,8 +240,45 @@ def bench_scale(quick=False, rows=None, methods=METHODS, repeats=2, budget_s=120
     with open(os.path.join(out, "scale.json"), "w", encoding="utf-8") as f:
         json.dump(results, f, indent=2)
     log(format_table(results))
+    slopes = loglog_slopes(results)
+    if slopes:
+        with open(os.path.join(out, "slopes.json"), "w", encoding="utf-8") as f:
+            json.dump(slopes, f, indent=2)
+        log(format_slopes(slopes))
     scale_charts(results, out)
     return results
+
+
+def _on_the_triangle_axis(row):
+    """The rows of the seconds-against-triangles line: one sun-lit sphere at 512."""
+    return row.get("status") == "ok" and row["objects"] == 1 and row["resolution"] == 512 and row["light"] == "SUN"
+
+
+def loglog_slopes(rows):
+    """``{method: {"slope", "from", "to", "cycles_slope"}}``: the least-squares slope of
+    log seconds against log triangles over each method's sphere rows (sun, 512), and of
+    the Cycles renders timed beside them; a method needs two sizes.  A slope of 1 is
+    linear in triangles (issue 17 asks at most 1.05 from 100k to 3M)."""
+    out = {}
+    for method in sorted({r["method"] for r in rows}):
+        chosen = sorted((r for r in rows if r["method"] == method and _on_the_triangle_axis(r)),
+                        key=lambda r: r["triangles"])
+        if len({r["triangles"] for r in chosen}) < 2:
+            continue
+        x = np.log([r["triangles"] for r in chosen])
+        fit = {key: float(np.polyfit(x, np.log([r[key] for r in chosen]), 1)[0])
+               for key in ("seconds", "cycles_seconds")}
+        out[method] = {"slope": round(fit["seconds"], 3), "cycles_slope": round(fit["cycles_seconds"], 3),
+                       "from": chosen[0]["triangles"], "to": chosen[-1]["triangles"]}
+    return out
+
+
+def format_slopes(slopes):
+    lines = ["log-log slope of seconds against triangles (sphere, sun, 512):"]
+    for method, s in slopes.items():
+        lines.append(f"  {method:<15}{s['slope']:>6.2f}   Cycles beside it {s['cycles_slope']:.2f}"
+                     f"   ({s['from']:,} to {s['to']:,} triangles)")
+    return "\n".join(lines)
 
 
 def format_table(rows):
@@ -271,7 +310,7 @@ def scale_charts(rows, out):
     """Log-log seconds against triangles (the sun sphere rows at 512) and against objects,
     one line per method, Cycles' 1-spp render beside them."""
     from .charts import figure
-    groups = [("triangles", lambda r: r["objects"] == 1 and r["resolution"] == 512 and r["light"] == "SUN"),
+    groups = [("triangles", _on_the_triangle_axis),
               ("objects", lambda r: r["objects"] > 1)]
     with figure(os.path.join(out, "scale.png"), figsize=(11, 4), ncols=2) as (fig, axes):
         for ax, (axis, keep) in zip(axes, groups):

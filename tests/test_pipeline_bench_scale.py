@@ -1,6 +1,7 @@
 """The scale benchmark's scenes, table and charts (its timings are the benchmark's, not a test's)."""
 import os
 
+import numpy as np
 import pytest
 
 from pipeline.bench_scale import GRID, QUICK, bench_scale, build_scene, format_table, scale_charts
@@ -41,3 +42,24 @@ def test_reruns_are_printed_against_the_first_run():
     from pipeline.bench_scale import format_reruns
     line = format_reruns({"runs": [1.0, 1.05, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.2]})
     assert line == "runs: 1st 1.000 s, 2nd 1.050 s (x1.05), 10th 1.200 s (x1.20)"
+
+
+def test_the_loglog_slope_is_fitted_over_the_sun_sphere_rows_only():
+    from pipeline.bench_scale import format_slopes, loglog_slopes
+
+    def row(label, tris, seconds, cycles, **kw):
+        r = {"row": label, "method": "m", "triangles": tris, "objects": 1, "resolution": 512, "light": "SUN",
+             "status": "ok", "seconds": seconds, "cycles_seconds": cycles}
+        r.update(kw)
+        return r
+    rows = [row("a", 10**5, 0.1, 0.1), row("b", 10**6, 1.0, 0.4), row("c", 3 * 10**6, 9.0, 1.2),
+            # Not on the line: a point light, 2048 px, many objects, a skipped row.
+            row("p", 10**6, 50.0, 1.0, light="POINT"), row("q", 10**6, 50.0, 1.0, resolution=2048),
+            row("r", 10**6, 50.0, 1.0, objects=10), row("s", 10**7, 50.0, 1.0, status="skipped")]
+    got = loglog_slopes(rows)["m"]
+    x, y = np.log([1e5, 1e6, 3e6]), np.log([0.1, 1.0, 9.0])
+    assert got["slope"] == pytest.approx(np.polyfit(x, y, 1)[0], abs=1e-3)
+    assert got["slope"] > 1.05  # super-linear here: 10x for 10x, then 9x for 3x
+    assert got["from"] == 10**5 and got["to"] == 3 * 10**6
+    assert loglog_slopes(rows[:1]) == {}  # one size has no slope
+    assert "m " in format_slopes({"m": got}) and f"{got['slope']:.2f}" in format_slopes({"m": got})
