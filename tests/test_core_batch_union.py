@@ -100,20 +100,36 @@ def test_cells_under_shadows_larger_than_them_stop_splitting():
     assert per_cell.max() <= max(CELL_SHADOWS, 200)
 
 
-def test_weld_groups_equal_points_even_when_every_hash_collides(monkeypatch):
-    # The weld sorts a hash of each corner's bits (issue 14: a three-key lexsort of the
-    # bunny's 3.5 M shadow corners took seconds); different points of one hash must
-    # still get different ids, and equal ones (0.0 and -0.0 too) one id.
+def test_chain_welds_equal_points_even_when_every_hash_collides(monkeypatch):
+    # The chain welds corners by a hash of their bits (issue 14: a three-key lexsort of
+    # the bunny's 3.5 M shadow corners took seconds); different points of one hash must
+    # stay apart, and equal ones (0.0 and -0.0 too) be one, so that exactly the edges
+    # run both ways cancel.
     from addon.core import batch_union as bu
     rng = np.random.default_rng(5)
-    pts = rng.integers(0, 4, (3000, 2)).astype(float) * 0.25
-    pts[rng.random(3000) < 0.2] *= -1.0  # -0.0 among them
-    unit = rng.integers(0, 3, 3000)
-    key = [(u, x + 0.0, y + 0.0) for u, (x, y) in zip(unit, pts)]
+    lattice = rng.integers(-2, 3, (600, 3, 2)).astype(float) * 0.25
+    lattice[rng.random((600, 3)) < 0.3] *= -1.0  # -0.0 among them
+    unit = np.sort(rng.integers(0, 4, 600))
+    tris, unit = counter_clockwise(lattice, unit)
 
-    def same_partition(ids):
-        first = {}
-        return all(first.setdefault(k, i) == i for k, i in zip(key, ids)) and len(set(ids)) == len(set(key))
-    assert same_partition(bu._weld(pts, unit))
+    def reference():
+        net = {}
+        for t, u in zip(tris, unit):
+            for i in range(3):
+                a, b = tuple(t[i] + 0.0), tuple(t[(i + 1) % 3] + 0.0)
+                if a != b:
+                    key = (u,) + (a + b if a < b else b + a)
+                    net[key] = net.get(key, 0) + (1 if a < b else -1)
+        out = []
+        for (u, *k), n in net.items():
+            a, b = tuple(k[:2]), tuple(k[2:])
+            out += [(u,) + (a + b if n > 0 else b + a)] * abs(n)
+        return sorted(out)
+
+    def chain():
+        edges, e_unit = boundary_chain(tris, unit)
+        return sorted((u,) + tuple(e.ravel() + 0.0) for u, e in zip(e_unit, edges))
+    truth = reference()
+    assert len(truth) > 100 and chain() == truth
     monkeypatch.setattr(bu, "_point_hash", lambda points, unit: np.zeros(len(points), dtype=np.uint64))
-    assert same_partition(bu._weld(pts, unit))
+    assert chain() == truth

@@ -51,63 +51,189 @@ def _point_hash(points, unit):
     return h
 
 
-def _weld(points, unit):
-    """Ids ``(p,) int64`` of ``points`` ``(p, 2)`` on ``unit`` ``(p,)``, equal exactly where
-    the unit and both coordinates are (corners projected from one caster vertex).
-
-    Grouped by one sort of a 64-bit hash of the three, not a three-key lexsort (the
-    bunny's 3.5 M shadow corners: 0.4 s instead of 5): equal points hash alike, and the
-    rare runs of one hash that hold different points are sorted again by all three."""
-    points = np.asarray(points, dtype=np.float64) + 0.0  # -0.0 and 0.0 are one point
-    unit = np.asarray(unit, dtype=np.int64)
-    h = _point_hash(points, unit)
-    order = np.argsort(h)
-    hs = h[order]
-    same_hash = hs[1:] == hs[:-1]
-
-    def same_point(order):
-        p, u = points[order], unit[order]
-        return (u[1:] == u[:-1]) & (p[1:, 0] == p[:-1, 0]) & (p[1:, 1] == p[:-1, 1])
-    same = same_point(order)
-    clash = same_hash & ~same
-    if clash.any():
-        run = np.cumsum(np.r_[True, ~same_hash])
-        mixed = np.isin(run, run[1:][clash])
-        at = np.flatnonzero(mixed)
-        sub = order[at]
-        order[at] = sub[np.lexsort((points[sub, 1], points[sub, 0], unit[sub], run[at]))]
-        same = same_point(order)
-    new = np.r_[True, ~same]
-    ids = np.empty(len(points), dtype=np.int64)
-    ids[order] = np.cumsum(new) - 1
-    return ids
-
-
 def boundary_chain(triangles, unit):
     """The boundary of each unit's counter-clockwise ``triangles`` ``(t, 3, 2)`` as a
     2-chain: directed edges ``(e, 2, 2)`` and their unit ``(e,)``, a pair run both ways
-    cancelled, one run the same way twice kept twice."""
-    corners = triangles.reshape(-1, 2)
-    corner_unit = np.repeat(unit, 3)
-    ids = _weld(corners, corner_unit)
-    n_ids = int(ids.max(initial=-1)) + 1
-    point = np.zeros((n_ids, 2))
-    point[ids] = corners
-    point_unit = np.zeros(n_ids, dtype=np.int64)
-    point_unit[ids] = corner_unit
-    tri = ids.reshape(-1, 3)
-    a = tri.reshape(-1)
-    b = tri[:, [1, 2, 0]].reshape(-1)
-    real = a != b
-    a, b = a[real], b[real]
-    low, high = np.minimum(a, b), np.maximum(a, b)
-    keys, inverse = np.unique(low * n_ids + high, return_inverse=True)
-    net = np.bincount(inverse, weights=np.where(a < b, 1.0, -1.0), minlength=len(keys)).astype(np.int64)
-    low, high = keys // n_ids, keys % n_ids
-    start, end = np.where(net > 0, low, high), np.where(net > 0, high, low)
-    times = np.abs(net)
-    start, end = np.repeat(start, times), np.repeat(end, times)
-    return np.stack([point[start], point[end]], axis=1), point_unit[start]
+    cancelled, one run the same way twice kept twice.
+
+    Corners are welded where the unit and both coordinates are equal (corners projected
+    from one caster vertex).  Unit by unit, in one compiled loop over the units (each in
+    cache: a sort of the bunny's 4 M corners was 0.7 s, the three-key lexsort before it
+    5 s): the unit's corners are welded in a small hash table, its distinct points
+    numbered in the order of a 64-bit hash of their bits (ties by x, then y, so a
+    collision can never weld two points), its edges' runs summed in a second table and
+    the edges left sorted by their ends' numbers.  The edges come unit after unit, each
+    unit's in that order (lower end, then higher): what the union's pieces depend on,
+    the same for any thread count."""
+    triangles = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 3, 2) + 0.0  # -0.0 is 0.0
+    unit = np.asarray(unit, dtype=np.int64)
+    if len(unit) and np.any(unit[1:] < unit[:-1]):
+        order = np.argsort(unit, kind="stable")
+        triangles, unit = triangles[order], unit[order]
+    h = np.ascontiguousarray(_point_hash(triangles.reshape(-1, 2), np.repeat(unit, 3)), dtype=np.uint64)
+    first = np.r_[0, np.flatnonzero(unit[1:] != unit[:-1]) + 1, len(unit)].astype(np.int64)
+    jit.set_threads()
+    edges, count = _unit_chains(triangles, h, first)
+    slot = np.arange(3 * len(unit)) - np.repeat(3 * first[:-1], 3 * np.diff(first))
+    kept = slot < np.repeat(count, 3 * np.diff(first))
+    return edges[kept], np.repeat(unit, 3)[kept]
+
+
+#: Below this many keys an insertion sort beats numba's merge sort.
+_SMALL_SORT = 24
+
+
+@jit.kernel
+def _point_order(hs, xs, ys):
+    """The order ``(d,)`` of points by hash ``hs``, then x, then y."""
+    n = len(hs)
+    if n > _SMALL_SORT:
+        order = np.argsort(hs, kind="mergesort")
+    else:
+        order = np.arange(n)
+    # Insertion sort by (hash, x, y): all of a small set, or the runs of one hash after
+    # the merge sort (rare and short).
+    i = 0
+    while i < n:
+        j = i + 1
+        if n > _SMALL_SORT:
+            while j < n and hs[order[j]] == hs[order[i]]:
+                j += 1
+        else:
+            j = n
+        for a in range(i + 1, j):
+            o = order[a]
+            b = a - 1
+            while b >= i:
+                p = order[b]
+                if hs[p] > hs[o] or (hs[p] == hs[o] and (xs[p] > xs[o] or (xs[p] == xs[o] and ys[p] > ys[o]))):
+                    order[b + 1] = p
+                    b -= 1
+                else:
+                    break
+            order[b + 1] = o
+        i = j
+    return order
+
+
+@jit.kernel
+def _key_order(keys):
+    """The order ``(k,)`` of distinct ``keys``."""
+    n = len(keys)
+    if n > _SMALL_SORT:
+        return np.argsort(keys, kind="mergesort")
+    order = np.arange(n)
+    for a in range(1, n):
+        o = order[a]
+        b = a - 1
+        while b >= 0 and keys[order[b]] > keys[o]:
+            order[b + 1] = order[b]
+            b -= 1
+        order[b + 1] = o
+    return order
+
+
+@jit.kernel
+def _slots(n):
+    """A hash table's slot count for ``n`` keys: a power of two, at most half full."""
+    size = 16
+    while size < 2 * n:
+        size *= 2
+    return size
+
+
+@jit.kernel
+def _unit_chain(tri, h, t0, t1, edges):
+    """One unit's chain (triangles ``t0`` to ``t1``), written into ``edges`` from row
+    ``3 t0`` on; returns how many edges."""
+    c0, n = 3 * t0, 3 * (t1 - t0)
+    size = _slots(n)
+    mask = size - 1
+    table = np.full(size, -1, dtype=np.int64)
+    local = np.empty(n, dtype=np.int64)
+    rep = np.empty(n, dtype=np.int64)
+    d = 0
+    for i in range(n):
+        x, y = tri[t0 + i // 3, i % 3, 0], tri[t0 + i // 3, i % 3, 1]
+        s = np.int64(h[c0 + i] >> np.uint64(40)) & mask
+        while True:
+            r = table[s]
+            if r < 0:
+                table[s] = d
+                rep[d] = i
+                local[i] = d
+                d += 1
+                break
+            j = rep[r]
+            if tri[t0 + j // 3, j % 3, 0] == x and tri[t0 + j // 3, j % 3, 1] == y:
+                local[i] = r
+                break
+            s = (s + 1) & mask
+    hs = np.empty(d, dtype=np.uint64)
+    xs = np.empty(d)
+    ys = np.empty(d)
+    for r in range(d):
+        j = rep[r]
+        hs[r] = h[c0 + j]
+        xs[r], ys[r] = tri[t0 + j // 3, j % 3, 0], tri[t0 + j // 3, j % 3, 1]
+    order = _point_order(hs, xs, ys)
+    rank = np.empty(d, dtype=np.int64)
+    for a in range(d):
+        rank[order[a]] = a
+    # The edges' net runs, in a table keyed by their two ends' ranks.
+    e_size = _slots(n)
+    e_mask = e_size - 1
+    e_key = np.full(e_size, -1, dtype=np.int64)
+    e_net = np.zeros(e_size, dtype=np.int64)
+    used = np.empty(n, dtype=np.int64)
+    n_used = 0
+    for i in range(n):
+        a = rank[local[i]]
+        b = rank[local[i + 1 if i % 3 < 2 else i - 2]]
+        if a == b:
+            continue
+        key = min(a, b) * d + max(a, b)
+        s = np.int64((np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(40)) & e_mask
+        while e_key[s] >= 0 and e_key[s] != key:
+            s = (s + 1) & e_mask
+        if e_key[s] < 0:
+            e_key[s] = key
+            used[n_used] = s
+            n_used += 1
+        e_net[s] += 1 if a < b else -1
+    left = np.empty(n_used, dtype=np.int64)
+    m = 0
+    for i in range(n_used):
+        if e_net[used[i]] != 0:
+            left[m] = used[i]
+            m += 1
+    keys = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        keys[i] = e_key[left[i]]
+    by_key = _key_order(keys)
+    out = c0
+    for i in range(m):
+        s = left[by_key[i]]
+        key, net = e_key[s], e_net[s]
+        low, high = order[key // d], order[key % d]
+        p, q = (low, high) if net > 0 else (high, low)
+        for _ in range(abs(net)):
+            edges[out, 0, 0], edges[out, 0, 1] = xs[p], ys[p]
+            edges[out, 1, 0], edges[out, 1, 1] = xs[q], ys[q]
+            out += 1
+    return out - c0
+
+
+@jit.parallel_kernel
+def _unit_chains(tri, h, first):
+    """Each unit's chain (:func:`_unit_chain`): ``(edges (3 t, 2, 2), count (g,))``, unit
+    ``g``'s ``count[g]`` edges from row 3 x its first triangle on."""
+    n_units = len(first) - 1
+    edges = np.empty((3 * tri.shape[0], 2, 2))
+    count = np.zeros(n_units, dtype=np.int64)
+    for g in jit.prange(n_units):
+        count[g] = _unit_chain(tri, h, first[g], first[g + 1], edges)
+    return edges, count
 
 
 def _slab_edges(edges, e_unit, b_unit, b_x, eps):
