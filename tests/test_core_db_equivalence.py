@@ -10,6 +10,7 @@ from addon.core import shadow_units as su
 from addon.core.geometry import Light
 from addon.core.polygon_db import polygon_database
 from addon.core.scanline import scanline_pairs
+from addon.core.tolerance import TOL, Tolerance
 from pipeline.scan_meshes import noise_sphere_arrays
 
 
@@ -98,6 +99,98 @@ def old_boundary_chain(triangles, unit):
     return np.stack([point[start], point[end]], axis=1), point_unit[start]
 
 
+def _old_slab_edges(edges, e_unit, b_unit, b_x, eps):
+    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
+    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
+    e_eps = eps[e_unit]
+    first = bu.keyed_searchsorted(b_unit, b_x, e_unit, lo - e_eps, "left")
+    last = bu.keyed_searchsorted(b_unit, b_x, e_unit, hi + e_eps, "right") - 1
+    count = np.maximum(last - first, 0)
+    e = np.repeat(np.arange(len(edges)), count)
+    slab = np.repeat(first, count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    xl, xr = b_x[slab], b_x[slab + 1]
+    return e, slab, bu._y_at(edges, lo, hi, e, xl), bu._y_at(edges, lo, hi, e, xr)
+
+
+def _old_boundaries(b_unit, b_x, eps):
+    order = np.lexsort((b_x, b_unit))
+    u, x = b_unit[order], b_x[order]
+    # Within eps of the last one kept: a run of close values keeps its first.
+    keep = np.r_[True, (u[1:] != u[:-1]) | (np.diff(x) > eps[u[1:]])]
+    return u[keep], x[keep]
+
+
+def old_chain_pieces(edges, e_unit, scale, tol: Tolerance = TOL):
+    if not len(edges):
+        return np.zeros((0, 4, 2)), np.zeros(0, dtype=np.int64)
+    eps = tol.clip * scale
+    b_unit, b_x = _old_boundaries(np.repeat(e_unit, 2), edges[:, :, 0].reshape(-1), eps)
+    while True:
+        e, slab, yl, yr = _old_slab_edges(edges, e_unit, b_unit, b_x, eps)
+        order = np.lexsort((yl + yr, slab))
+        e, slab, yl, yr = e[order], slab[order], yl[order], yr[order]
+        # Two edges next to each other in a slab out of order at one side cross inside
+        # it: the slab is cut where they do, until no slab holds a crossing.
+        same = slab[1:] == slab[:-1]
+        d_l, d_r = yl[1:] - yl[:-1], yr[1:] - yr[:-1]
+        e_eps = eps[e_unit[e[1:]]]
+        crossed = same & ((d_l < -e_eps) | (d_r < -e_eps))
+        if not crossed.any():
+            break
+        c = np.flatnonzero(crossed)
+        xl, xr = b_x[slab[c]], b_x[slab[c] + 1]
+        at = xl + (xr - xl) * np.clip(d_l[c] / (d_l[c] - d_r[c]), 0.0, 1.0)
+        before = len(b_x)
+        b_unit, b_x = _old_boundaries(np.r_[b_unit, b_unit[slab[c]]], np.r_[b_x, at], eps)
+        if len(b_x) == before:
+            break  # crossings within eps of a slab's side: no slab left to cut
+    up = np.where(edges[e, 1, 0] > edges[e, 0, 0], 1, -1)
+    total = np.cumsum(up)
+    start = np.r_[0, np.flatnonzero(slab[1:] != slab[:-1]) + 1]
+    after = total - np.repeat(total[start] - up[start], np.diff(np.r_[start, len(slab)]))
+    before = after - up
+    rise = (before <= 0) & (after > 0)
+    fall = (before > 0) & (after <= 0)
+    flips = np.flatnonzero(rise | fall)
+    # In a slab the winding starts at zero below every edge: rises and falls alternate.
+    lower, upper = flips[:-1], flips[1:]
+    span = rise[lower] & fall[upper] & (slab[lower] == slab[upper])
+    bot, top, s = e[lower[span]], e[upper[span]], slab[lower[span]]
+    order = np.lexsort((s, top, bot))
+    bot, top, s = bot[order], top[order], s[order]
+    new = np.r_[True, (bot[1:] != bot[:-1]) | (top[1:] != top[:-1]) | (s[1:] != s[:-1] + 1)]
+    g0 = np.flatnonzero(new)
+    g1 = np.r_[g0[1:] - 1, len(s) - 1]
+    bot, top = bot[g0], top[g0]
+    left, right = b_x[s[g0]], b_x[s[g1] + 1]
+    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
+    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
+    quad = np.stack([np.stack([left, bu._y_at(edges, lo, hi, bot, left)], 1),
+                     np.stack([right, bu._y_at(edges, lo, hi, bot, right)], 1),
+                     np.stack([right, bu._y_at(edges, lo, hi, top, right)], 1),
+                     np.stack([left, bu._y_at(edges, lo, hi, top, left)], 1)], axis=1)
+    p_unit = e_unit[bot]
+    p_eps = eps[p_unit]
+    # Where the two edges meet at a side, its two corners there are one.
+    keep = np.stack([np.ones(len(quad), bool), np.ones(len(quad), bool),
+                     np.abs(quad[:, 2, 1] - quad[:, 1, 1]) > p_eps, np.abs(quad[:, 3, 1] - quad[:, 0, 1]) > p_eps], 1)
+    count = keep.sum(axis=1)
+    slot = np.minimum(np.cumsum(keep, axis=1) - 1, 3)
+    rows = np.arange(len(quad))[:, None]
+    # Kept corners in order, the last kept one repeated into the unused slots.
+    src = np.zeros((len(quad), 4), dtype=np.int64)
+    src[np.repeat(np.arange(len(quad)), 4)[keep.ravel()], slot[keep]] = np.nonzero(keep)[1]
+    fill = np.arange(4)[None, :] >= count[:, None]
+    src = np.where(fill, src[rows, np.maximum(count - 1, 0)[:, None]], src)
+    out = quad[rows, src]
+    nxt = np.roll(out, -1, axis=1)
+    area2 = np.sum(out[:, :, 0] * nxt[:, :, 1] - nxt[:, :, 0] * out[:, :, 1], axis=1)
+    good = (count >= 3) & (0.5 * area2 > tol.sliver_area * scale[p_unit] ** 2)
+    out, p_unit = out[good], p_unit[good]
+    order = np.argsort(p_unit, kind="stable")
+    return out[order], p_unit[order]
+
+
 # --------------------------------------------------------------------------------------
 
 def test_the_scan_is_cut_into_many_lit_and_shadowed_fragments(scan):
@@ -115,4 +208,10 @@ def test_the_compiled_chain_gives_the_numpy_chains_fragments(scan, monkeypatch):
 def test_the_compiled_chain_is_the_same_on_one_thread(scan, monkeypatch):
     new = _build(scan)
     monkeypatch.setenv("UMBRA_THREADS", "1")
+    assert _same(new, _build(scan))
+
+
+def test_the_compiled_slabs_give_the_numpy_slabs_fragments(scan, monkeypatch):
+    new = _build(scan)
+    monkeypatch.setattr(su, "chain_pieces", old_chain_pieces)
     assert _same(new, _build(scan))

@@ -15,7 +15,7 @@ cost is a few sorts of the boundary edges, whatever the number of receivers.
 """
 import numpy as np
 
-from . import jit
+from . import jit, union_kernels
 from .tolerance import TOL, Tolerance
 
 
@@ -73,182 +73,10 @@ def boundary_chain(triangles, unit):
     h = np.ascontiguousarray(_point_hash(triangles.reshape(-1, 2), np.repeat(unit, 3)), dtype=np.uint64)
     first = np.r_[0, np.flatnonzero(unit[1:] != unit[:-1]) + 1, len(unit)].astype(np.int64)
     jit.set_threads()
-    edges, count = _unit_chains(triangles, h, first)
+    edges, count = union_kernels.unit_chains(triangles, h, first)
     slot = np.arange(3 * len(unit)) - np.repeat(3 * first[:-1], 3 * np.diff(first))
     kept = slot < np.repeat(count, 3 * np.diff(first))
     return edges[kept], np.repeat(unit, 3)[kept]
-
-
-#: Below this many keys an insertion sort beats numba's merge sort.
-_SMALL_SORT = 24
-
-
-@jit.kernel
-def _point_order(hs, xs, ys):
-    """The order ``(d,)`` of points by hash ``hs``, then x, then y."""
-    n = len(hs)
-    if n > _SMALL_SORT:
-        order = np.argsort(hs, kind="mergesort")
-    else:
-        order = np.arange(n)
-    # Insertion sort by (hash, x, y): all of a small set, or the runs of one hash after
-    # the merge sort (rare and short).
-    i = 0
-    while i < n:
-        j = i + 1
-        if n > _SMALL_SORT:
-            while j < n and hs[order[j]] == hs[order[i]]:
-                j += 1
-        else:
-            j = n
-        for a in range(i + 1, j):
-            o = order[a]
-            b = a - 1
-            while b >= i:
-                p = order[b]
-                if hs[p] > hs[o] or (hs[p] == hs[o] and (xs[p] > xs[o] or (xs[p] == xs[o] and ys[p] > ys[o]))):
-                    order[b + 1] = p
-                    b -= 1
-                else:
-                    break
-            order[b + 1] = o
-        i = j
-    return order
-
-
-@jit.kernel
-def _key_order(keys):
-    """The order ``(k,)`` of distinct ``keys``."""
-    n = len(keys)
-    if n > _SMALL_SORT:
-        return np.argsort(keys, kind="mergesort")
-    order = np.arange(n)
-    for a in range(1, n):
-        o = order[a]
-        b = a - 1
-        while b >= 0 and keys[order[b]] > keys[o]:
-            order[b + 1] = order[b]
-            b -= 1
-        order[b + 1] = o
-    return order
-
-
-@jit.kernel
-def _slots(n):
-    """A hash table's slot count for ``n`` keys: a power of two, at most half full."""
-    size = 16
-    while size < 2 * n:
-        size *= 2
-    return size
-
-
-@jit.kernel
-def _unit_chain(tri, h, t0, t1, edges):
-    """One unit's chain (triangles ``t0`` to ``t1``), written into ``edges`` from row
-    ``3 t0`` on; returns how many edges."""
-    c0, n = 3 * t0, 3 * (t1 - t0)
-    size = _slots(n)
-    mask = size - 1
-    table = np.full(size, -1, dtype=np.int64)
-    local = np.empty(n, dtype=np.int64)
-    rep = np.empty(n, dtype=np.int64)
-    d = 0
-    for i in range(n):
-        x, y = tri[t0 + i // 3, i % 3, 0], tri[t0 + i // 3, i % 3, 1]
-        s = np.int64(h[c0 + i] >> np.uint64(40)) & mask
-        while True:
-            r = table[s]
-            if r < 0:
-                table[s] = d
-                rep[d] = i
-                local[i] = d
-                d += 1
-                break
-            j = rep[r]
-            if tri[t0 + j // 3, j % 3, 0] == x and tri[t0 + j // 3, j % 3, 1] == y:
-                local[i] = r
-                break
-            s = (s + 1) & mask
-    hs = np.empty(d, dtype=np.uint64)
-    xs = np.empty(d)
-    ys = np.empty(d)
-    for r in range(d):
-        j = rep[r]
-        hs[r] = h[c0 + j]
-        xs[r], ys[r] = tri[t0 + j // 3, j % 3, 0], tri[t0 + j // 3, j % 3, 1]
-    order = _point_order(hs, xs, ys)
-    rank = np.empty(d, dtype=np.int64)
-    for a in range(d):
-        rank[order[a]] = a
-    # The edges' net runs, in a table keyed by their two ends' ranks.
-    e_size = _slots(n)
-    e_mask = e_size - 1
-    e_key = np.full(e_size, -1, dtype=np.int64)
-    e_net = np.zeros(e_size, dtype=np.int64)
-    used = np.empty(n, dtype=np.int64)
-    n_used = 0
-    for i in range(n):
-        a = rank[local[i]]
-        b = rank[local[i + 1 if i % 3 < 2 else i - 2]]
-        if a == b:
-            continue
-        key = min(a, b) * d + max(a, b)
-        s = np.int64((np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(40)) & e_mask
-        while e_key[s] >= 0 and e_key[s] != key:
-            s = (s + 1) & e_mask
-        if e_key[s] < 0:
-            e_key[s] = key
-            used[n_used] = s
-            n_used += 1
-        e_net[s] += 1 if a < b else -1
-    left = np.empty(n_used, dtype=np.int64)
-    m = 0
-    for i in range(n_used):
-        if e_net[used[i]] != 0:
-            left[m] = used[i]
-            m += 1
-    keys = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        keys[i] = e_key[left[i]]
-    by_key = _key_order(keys)
-    out = c0
-    for i in range(m):
-        s = left[by_key[i]]
-        key, net = e_key[s], e_net[s]
-        low, high = order[key // d], order[key % d]
-        p, q = (low, high) if net > 0 else (high, low)
-        for _ in range(abs(net)):
-            edges[out, 0, 0], edges[out, 0, 1] = xs[p], ys[p]
-            edges[out, 1, 0], edges[out, 1, 1] = xs[q], ys[q]
-            out += 1
-    return out - c0
-
-
-@jit.parallel_kernel
-def _unit_chains(tri, h, first):
-    """Each unit's chain (:func:`_unit_chain`): ``(edges (3 t, 2, 2), count (g,))``, unit
-    ``g``'s ``count[g]`` edges from row 3 x its first triangle on."""
-    n_units = len(first) - 1
-    edges = np.empty((3 * tri.shape[0], 2, 2))
-    count = np.zeros(n_units, dtype=np.int64)
-    for g in jit.prange(n_units):
-        count[g] = _unit_chain(tri, h, first[g], first[g + 1], edges)
-    return edges, count
-
-
-def _slab_edges(edges, e_unit, b_unit, b_x, eps):
-    """Every (edge, slab) incidence: slab ``g`` lies between boundaries ``g`` and ``g + 1``
-    of one unit.  Returns ``(edge (i,), slab (i,), y at left (i,), y at right (i,))``."""
-    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
-    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
-    e_eps = eps[e_unit]
-    first = keyed_searchsorted(b_unit, b_x, e_unit, lo - e_eps, "left")
-    last = keyed_searchsorted(b_unit, b_x, e_unit, hi + e_eps, "right") - 1
-    count = np.maximum(last - first, 0)
-    e = np.repeat(np.arange(len(edges)), count)
-    slab = np.repeat(first, count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    xl, xr = b_x[slab], b_x[slab + 1]
-    return e, slab, _y_at(edges, lo, hi, e, xl), _y_at(edges, lo, hi, e, xr)
 
 
 def _y_at(edges, lo, hi, e, x):
@@ -258,16 +86,6 @@ def _y_at(edges, lo, hi, e, x):
     x = np.clip(x, lo[e], hi[e])
     y = y0 + (x - x0) * (y1 - y0) / np.where(x1 != x0, x1 - x0, 1.0)
     return np.where(x == x0, y0, np.where(x == x1, y1, y))
-
-
-def _boundaries(b_unit, b_x, eps):
-    """Slab boundaries sorted by unit then x, those within ``eps`` of the one before
-    them in the same unit left out."""
-    order = np.lexsort((b_x, b_unit))
-    u, x = b_unit[order], b_x[order]
-    # Within eps of the last one kept: a run of close values keeps its first.
-    keep = np.r_[True, (u[1:] != u[:-1]) | (np.diff(x) > eps[u[1:]])]
-    return u[keep], x[keep]
 
 
 def union_pieces(triangles, unit, scale, tol: Tolerance = TOL):
@@ -308,49 +126,31 @@ def counter_clockwise(triangles, unit):
 
 
 def chain_pieces(edges, e_unit, scale, tol: Tolerance = TOL):
-    """:func:`union_pieces` from the units' 2-chains (:func:`boundary_chain`)."""
+    """:func:`union_pieces` from the units' 2-chains (:func:`boundary_chain`).
+
+    Each unit's slabs, cut at every corner and at every crossing until no slab holds one,
+    and the spans of positive winding in each, come from one compiled loop over the
+    units (:func:`addon.core.union_kernels.union_spans`: the whole-array rounds it
+    replaced sorted every (edge, slab) incidence of all units once per round, seconds on
+    the bunny's ground); the same two edges over neighbouring slabs then make one piece."""
     if not len(edges):
         return np.zeros((0, 4, 2)), np.zeros(0, dtype=np.int64)
     eps = tol.clip * scale
-    b_unit, b_x = _boundaries(np.repeat(e_unit, 2), edges[:, :, 0].reshape(-1), eps)
-    while True:
-        e, slab, yl, yr = _slab_edges(edges, e_unit, b_unit, b_x, eps)
-        order = np.lexsort((yl + yr, slab))
-        e, slab, yl, yr = e[order], slab[order], yl[order], yr[order]
-        # Two edges next to each other in a slab out of order at one side cross inside
-        # it: the slab is cut where they do, until no slab holds a crossing.
-        same = slab[1:] == slab[:-1]
-        d_l, d_r = yl[1:] - yl[:-1], yr[1:] - yr[:-1]
-        e_eps = eps[e_unit[e[1:]]]
-        crossed = same & ((d_l < -e_eps) | (d_r < -e_eps))
-        if not crossed.any():
-            break
-        c = np.flatnonzero(crossed)
-        xl, xr = b_x[slab[c]], b_x[slab[c] + 1]
-        at = xl + (xr - xl) * np.clip(d_l[c] / (d_l[c] - d_r[c]), 0.0, 1.0)
-        before = len(b_x)
-        b_unit, b_x = _boundaries(np.r_[b_unit, b_unit[slab[c]]], np.r_[b_x, at], eps)
-        if len(b_x) == before:
-            break  # crossings within eps of a slab's side: no slab left to cut
-    up = np.where(edges[e, 1, 0] > edges[e, 0, 0], 1, -1)
-    total = np.cumsum(up)
-    start = np.r_[0, np.flatnonzero(slab[1:] != slab[:-1]) + 1]
-    after = total - np.repeat(total[start] - up[start], np.diff(np.r_[start, len(slab)]))
-    before = after - up
-    rise = (before <= 0) & (after > 0)
-    fall = (before > 0) & (after <= 0)
-    flips = np.flatnonzero(rise | fall)
-    # In a slab the winding starts at zero below every edge: rises and falls alternate.
-    lower, upper = flips[:-1], flips[1:]
-    span = rise[lower] & fall[upper] & (slab[lower] == slab[upper])
-    bot, top, s = e[lower[span]], e[upper[span]], slab[lower[span]]
+    e_unit = np.asarray(e_unit, dtype=np.int64)
+    if np.any(e_unit[1:] < e_unit[:-1]):
+        by_unit = np.argsort(e_unit, kind="stable")
+        edges, e_unit = edges[by_unit], e_unit[by_unit]
+    edges = np.ascontiguousarray(edges, dtype=np.float64)
+    first = np.r_[0, np.flatnonzero(e_unit[1:] != e_unit[:-1]) + 1, len(e_unit)].astype(np.int64)
+    bot, top, s, xl, xr = union_kernels.union_spans(edges, first, np.ascontiguousarray(eps[e_unit[first[:-1]]]))
+    # Slabs are numbered within their unit, and so is their order within one (bot, top).
     order = np.lexsort((s, top, bot))
     bot, top, s = bot[order], top[order], s[order]
     new = np.r_[True, (bot[1:] != bot[:-1]) | (top[1:] != top[:-1]) | (s[1:] != s[:-1] + 1)]
     g0 = np.flatnonzero(new)
     g1 = np.r_[g0[1:] - 1, len(s) - 1]
     bot, top = bot[g0], top[g0]
-    left, right = b_x[s[g0]], b_x[s[g1] + 1]
+    left, right = xl[order][g0], xr[order][g1]
     x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
     lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
     quad = np.stack([np.stack([left, _y_at(edges, lo, hi, bot, left)], 1),
