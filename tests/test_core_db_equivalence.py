@@ -215,3 +215,26 @@ def test_the_compiled_slabs_give_the_numpy_slabs_fragments(scan, monkeypatch):
     new = _build(scan)
     monkeypatch.setattr(su, "chain_pieces", old_chain_pieces)
     assert _same(new, _build(scan))
+
+
+@pytest.mark.parametrize("kind", ["SUN", "POINT"])
+def test_the_compiled_plane_shadows_are_the_numpy_ones_bit_for_bit(scan, kind):
+    # polygon_db's one pass (plane_shadows.shadows_in_frames) against the scan-line
+    # method's whole-array shadows on the receivers' planes put into the same frames.
+    from addon.core.plane_shadows import shadows_in_frames
+    from addon.core.scanline import shadows_on_receiver_planes
+    vertices, faces, owners, _, light, pairs = scan
+    if kind == "POINT":
+        # Close above the scan, so that shadowers reach above the light's height too.
+        light = Light.point([0.4, -0.3, 2.9])
+    tri = vertices[faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    side = np.einsum("ij,ij->i", normals, light.directions_to_light(tri.mean(axis=1)))
+    toward = normals * np.where(side >= 0, 1.0, -1.0)[:, None]
+    a, b = pairs.pairs_of(np.arange(len(faces)))
+    frames = su.plane_frames(toward, tri[:, 0])
+    on_plane, pair = shadows_on_receiver_planes(vertices, faces, a, b, toward, light, TOL)
+    flat, got_pair = shadows_in_frames(vertices, faces, a, b, toward, light, frames, b, TOL)
+    assert len(pair) > len(a) // 2
+    assert np.array_equal(got_pair, pair)
+    assert np.array_equal(flat, su.in_frames(frames, b[pair], on_plane))

@@ -15,8 +15,8 @@ from .angular import ShadowPairs
 from .closed_objects import closed_objects
 from .shadow_units import CELL_SHADOWS, cell_units, in_frames, plane_frames, receiver_shadows
 from .geometry import Light
+from .plane_shadows import shadows_in_frames
 from .polygon2d import clip_half_plane, clip_to_convex, signed_area
-from .scanline import shadows_on_receiver_planes
 from .tolerance import TOL, Tolerance
 
 
@@ -231,8 +231,6 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
             keep &= ~(near_terminator[b] & (owners[a] == owners[b]) & close)
         a, b = a[keep], b[keep]
     report("shadows", 0.1)
-    on_plane, pair = shadows_on_receiver_planes(vertices, faces, a, b, toward, light, tol)
-    report("shadows", 0.3)
     frames = plane_frames(toward[cut], tri[cut, 0])
     base = in_frames(frames, np.arange(len(cut)), tri[cut])
     values = shading[cut] if shading is not None else np.zeros((len(cut), 3))
@@ -242,8 +240,9 @@ def polygon_database(vertices, faces, light: Light, pairs: ShadowPairs, receiver
     base_count = np.full(len(cut), 3, dtype=np.int64)
     position = np.full(len(faces), -1, dtype=np.int64)
     position[cut] = np.arange(len(cut))
+    flat, pair = shadows_in_frames(vertices, faces, a, b, toward, light, frames, position[b], tol)
     unit = position[b[pair]]
-    flat = in_frames(frames, unit, on_plane) if len(unit) else np.zeros((0, 3, 2))
+    report("shadows", 0.3)
     # A smooth face near the terminator: what its shading normals turn from the light is
     # shadowed before any shadow is cut.
     dark_pts, dark_cnt, dark_unit = [np.zeros((0, 3, 2))], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
