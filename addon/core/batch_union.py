@@ -15,7 +15,7 @@ cost is a few sorts of the boundary edges, whatever the number of receivers.
 """
 import numpy as np
 
-from . import jit
+from . import jit, union_kernels
 from .tolerance import TOL, Tolerance
 
 
@@ -51,78 +51,32 @@ def _point_hash(points, unit):
     return h
 
 
-def _weld(points, unit):
-    """Ids ``(p,) int64`` of ``points`` ``(p, 2)`` on ``unit`` ``(p,)``, equal exactly where
-    the unit and both coordinates are (corners projected from one caster vertex).
-
-    Grouped by one sort of a 64-bit hash of the three, not a three-key lexsort (the
-    bunny's 3.5 M shadow corners: 0.4 s instead of 5): equal points hash alike, and the
-    rare runs of one hash that hold different points are sorted again by all three."""
-    points = np.asarray(points, dtype=np.float64) + 0.0  # -0.0 and 0.0 are one point
-    unit = np.asarray(unit, dtype=np.int64)
-    h = _point_hash(points, unit)
-    order = np.argsort(h)
-    hs = h[order]
-    same_hash = hs[1:] == hs[:-1]
-
-    def same_point(order):
-        p, u = points[order], unit[order]
-        return (u[1:] == u[:-1]) & (p[1:, 0] == p[:-1, 0]) & (p[1:, 1] == p[:-1, 1])
-    same = same_point(order)
-    clash = same_hash & ~same
-    if clash.any():
-        run = np.cumsum(np.r_[True, ~same_hash])
-        mixed = np.isin(run, run[1:][clash])
-        at = np.flatnonzero(mixed)
-        sub = order[at]
-        order[at] = sub[np.lexsort((points[sub, 1], points[sub, 0], unit[sub], run[at]))]
-        same = same_point(order)
-    new = np.r_[True, ~same]
-    ids = np.empty(len(points), dtype=np.int64)
-    ids[order] = np.cumsum(new) - 1
-    return ids
-
-
 def boundary_chain(triangles, unit):
     """The boundary of each unit's counter-clockwise ``triangles`` ``(t, 3, 2)`` as a
     2-chain: directed edges ``(e, 2, 2)`` and their unit ``(e,)``, a pair run both ways
-    cancelled, one run the same way twice kept twice."""
-    corners = triangles.reshape(-1, 2)
-    corner_unit = np.repeat(unit, 3)
-    ids = _weld(corners, corner_unit)
-    n_ids = int(ids.max(initial=-1)) + 1
-    point = np.zeros((n_ids, 2))
-    point[ids] = corners
-    point_unit = np.zeros(n_ids, dtype=np.int64)
-    point_unit[ids] = corner_unit
-    tri = ids.reshape(-1, 3)
-    a = tri.reshape(-1)
-    b = tri[:, [1, 2, 0]].reshape(-1)
-    real = a != b
-    a, b = a[real], b[real]
-    low, high = np.minimum(a, b), np.maximum(a, b)
-    keys, inverse = np.unique(low * n_ids + high, return_inverse=True)
-    net = np.bincount(inverse, weights=np.where(a < b, 1.0, -1.0), minlength=len(keys)).astype(np.int64)
-    low, high = keys // n_ids, keys % n_ids
-    start, end = np.where(net > 0, low, high), np.where(net > 0, high, low)
-    times = np.abs(net)
-    start, end = np.repeat(start, times), np.repeat(end, times)
-    return np.stack([point[start], point[end]], axis=1), point_unit[start]
+    cancelled, one run the same way twice kept twice.
 
-
-def _slab_edges(edges, e_unit, b_unit, b_x, eps):
-    """Every (edge, slab) incidence: slab ``g`` lies between boundaries ``g`` and ``g + 1``
-    of one unit.  Returns ``(edge (i,), slab (i,), y at left (i,), y at right (i,))``."""
-    x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
-    lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
-    e_eps = eps[e_unit]
-    first = keyed_searchsorted(b_unit, b_x, e_unit, lo - e_eps, "left")
-    last = keyed_searchsorted(b_unit, b_x, e_unit, hi + e_eps, "right") - 1
-    count = np.maximum(last - first, 0)
-    e = np.repeat(np.arange(len(edges)), count)
-    slab = np.repeat(first, count) + np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    xl, xr = b_x[slab], b_x[slab + 1]
-    return e, slab, _y_at(edges, lo, hi, e, xl), _y_at(edges, lo, hi, e, xr)
+    Corners are welded where the unit and both coordinates are equal (corners projected
+    from one caster vertex).  Unit by unit, in one compiled loop over the units (each in
+    cache: a sort of the bunny's 4 M corners was 0.7 s, the three-key lexsort before it
+    5 s): the unit's corners are welded in a small hash table, its distinct points
+    numbered in the order of a 64-bit hash of their bits (ties by x, then y, so a
+    collision can never weld two points), its edges' runs summed in a second table and
+    the edges left sorted by their ends' numbers.  The edges come unit after unit, each
+    unit's in that order (lower end, then higher): what the union's pieces depend on,
+    the same for any thread count."""
+    triangles = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 3, 2) + 0.0  # -0.0 is 0.0
+    unit = np.asarray(unit, dtype=np.int64)
+    if len(unit) and np.any(unit[1:] < unit[:-1]):
+        order = np.argsort(unit, kind="stable")
+        triangles, unit = triangles[order], unit[order]
+    h = np.ascontiguousarray(_point_hash(triangles.reshape(-1, 2), np.repeat(unit, 3)), dtype=np.uint64)
+    first = np.r_[0, np.flatnonzero(unit[1:] != unit[:-1]) + 1, len(unit)].astype(np.int64)
+    jit.set_threads()
+    edges, count = union_kernels.unit_chains(triangles, h, first)
+    slot = np.arange(3 * len(unit)) - np.repeat(3 * first[:-1], 3 * np.diff(first))
+    kept = slot < np.repeat(count, 3 * np.diff(first))
+    return edges[kept], np.repeat(unit, 3)[kept]
 
 
 def _y_at(edges, lo, hi, e, x):
@@ -132,16 +86,6 @@ def _y_at(edges, lo, hi, e, x):
     x = np.clip(x, lo[e], hi[e])
     y = y0 + (x - x0) * (y1 - y0) / np.where(x1 != x0, x1 - x0, 1.0)
     return np.where(x == x0, y0, np.where(x == x1, y1, y))
-
-
-def _boundaries(b_unit, b_x, eps):
-    """Slab boundaries sorted by unit then x, those within ``eps`` of the one before
-    them in the same unit left out."""
-    order = np.lexsort((b_x, b_unit))
-    u, x = b_unit[order], b_x[order]
-    # Within eps of the last one kept: a run of close values keeps its first.
-    keep = np.r_[True, (u[1:] != u[:-1]) | (np.diff(x) > eps[u[1:]])]
-    return u[keep], x[keep]
 
 
 def union_pieces(triangles, unit, scale, tol: Tolerance = TOL):
@@ -182,49 +126,31 @@ def counter_clockwise(triangles, unit):
 
 
 def chain_pieces(edges, e_unit, scale, tol: Tolerance = TOL):
-    """:func:`union_pieces` from the units' 2-chains (:func:`boundary_chain`)."""
+    """:func:`union_pieces` from the units' 2-chains (:func:`boundary_chain`).
+
+    Each unit's slabs, cut at every corner and at every crossing until no slab holds one,
+    and the spans of positive winding in each, come from one compiled loop over the
+    units (:func:`addon.core.union_kernels.union_spans`: the whole-array rounds it
+    replaced sorted every (edge, slab) incidence of all units once per round, seconds on
+    the bunny's ground); the same two edges over neighbouring slabs then make one piece."""
     if not len(edges):
         return np.zeros((0, 4, 2)), np.zeros(0, dtype=np.int64)
     eps = tol.clip * scale
-    b_unit, b_x = _boundaries(np.repeat(e_unit, 2), edges[:, :, 0].reshape(-1), eps)
-    while True:
-        e, slab, yl, yr = _slab_edges(edges, e_unit, b_unit, b_x, eps)
-        order = np.lexsort((yl + yr, slab))
-        e, slab, yl, yr = e[order], slab[order], yl[order], yr[order]
-        # Two edges next to each other in a slab out of order at one side cross inside
-        # it: the slab is cut where they do, until no slab holds a crossing.
-        same = slab[1:] == slab[:-1]
-        d_l, d_r = yl[1:] - yl[:-1], yr[1:] - yr[:-1]
-        e_eps = eps[e_unit[e[1:]]]
-        crossed = same & ((d_l < -e_eps) | (d_r < -e_eps))
-        if not crossed.any():
-            break
-        c = np.flatnonzero(crossed)
-        xl, xr = b_x[slab[c]], b_x[slab[c] + 1]
-        at = xl + (xr - xl) * np.clip(d_l[c] / (d_l[c] - d_r[c]), 0.0, 1.0)
-        before = len(b_x)
-        b_unit, b_x = _boundaries(np.r_[b_unit, b_unit[slab[c]]], np.r_[b_x, at], eps)
-        if len(b_x) == before:
-            break  # crossings within eps of a slab's side: no slab left to cut
-    up = np.where(edges[e, 1, 0] > edges[e, 0, 0], 1, -1)
-    total = np.cumsum(up)
-    start = np.r_[0, np.flatnonzero(slab[1:] != slab[:-1]) + 1]
-    after = total - np.repeat(total[start] - up[start], np.diff(np.r_[start, len(slab)]))
-    before = after - up
-    rise = (before <= 0) & (after > 0)
-    fall = (before > 0) & (after <= 0)
-    flips = np.flatnonzero(rise | fall)
-    # In a slab the winding starts at zero below every edge: rises and falls alternate.
-    lower, upper = flips[:-1], flips[1:]
-    span = rise[lower] & fall[upper] & (slab[lower] == slab[upper])
-    bot, top, s = e[lower[span]], e[upper[span]], slab[lower[span]]
+    e_unit = np.asarray(e_unit, dtype=np.int64)
+    if np.any(e_unit[1:] < e_unit[:-1]):
+        by_unit = np.argsort(e_unit, kind="stable")
+        edges, e_unit = edges[by_unit], e_unit[by_unit]
+    edges = np.ascontiguousarray(edges, dtype=np.float64)
+    first = np.r_[0, np.flatnonzero(e_unit[1:] != e_unit[:-1]) + 1, len(e_unit)].astype(np.int64)
+    bot, top, s, xl, xr = union_kernels.union_spans(edges, first, np.ascontiguousarray(eps[e_unit[first[:-1]]]))
+    # Slabs are numbered within their unit, and so is their order within one (bot, top).
     order = np.lexsort((s, top, bot))
     bot, top, s = bot[order], top[order], s[order]
     new = np.r_[True, (bot[1:] != bot[:-1]) | (top[1:] != top[:-1]) | (s[1:] != s[:-1] + 1)]
     g0 = np.flatnonzero(new)
     g1 = np.r_[g0[1:] - 1, len(s) - 1]
     bot, top = bot[g0], top[g0]
-    left, right = b_x[s[g0]], b_x[s[g1] + 1]
+    left, right = xl[order][g0], xr[order][g1]
     x0, x1 = edges[:, 0, 0], edges[:, 1, 0]
     lo, hi = np.minimum(x0, x1), np.maximum(x0, x1)
     quad = np.stack([np.stack([left, _y_at(edges, lo, hi, bot, left)], 1),
