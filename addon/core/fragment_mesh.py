@@ -48,20 +48,39 @@ def barycentric(points, triangles, tol: Tolerance = TOL):
     return np.stack([1.0 - v - w, v, w], axis=1)
 
 
-def _weld(points, distance):
-    """``(unique points, inverse)``: points within about ``distance`` of each other as one."""
-    keys = np.round(points / distance).astype(np.int64)
+def _weld(points, distance, group=None):
+    """``(unique points, inverse)``: points within about ``distance`` of each other as one.
+
+    ``distance`` is one length or one per point ``(n,)``; with ``group`` ``(n,) int64``
+    only points of one group are welded (each object's mesh is welded on its own, in one
+    pass for all of them).  The points come out sorted by group, then by position, so a
+    group's vertices are the ones its own weld would give, in the same order."""
+    step = np.asarray(distance, dtype=np.float64)
+    keys = np.round(points / (step[:, None] if step.ndim else step)).astype(np.int64)
+    if group is not None:
+        keys = np.column_stack([np.asarray(group, dtype=np.int64), keys])
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     return points[first], inverse.reshape(-1).astype(np.int64)
 
 
-def fragment_mesh(fragments, vertices, faces, tol: Tolerance = TOL, repair=True):
+def _group_max(values, group, n_groups):
+    """``(n_groups,) float64``: the largest of ``values`` ``(k,)`` in each group, 1 at least
+    (the tolerances' scale: lengths under 1 are measured against 1)."""
+    out = np.ones(n_groups)
+    np.maximum.at(out, group, values)
+    return out
+
+
+def fragment_mesh(fragments, vertices, faces, tol: Tolerance = TOL, repair=True, groups=None):
     """The fragments (a ``polygon_db.Fragments``) of triangles ``faces`` ``(m, 3) int64``
     of ``vertices`` ``(n, 3) float64`` as a :class:`FragmentMesh`.
 
     Corners closer than the tolerance's ``weld`` distance become one vertex, so that the
     mesh holds together along the cuts; with ``repair``, T-junctions are removed too
-    (see :func:`remove_t_junctions`).
+    (see :func:`remove_t_junctions`).  ``groups`` ``(m,) int64`` (the object of each
+    triangle) keeps the welds and the repair within each group, with each group's own
+    scale, as if each were built alone (one pass for thousands of objects); None is one
+    group.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -69,13 +88,16 @@ def fragment_mesh(fragments, vertices, faces, tol: Tolerance = TOL, repair=True)
     if not len(sizes):
         return FragmentMesh(np.zeros((0, 3)), np.zeros(0, np.int64), sizes, fragments.face,
                             fragments.lit, np.zeros((0, 3)))
+    groups = np.zeros(len(faces), np.int64) if groups is None else np.asarray(groups, dtype=np.int64)
+    n_groups = int(groups.max(initial=0)) + 1
     points = np.asarray(fragments.points, dtype=np.float64)
     corner_face = np.repeat(fragments.face, sizes)
     weights = barycentric(points, vertices[faces[corner_face]], tol)
-    scale = max(float(np.abs(points).max()), 1.0)
-    welded, corners = _weld(points, tol.weld * scale)
+    corner_group = groups[corner_face]
+    scale = _group_max(np.abs(points).max(axis=1), corner_group, n_groups)
+    welded, corners = _weld(points, tol.weld * scale[corner_group], corner_group)
     mesh = _without_repeats(FragmentMesh(welded, corners, sizes, fragments.face, fragments.lit, weights))
-    return _without_repeats(remove_t_junctions(mesh, vertices, faces, tol)) if repair else mesh
+    return _without_repeats(remove_t_junctions(mesh, vertices, faces, tol, groups=groups)) if repair else mesh
 
 
 def _next_corner(sizes):
@@ -150,16 +172,19 @@ def _loops(ring, corners):
     return [np.array(loop, dtype=np.int64) for loop in out if len(loop) >= 3]
 
 
-def _candidates(mesh, vertices, faces, distance):
+def _candidates(mesh, vertices, faces, distance, group):
     """``(triangle, vertex)`` pairs ``(p,) int64`` each: every fragment vertex that may lie
     on an edge of a fragment of that source triangle.  Those are the corners of the
     triangle's own fragments, and the corners of other triangles' fragments that lie on a
-    source edge the triangle shares (found by position, so meshes split at seams count)."""
+    source edge the triangle shares (found by position, so meshes split at seams count),
+    within the triangle's group (``group`` ``(m,)``; ``distance`` ``(groups,)``)."""
     corner_face = np.repeat(mesh.face, mesh.sizes)
     tri = [corner_face]
     vert = [mesh.corners]
-    source_points, source_id = _weld(vertices, distance)
-    tri_ids = source_id[faces]
+    # The source corners welded within each group (a vertex is its triangles' object's).
+    corner_group = np.repeat(group, 3)
+    source_points, source_id = _weld(vertices[faces].reshape(-1, 3), distance[corner_group], corner_group)
+    tri_ids = source_id.reshape(-1, 3)
     # Source edges as sorted welded vertex pairs, and the triangles on each.
     local = np.array([[1, 2], [2, 0], [0, 1]])  # the edge opposite each corner
     edge_keys = np.sort(tri_ids[:, local], axis=2).reshape(-1, 2)
@@ -170,7 +195,7 @@ def _candidates(mesh, vertices, faces, distance):
     t = vertices[faces[corner_face]]
     heights = np.stack([_distance_to_line(t[:, k], t[:, (k + 1) % 3], t[:, (k + 2) % 3]) for k in range(3)],
                        axis=1)
-    on_edge = np.abs(mesh.weights) * heights <= distance
+    on_edge = np.abs(mesh.weights) * heights <= distance[group[corner_face]][:, None]
     which_corner, which_k = np.nonzero(on_edge)
     edges_hit = edge_of[corner_face[which_corner], which_k]
     # Every triangle on each edge hit.
@@ -193,7 +218,7 @@ def _distance_to_line(p, a, b):
     return np.linalg.norm(np.cross(p - a, d), axis=1) / length
 
 
-def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL, chunk=2_000_000):
+def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL, groups=None):
     """``mesh`` with every vertex that lies inside a fragment's edge inserted into that
     edge, so that neighbouring fragments share all their vertices along a common edge.
 
@@ -201,58 +226,54 @@ def remove_t_junctions(mesh: FragmentMesh, vertices, faces, tol: Tolerance = TOL
     triangle's fragments, and those on the source edges it shares.  The polygons stay
     convex (the new corners are on straight edges) and keep their area; the new
     corners get barycentric weights in their source triangle like the others.
+    ``groups`` ``(m,) int64`` (see :func:`fragment_mesh`): each group's vertices go
+    into its own edges only, within its own scale's reach.
     """
     n_corners = len(mesh.corners)
     if not n_corners:
         return mesh
-    scale = max(float(np.abs(mesh.vertices).max()), 1.0)
-    distance = tol.weld * scale * 4.0
-    cand_tri, cand_vert = _candidates(mesh, vertices, faces, distance)
+    groups = np.zeros(len(faces), np.int64) if groups is None else np.asarray(groups, dtype=np.int64)
+    n_groups = int(groups.max(initial=0)) + 1
+    corner_group = groups[np.repeat(mesh.face, mesh.sizes)]
+    # Each vertex is its corners' group's (the weld keeps groups apart); one no corner
+    # uses any more counts for none.
+    used = np.unique(mesh.corners)
+    vertex_group = np.zeros(len(mesh.vertices), np.int64)
+    vertex_group[mesh.corners] = corner_group
+    vertex_group, placed = vertex_group[used], mesh.vertices[used]
+    scale = _group_max(np.abs(placed).max(axis=1), vertex_group, n_groups)
+    reach = tol.weld * scale * 4.0
+    cand_tri, cand_vert = _candidates(mesh, vertices, faces, reach, groups)
     # Each corner starts an edge to the next corner of its face.
     nxt = _next_corner(mesh.sizes)
     u, v = mesh.corners, mesh.corners[nxt]
     edge_tri = np.repeat(mesh.face, mesh.sizes)
     # Only candidates within the edge's range along its triangle's longest axis: sort
     # them by (triangle, coordinate) in one float key, and search each edge's range.
+    # Coordinates run over each group's own box, as a group built alone measured them.
     axis = np.argmax(np.ptp(vertices[faces], axis=1), axis=1)
-    low = mesh.vertices.min(axis=0)
-    span = max(float(np.ptp(mesh.vertices, axis=0).max()), 1e-300)
+    low = np.full((n_groups, 3), np.inf)
+    np.minimum.at(low, vertex_group, placed)
+    high = np.full((n_groups, 3), -np.inf)
+    np.maximum.at(high, vertex_group, placed)
+    span = np.maximum(np.where(np.isfinite(low), high - low, 0.0).max(axis=1), 1e-300)
 
     def coordinate(tri, vert):
-        return (mesh.vertices[vert, axis[tri]] - low[axis[tri]]) / span
+        g = groups[tri]
+        return (mesh.vertices[vert, axis[tri]] - low[g, axis[tri]]) / span[g]
 
     keys = cand_tri * 4.0 + 2.0 * coordinate(cand_tri, cand_vert)
     order = np.argsort(keys, kind="stable")
     keys, cand_vert = keys[order], cand_vert[order]
     cu, cv = coordinate(edge_tri, u), coordinate(edge_tri, v)
-    margin = 2.0 * (distance / span + 1e-9)
+    margin = 2.0 * (reach / span + 1e-9)[corner_group]
     lo = np.searchsorted(keys, edge_tri * 4.0 + 2.0 * (np.minimum(cu, cv) - margin), side="left")
     count = np.searchsorted(keys, edge_tri * 4.0 + 2.0 * (np.maximum(cu, cv) + margin), side="right") - lo
-    found_edge, found_t, found_vert = [], [], []
-    # Expand (edge, candidate) pairs a run of edges at a time to bound the memory.
-    before = np.concatenate([[0], np.cumsum(count)])
-    cuts = np.append(np.unique(np.searchsorted(before, np.arange(0, before[-1], chunk), side="right") - 1),
-                     n_corners)
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        c = count[a:b]
-        edge = np.repeat(np.arange(a, b), c)
-        pick = np.repeat(lo[a:b] - np.cumsum(c) + c, c) + np.arange(c.sum())
-        w = cand_vert[pick]
-        keep = (w != u[edge]) & (w != v[edge])
-        edge, w = edge[keep], w[keep]
-        pu, pv, pw = mesh.vertices[u[edge]], mesh.vertices[v[edge]], mesh.vertices[w]
-        d = pv - pu
-        length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-        t = np.einsum("ij,ij->i", pw - pu, d) / length2
-        off = pw - pu - t[:, None] * d
-        inside = (t * np.sqrt(length2) > distance) & ((1.0 - t) * np.sqrt(length2) > distance) \
-            & (np.einsum("ij,ij->i", off, off) <= distance * distance)
-        found_edge.append(edge[inside])
-        found_t.append(t[inside])
-        found_vert.append(w[inside])
-    if not found_edge or not sum(len(e) for e in found_edge):
+    # Every (edge, candidate) pair of those runs tested in one compiled pass.
+    from .t_junction_kernel import vertices_on_edges
+    edge, t, w = vertices_on_edges(mesh.vertices, u, v, reach[corner_group], lo, count, cand_vert)
+    if not len(edge):
         return mesh
-    edge, t, w = np.concatenate(found_edge), np.concatenate(found_t), np.concatenate(found_vert)
     order = np.lexsort((t, edge))
     edge, w = edge[order], w[order]
     # The new corner list: each old corner, then the vertices found on its edge.
