@@ -24,8 +24,8 @@ class PolygonDbView:
     fragments) are drawn as their outline's few triangles, lit, with only their
     shadowed fragments drawn over them, a hair nearer the camera
     (``addon.core.fragment_mesh.planar_regions``); and for each object whose source was
-    closed, ``boxes`` ``{index: (2, 3)}`` lets a view skip its back faces, hidden behind
-    its front faces from any camera outside it."""
+    closed, ``boxes`` ``(k, 2, 3)`` (of the sources ``box_of`` ``(k,)``) lets a view skip
+    its back faces, hidden behind its front faces from any camera outside it."""
 
     #: How much nearer (in NDC depth, times w) the shadowed fragments over a region's
     #: cover are drawn, so that they win the tie with the cover they lie in.
@@ -37,19 +37,41 @@ class PolygonDbView:
         # Fragments carry their source's ray visibility: those the camera does not see
         # stay out of the view.
         objects = [o for o in _outputs(DB_KIND) if o.name in scene.objects and scene_read.seen_by_camera(o)]
-        vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
-        lit = np.concatenate([face_lit(o, depsgraph) for o in objects]) if objects else np.zeros(0, bool)
-        polygons, first = [], 0
+        vertices, faces, object_of = scene_read.merged_triangles(objects, depsgraph)
+        # Per triangle: its fragment's polygon, lit flag and source receiver (numbered over
+        # all the objects), each read once per object.
+        lit, polygons, sources, closed = [], [], [], []
+        first_polygon = 0
         for obj in objects:
             mesh = obj.evaluated_get(depsgraph).data
-            polygons.append(scene_read.triangle_polygons(mesh) + first)
-            first += len(mesh.polygons)
-        polygons = np.concatenate(polygons) if polygons else np.zeros(0, np.int64)
-        self.boxes = {}
-        for i, obj in enumerate(objects):
-            mine = vertices[np.unique(faces[owners == i])] if obj.get("umbra_closed") else None
-            if mine is not None and len(mine):
-                self.boxes[i] = np.stack([mine.min(axis=0), mine.max(axis=0)])
+            polygon = scene_read.triangle_polygons(mesh)
+            flags = np.zeros(len(mesh.polygons), dtype=bool)
+            mesh.attributes["umbra_lit"].data.foreach_get("value", flags)
+            source = np.zeros(len(mesh.polygons), dtype=np.int32)
+            if "umbra_source" in mesh.attributes:
+                mesh.attributes["umbra_source"].data.foreach_get("value", source)
+            shut = obj.get("umbra_closed", False)
+            shut = [bool(x) for x in shut] if hasattr(shut, "__len__") else [bool(shut)]
+            lit.append(flags[polygon])
+            polygons.append(polygon + first_polygon)
+            sources.append(source[polygon].astype(np.int64) + len(closed))
+            closed += shut + [False] * max(int(source.max(initial=0)) + 1 - len(shut), 0)
+            first_polygon += len(mesh.polygons)
+        lit = np.concatenate(lit) if objects else np.zeros(0, bool)
+        polygons = np.concatenate(polygons) if objects else np.zeros(0, np.int64)
+        owners = np.concatenate(sources) if objects else np.zeros(0, np.int64)
+        # Each closed source's box, all at once.
+        closed = np.array(closed, dtype=bool)
+        shut = np.flatnonzero(closed[owners]) if len(owners) else np.zeros(0, np.int64)
+        low = np.full((len(closed), 3), np.inf)
+        high = np.full((len(closed), 3), -np.inf)
+        if len(shut):
+            corner_owner = np.repeat(owners[shut], 3)
+            np.minimum.at(low, corner_owner, vertices[faces[shut].reshape(-1)])
+            np.maximum.at(high, corner_owner, vertices[faces[shut].reshape(-1)])
+        has_box = np.isfinite(low[:, 0])
+        self.box_of = np.flatnonzero(has_box)
+        self.boxes = np.stack([low[has_box], high[has_box]], axis=1) if has_box.any() else np.zeros((0, 2, 3))
         cover, cover_owner, covered = planar_regions(vertices, faces, owners, polygons=polygons)
         over = covered & ~lit
         keep = ~covered
@@ -82,12 +104,14 @@ class PolygonDbView:
         matrix = scene_read.matrix_to_numpy(cam.matrix_world)
         eye, forward = matrix[:3, 3], -matrix[:3, 2]
         ortho = cam.data.type == 'ORTHO'
-        cull = np.zeros(len(self.faces), dtype=bool)
-        for i, box in self.boxes.items():
-            # Wholly beyond the near plane: no clip opens the object, and the eye is outside it.
-            corners = np.array([[box[a, 0], box[b, 1], box[c, 2]] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
-            if np.all((corners - eye) @ forward > cam.data.clip_start * (1.0 + 1e-6)):
-                cull |= self.owners == i
+        # A closed source wholly beyond the near plane: no clip opens it, and the eye is
+        # outside it.  Its box's eight corners for every box at once.
+        pick = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+        corners = self.boxes[:, pick, np.arange(3)] if len(self.boxes) else np.zeros((0, 8, 3))
+        beyond = np.all((corners - eye) @ forward > cam.data.clip_start * (1.0 + 1e-6), axis=1)
+        culled = np.zeros(int(self.owners.max(initial=-1)) + 1, dtype=bool)
+        culled[self.box_of[beyond]] = True
+        cull = culled[self.owners] if len(self.owners) else np.zeros(0, bool)
         if not cull.any():
             return np.arange(len(self.faces))
         to_eye = -forward[None, :] if ortho else eye - self.vertices[self.faces[:, 0]]

@@ -110,8 +110,8 @@ def test_default_export_after_the_database_holds_each_receiver_once_with_real_ma
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     doc = _default_export(bpy, tmp_path / "db.glb")
     names = sorted(n["name"] for n in _mesh_nodes(doc))
-    # The hidden sources stay out: only their fragments, one object per receiver.
-    assert names == ["Ball Polygon DB", "Ground Polygon DB"]
+    # The hidden sources stay out: only their fragments, one joined object for all receivers.
+    assert names == ["Umbra Polygon DB"]
     materials = {m["name"]: m for m in doc["materials"]}
     for mesh in doc["meshes"]:
         assert all("material" in p for p in mesh["primitives"])  # none falls back to glTF's default
@@ -161,7 +161,7 @@ def test_a_vertex_coloured_receiver_keeps_its_colours_darkened(bpy_module, scene
     materials = {m["name"]: m for m in doc["materials"]}
     np.testing.assert_allclose(_factor(materials["Painted (Umbra shaded)"])[:3], shade, rtol=1e-5)
     np.testing.assert_allclose(_factor(materials["Painted"])[:3], 1.0)
-    ground_mesh = next(m for m in doc["meshes"] if m["name"].startswith("Ground"))
+    ground_mesh = next(m for m in doc["meshes"] if m["name"] == "Umbra Polygon DB")
     assert all("COLOR_0" in p["attributes"] for p in ground_mesh["primitives"])
 
 
@@ -348,7 +348,7 @@ def test_the_export_command_writes_the_file_and_the_page(bpy_module, tmp_path):
         pytest.skip("clients/viewer.bundle.js is missing: run `make clients`")
     assert main(["export", "two_polygons", "--out", str(tmp_path)]) == 0
     doc = glb_json(tmp_path / "scene.glb")
-    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Polygon A Polygon DB", "Polygon B Polygon DB"]
+    assert sorted(n["name"] for n in _mesh_nodes(doc)) == ["Umbra Polygon DB"]
     assert doc.get("cameras")  # the page opens from the scene camera
     assert "umbra-glb" in (tmp_path / "viewer.html").read_text(encoding="utf-8")
     with pytest.raises(SystemExit) as exit_:

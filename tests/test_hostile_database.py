@@ -98,15 +98,21 @@ def test_the_database_cuts_a_text_into_fragments_with_its_materials(bpy_module, 
     label.data.materials.append(red)
     sb.sun(scene, "Sun", 40.0, 30.0)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    out = [o for o in bpy.data.collections["Umbra Polygon DB"].objects if o.get("umbra_source") == "Label"]
+    from addon.operators.polygon_db import database_objects, faces_of
+    out = [o for o in database_objects() if "Label" in o.data["umbra_sources"]]
     assert len(out) == 1 and label.hide_render
-    from addon.database_view import face_lit
-    lit = face_lit(out[0], bpy.context.evaluated_depsgraph_get())
+    mine = faces_of(out[0], "Label")
+    lit = np.zeros(len(out[0].data.polygons), dtype=bool)
+    out[0].data.attributes["umbra_lit"].data.foreach_get("value", lit)
+    lit = lit[mine]
     assert lit.any() and (~lit).any()  # its letters shadow themselves
-    assert [m.name for m in out[0].data.materials] == ["Red", "Red (Umbra shaded)"]
+    names = [out[0].data.materials[p.material_index].name for p, m in zip(out[0].data.polygons, mine) if m]
+    assert {n for n, l in zip(names, lit) if l} == {"Red"} and {n for n, l in zip(names, lit) if not l} == \
+        {"Red (Umbra shaded)"}
     # The walls were smooth-shaded in the text; their fragments are too.
     smooth = np.empty(len(out[0].data.polygons), dtype=bool)
     out[0].data.polygons.foreach_get("use_smooth", smooth)
+    smooth = smooth[mine]
     assert smooth.any() and not smooth.all()
 
 
@@ -173,12 +179,12 @@ def test_a_rebuild_over_the_memory_budget_leaves_the_earlier_database_as_it_was(
                             [c.name for c in o.users_collection]) for o in (ground, ball)}
         return outputs, sources
     before = state()
-    assert len(before[0]) == 2 and all(s[0] and s[2] for s in before[1].values())
+    assert len(before[0]) == 1 and all(s[0] and s[2] for s in before[1].values())
     assert_refused_over_memory_budget(bpy)
     assert state() == before
     # And a rebuild within the budget replaces it as before.
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    assert len(state()[0]) == 2 and ball.hide_render
+    assert len(state()[0]) == 1 and ball.hide_render
 
 
 def test_a_collection_instances_shadows_on_itself_are_cut(bpy_module, scene, tmp_path):

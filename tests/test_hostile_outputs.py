@@ -30,7 +30,7 @@ def test_deleting_the_database_collection_loses_no_source(bpy_module, scene):
     assert {o.name for o in scene_read.render_meshes(scene)} == {"Ground", "Ball"}
     # ...a rebuild replaces the orphaned fragments...
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    assert sorted(o["umbra_source"] for o in _of_kind(bpy, "POLYGON_DB")) == ["Ball", "Ground"]
+    assert sorted(n for o in _of_kind(bpy, "POLYGON_DB") for n in o.data["umbra_sources"]) == ["Ball", "Ground"]
     bpy.data.collections.remove(bpy.data.collections["Umbra Polygon DB"])
     # ...and removing the database shows the sources again.
     remove_database(scene)
@@ -86,7 +86,7 @@ def test_database_fragments_moved_elsewhere_are_replaced_with_their_meshes(bpy_m
         bpy.data.collections["Umbra Polygon DB"].objects.unlink(obj)
     meshes = len(bpy.data.meshes)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    assert sorted(o["umbra_source"] for o in _of_kind(bpy, "POLYGON_DB")) == ["Ball", "Ground"]
+    assert sorted(n for o in _of_kind(bpy, "POLYGON_DB") for n in o.data["umbra_sources"]) == ["Ball", "Ground"]
     assert not mine.objects
     assert len(bpy.data.meshes) == meshes  # the old fragments' meshes went with them
 

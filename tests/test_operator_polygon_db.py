@@ -21,6 +21,18 @@ def _ground_with_uvs_and_material(bpy, scene, size=8.0):
     return ground
 
 
+def _by_source():
+    """``{receiver name: (database object, (faces,) bool its faces)}``."""
+    from addon.operators.polygon_db import database_objects, faces_of
+    return {name: (obj, faces_of(obj, name)) for obj in database_objects() for name in obj.data["umbra_sources"]}
+
+
+def _corner_mask(mesh, faces):
+    """Which corners (loops) of ``mesh`` belong to the ``faces`` ``(f,) bool``."""
+    sizes = np.array([len(p.vertices) for p in mesh.polygons])
+    return np.repeat(faces, sizes)
+
+
 def _poly_area(points):
     return 0.5 * np.linalg.norm(np.cross(points[1:-1] - points[0], points[2:] - points[0]).sum(axis=0))
 
@@ -33,19 +45,23 @@ def test_database_cuts_the_ground_into_lit_and_shadowed_fragments(bpy_module, sc
     n_ground_vertices = len(ground.data.vertices)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     coll = bpy.data.collections["Umbra Polygon DB"]
-    outputs = {o["umbra_source"]: o for o in coll.objects}
+    # One joined object for both receivers, each face naming its receiver.
+    assert [o.name for o in coll.objects] == ["Umbra Polygon DB"]
+    outputs = _by_source()
     assert set(outputs) == {"Ground", "Ball"}
     assert ground.hide_render and ball.hide_render
     assert len(ground.data.vertices) == n_ground_vertices  # the source is not changed
-    db = outputs["Ground"].data
+    obj, mine = outputs["Ground"]
+    db = obj.data
     lit = np.zeros(len(db.polygons), dtype=bool)
     db.attributes["umbra_lit"].data.foreach_get("value", lit)
     areas = np.array([_poly_area(np.array([db.vertices[i].co[:] for i in p.vertices])) for p in db.polygons])
+    areas, lit = areas[mine], lit[mine]
     assert np.isclose(areas.sum(), 64.0, rtol=1e-5)
     # A sun straight above: the shadow is the sphere's (faceted) outline, a disc of radius ~1.
     assert areas[~lit].sum() == pytest.approx(math.pi, rel=0.03)
     # Lit fragments keep the ground's material, shadowed ones get its darkened copy.
-    names = [db.materials[p.material_index].name for p in db.polygons]
+    names = [db.materials[p.material_index].name for p, m in zip(db.polygons, mine) if m]
     assert all(n == "Grass" for n, l in zip(names, lit) if l)
     assert all(n == "Grass (Umbra shaded)" for n, l in zip(names, lit) if not l)
     shaded = bpy.data.materials["Grass (Umbra shaded)"]
@@ -54,7 +70,11 @@ def test_database_cuts_the_ground_into_lit_and_shadowed_fragments(bpy_module, sc
     uv = np.empty(len(db.loops) * 2, dtype=np.float32)
     db.uv_layers["UVMap"].uv.foreach_get("vector", uv)
     co = np.array([db.vertices[l.vertex_index].co[:] for l in db.loops])
-    np.testing.assert_allclose(uv.reshape(-1, 2), co[:, :2] / 8.0 + 0.5, atol=1e-5)
+    corners = _corner_mask(db, mine)
+    np.testing.assert_allclose(uv.reshape(-1, 2)[corners], co[corners, :2] / 8.0 + 0.5, atol=1e-5)
+    # The ball's materials and the ground's are merged, each once, then their shaded copies.
+    assert [m.name for m in db.materials] == ["Grass", "Umbra Default", "Grass (Umbra shaded)",
+                                              "Umbra Default (Umbra shaded)"]
 
 
 def test_fragments_render_as_their_source_was_set_to(bpy_module, scene):
@@ -66,9 +86,13 @@ def test_fragments_render_as_their_source_was_set_to(bpy_module, scene):
     compat.set_terminator_offset(ball, 0.3)
     sb.sun(scene, "Sun", 70, 0)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    outputs = {o["umbra_source"]: o for o in bpy.data.collections["Umbra Polygon DB"].objects}
+    # The object settings differ, so the two receivers' fragments are two objects.
+    outputs = {name: obj for name, (obj, _) in _by_source().items()}
+    assert outputs["Ball"] != outputs["Ground"]
     assert outputs["Ball"].visible_diffuse is False and outputs["Ground"].visible_diffuse is True
     assert compat.terminator_offset(outputs["Ball"]) == pytest.approx(0.3)
+    assert sorted(o.name for o in bpy.data.collections["Umbra Polygon DB"].objects) == \
+        ["Umbra Polygon DB", "Umbra Polygon DB 2"]
 
 
 def test_running_again_replaces_the_database_and_keeps_the_sources(bpy_module, scene):
@@ -81,7 +105,7 @@ def test_running_again_replaces_the_database_and_keeps_the_sources(bpy_module, s
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
     coll = bpy.data.collections["Umbra Polygon DB"]
     assert sorted(o.name for o in coll.objects) == first
-    assert sorted(o["umbra_source"] for o in coll.objects) == ["Ball", "Ground"]
+    assert sorted(_by_source()) == ["Ball", "Ground"]
     assert set(bpy.data.objects) >= {bpy.data.objects["Ground"], bpy.data.objects["Ball"]}
 
 
@@ -147,27 +171,33 @@ def test_fragments_carry_smooth_normals_and_colour_attributes(bpy_module, scene)
     ball.data.shade_smooth()
     sb.sun(scene, "Sun", 50, 20)
     assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
-    outputs = {o["umbra_source"]: o.data for o in bpy.data.collections["Umbra Polygon DB"].objects}
+    outputs = _by_source()
     # A point colour blends linearly over the ground, so it must match at every fragment corner.
-    db = outputs["Ground"]
+    obj, mine = outputs["Ground"]
+    db = obj.data
     got = np.empty(len(db.loops) * 4, dtype=np.float32)
     db.attributes["Col"].data.foreach_get("color", got)
     pts = _corner_points(db)
-    np.testing.assert_allclose(got.reshape(-1, 4)[:, :2], pts[:, :2] / 8 + 0.5, atol=1e-5)
+    corners = _corner_mask(db, mine)
+    np.testing.assert_allclose(got.reshape(-1, 4)[corners, :2], pts[corners, :2] / 8 + 0.5, atol=1e-5)
+    # The ball has no such attribute: its corners hold zeros, not the ground's values.
+    assert not got.reshape(-1, 4)[~corners].any()
     # The ball's fragments shade with its own smooth normals, blended within each source
     # facet, not with normals Blender would average over the (flat) fragments.
-    db = outputs["Ball"]
+    obj, mine = outputs["Ball"]
+    db = obj.data
     assert db.has_custom_normals
     normals = np.empty(len(db.loops) * 3, dtype=np.float32)
     db.corner_normals.foreach_get("vector", normals)
-    normals = normals.reshape(-1, 3)
+    corners = _corner_mask(db, mine)
+    normals = normals.reshape(-1, 3)[corners]
     src = ball.data
     src.calc_loop_triangles()
     tris = np.array([t.vertices[:] for t in src.loop_triangles])
     tri_loops = np.array([t.loops[:] for t in src.loop_triangles])
     src_co = np.array([v.co[:] for v in src.vertices])
     src_n = np.array([c.vector[:] for c in src.corner_normals])
-    pts = _corner_points(db)
+    pts = _corner_points(db)[corners]
     checked = 0
     for p, n in zip(pts, normals):
         w = barycentric(np.repeat(p[None], len(tris), 0), src_co[tris])
@@ -252,7 +282,7 @@ def test_a_scene_over_the_memory_budget_is_refused_before_any_cut(bpy_module, sc
     # Refused before anything changed: the first database still stands in for its
     # sources (see test_hostile_database for the whole state).
     assert ball.hide_render and ground.hide_render
-    assert len(bpy.data.collections["Umbra Polygon DB"].objects) == 2
+    assert sorted(_by_source()) == ["Ball", "Ground"]
 
 
 def test_fragment_meshes_hold_no_zero_area_triangles(bpy_module, scene):
@@ -276,6 +306,6 @@ def test_fragment_meshes_hold_no_zero_area_triangles(bpy_module, scene):
         p = co[tris]
         areas = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
         assert areas.min() > 1e-9, (obj.name, int(np.sum(areas <= 1e-9)))
-        if obj.name.startswith("Ground"):
-            total += areas.sum()
+        ground = _by_source()["Ground"][1][[t.polygon_index for t in mesh.loop_triangles]]
+        total += areas[ground].sum()
     assert total == pytest.approx(16.0, rel=1e-6)

@@ -50,50 +50,88 @@ def _receivers(context):
     return shown + [o for o in _hidden_by_database() if o not in shown]
 
 
-def hide_source(obj, depsgraph):
-    """Hide a source whose fragments now stand in for it, from renders, from the viewport
-    (unless it places instances: hidden there, it would lose them from the viewport's
-    depsgraph, where every method reads them) and from glTF exports, noting on the object
-    what was changed."""
+def hide_sources(objects, depsgraph):
+    """Hide the sources whose fragments now stand in for them, from renders, from the
+    viewport (unless one places instances: hidden there, it would lose them from the
+    viewport's depsgraph, where every method reads them) and from glTF exports, noting on
+    each object what was changed.  Membership is looked up in sets made once: a name
+    lookup in the view layer or a collection per object made thousands of objects
+    quadratic."""
     from .. import scene_read
-    changed = {}
-    if not obj.hide_render:
-        obj.hide_render = True
-        changed["hide_render"] = 1
-    if obj.name in bpy.context.view_layer.objects and not obj.hide_get() \
-            and not scene_read.places_instances(obj, depsgraph):
-        obj.hide_set(True)
-        changed["hide_viewport"] = 1
+    if not objects:
+        return
+    in_layer = {o.name for o in bpy.context.view_layer.objects}
     coll = mesh_write.not_exported_collection()
-    if obj.name not in coll.objects:
-        coll.objects.link(obj)
-        changed["not_exported"] = 1
-    obj[STOOD_IN] = changed
+    linked = {o.name for o in coll.objects}
+    for obj in objects:
+        changed = {}
+        if not obj.hide_render:
+            obj.hide_render = True
+            changed["hide_render"] = 1
+        if obj.name in in_layer and not obj.hide_get() and not scene_read.places_instances(obj, depsgraph):
+            obj.hide_set(True)
+            changed["hide_viewport"] = 1
+        if obj.name not in linked:
+            coll.objects.link(obj)
+            changed["not_exported"] = 1
+        obj[STOOD_IN] = changed
+
+
+def hide_source(obj, depsgraph):
+    """:func:`hide_sources` of one object."""
+    hide_sources([obj], depsgraph)
+
+
+def restore_sources(objects):
+    """Undo :func:`hide_sources` on ``objects``: only what it changed."""
+    if not objects:
+        return
+    in_layer = {o.name for o in bpy.context.view_layer.objects}
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
+    linked = {o.name for o in coll.objects} if coll is not None else set()
+    for obj in objects:
+        changed = obj.get(STOOD_IN) or {}
+        if changed.get("hide_render"):
+            obj.hide_render = False
+        if changed.get("hide_viewport") and obj.name in in_layer:
+            obj.hide_set(False)
+        if changed.get("not_exported") and obj.name in linked:
+            coll.objects.unlink(obj)
+        del obj[STOOD_IN]
 
 
 def restore_source(obj):
-    """Undo :func:`hide_source` on ``obj``: only what it changed."""
-    changed = obj.get(STOOD_IN) or {}
-    if changed.get("hide_render"):
-        obj.hide_render = False
-    if changed.get("hide_viewport") and obj.name in bpy.context.view_layer.objects:
-        obj.hide_set(False)
-    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
-    if changed.get("not_exported") and coll is not None and obj.name in coll.objects:
-        coll.objects.unlink(obj)
-    del obj[STOOD_IN]
+    """:func:`restore_sources` of one object."""
+    restore_sources([obj])
 
 
-def remove_database(scene):
+def remove_database(scene, keep=None, keep_hidden=()):
     """Show again the sources an earlier database hid (as they were before it), and remove
-    that database's fragments, wherever they now are."""
-    for obj in _hidden_by_database():
-        restore_source(obj)
-    mesh_write.remove_outputs(None, DB_KIND)
+    that database's fragments, wherever they now are.  ``keep``: an object of ours to
+    fill again rather than remove; ``keep_hidden``: names of sources a rebuild is about to
+    hide again, left hidden (showing and hiding thousands of objects again was most of a
+    rebuild's time)."""
+    restore_sources([o for o in _hidden_by_database() if o.name not in keep_hidden])
+    mesh_write.remove_outputs(None, DB_KIND, keep=keep)
     coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
     if coll is not None and coll.get("umbra_made") and not coll.objects and not coll.children:
         bpy.data.collections.remove(coll)
     bpy.context.view_layer.update()
+
+
+def database_objects():
+    """The database's joined objects (see addon.operators.database_write), wherever they are."""
+    return [o for o in bpy.data.objects if o.get("umbra_kind") == DB_KIND]
+
+
+def faces_of(obj, source):
+    """``(f,) bool``: the faces of the database object ``obj`` cut from the receiver named
+    ``source`` (its ``umbra_source`` face attribute)."""
+    names = list(obj.data.get("umbra_sources", []))
+    index = np.zeros(len(obj.data.polygons), dtype=np.int32)
+    if len(index):
+        obj.data.attributes["umbra_source"].data.foreach_get("value", index)
+    return index == names.index(source) if source in names else np.zeros(len(index), bool)
 
 
 def default_material():
@@ -193,6 +231,8 @@ class SourceFaces:
     uvs: dict
     corner_values: dict
     face_values: dict
+    #: The UV layer a render reads by default (image textures without a UV Map node).
+    render_uv: str = None
 
 
 #: Attribute types that carry across by barycentric blending, with their value widths.
@@ -259,26 +299,8 @@ def _source_faces(mesh, evaluated):
         layer.uv.foreach_get("vector", uv)
         uvs[layer.name] = uv.reshape(-1, 2).astype(np.float64)
     corner_values, face_values = _carried_attributes(mesh, polygon)
-    return SourceFaces(corners, material[polygon], smooth[polygon], uvs, corner_values, face_values)
-
-
-def _write_carried(data, fmesh, source):
-    """UV layers, corner and point attributes (blended at each fragment corner) and face
-    attributes (copied from the source face) of ``source`` onto the fragments' mesh."""
-    corner_tri = np.repeat(fmesh.face, fmesh.sizes)
-    for name, uv in source.uvs.items():
-        carried = np.einsum("cj,cjk->ck", fmesh.weights, uv[source.corners[corner_tri]])
-        layer = data.uv_layers.new(name=name)
-        layer.uv.foreach_set("vector", carried.astype(np.float32).ravel())
-    for name, (data_type, values) in source.corner_values.items():
-        carried = np.einsum("cj,cjk->ck", fmesh.weights, values[source.corners[corner_tri]])
-        prop, _ = _BLENDED[data_type]
-        attr = data.attributes.new(name, data_type, 'CORNER')
-        attr.data.foreach_set(prop, carried.astype(np.float32).ravel())
-    for name, (data_type, values) in source.face_values.items():
-        prop, _, dtype = _COPIED[data_type]
-        attr = data.attributes.new(name, data_type, 'FACE')
-        attr.data.foreach_set(prop, values[fmesh.face].astype(dtype).ravel())
+    render_uv = next((layer.name for layer in mesh.uv_layers if layer.active_render), None)
+    return SourceFaces(corners, material[polygon], smooth[polygon], uvs, corner_values, face_values, render_uv)
 
 
 def _without_repeated_corners(clean, kept, corner_data):
@@ -307,63 +329,6 @@ def _without_repeated_corners(clean, kept, corner_data):
         bad[owner[same]] = True
     keep = ~bad[owner]
     return (PolygonMesh(clean.vertices, corners[keep], sizes[~bad]), kept[~bad], (i[keep], j[keep], t[keep]))
-
-
-def write_fragments(obj, depsgraph, fmesh, collection, factor, corner_normals=None):
-    """A new object in ``collection`` for the fragments ``fmesh`` of ``obj``, whose
-    ``fmesh.face`` number the triangles within ``obj``.
-
-    ``corner_normals`` ``(m, 3, 3)`` (world space, per triangle of ``obj``) become the
-    fragments' custom normals, blended at each corner, so a smooth surface shades as
-    its source did rather than as the welded fragments would average it."""
-    from types import SimpleNamespace
-
-    from .. import mesh_write
-    from ..core.ground_shadow import PolygonMesh
-    # No face of no area reaches the file; the per-face and per-corner data follow.
-    clean, kept, (i, j, t) = mesh_write.clean_polygons(PolygonMesh(fmesh.vertices, fmesh.corners, fmesh.sizes))
-    clean, kept, (i, j, t) = _without_repeated_corners(clean, kept, (i, j, t))
-    weights = fmesh.weights[i] * (1.0 - t)[:, None] + fmesh.weights[j] * t[:, None]
-    fmesh = SimpleNamespace(vertices=clean.vertices, corners=clean.corners, sizes=clean.sizes, n_faces=clean.n_faces,
-                            face=fmesh.face[kept], lit=fmesh.lit[kept], weights=weights)
-    data = mesh_write.polygon_mesh(f"{obj.name} Polygon DB", clean, validate=False, clean=False)
-    source = source_faces(obj, depsgraph)
-    slots = [s.material for s in obj.material_slots] or [None]
-    for m in slots:
-        data.materials.append(m or default_material())
-    for m in slots:
-        data.materials.append(shaded_material(m, factor))
-    src_mat = source.material[fmesh.face] if source is not None else np.zeros(fmesh.n_faces, np.int32)
-    src_mat = np.minimum(src_mat, len(slots) - 1)
-    data.polygons.foreach_set("material_index", (src_mat + np.where(fmesh.lit, 0, len(slots))).astype(np.int32))
-    lit = data.attributes.new("umbra_lit", 'BOOLEAN', 'FACE')
-    lit.data.foreach_set("value", fmesh.lit.astype(bool))
-    if source is not None:
-        data.polygons.foreach_set("use_smooth", source.smooth[fmesh.face])
-        _write_carried(data, fmesh, source)
-    data.update()
-    if corner_normals is not None and source is not None and source.smooth.any() and len(fmesh.corners):
-        blended = np.einsum("cj,cjk->ck", fmesh.weights, corner_normals[np.repeat(fmesh.face, fmesh.sizes)])
-        blended /= np.maximum(np.linalg.norm(blended, axis=1, keepdims=True), 1e-300)
-        data.normals_split_custom_set(blended.astype(np.float32))
-    out = bpy.data.objects.new(data.name, data)
-    out["umbra_kind"] = DB_KIND
-    out["umbra_source"] = obj.name
-    # A render of the fragments should treat them as it treated their source.
-    for name in _RENDER_FLAGS:
-        if hasattr(obj, name):
-            setattr(out, name, getattr(obj, name))
-    compat.copy_cycles_object_settings(obj, out)
-    collection.objects.link(out)
-    return out
-
-
-#: Object settings a render reads that the fragments take from their source: ray
-#: visibility, holdout and shadow catching, and Cycles' terminator offsets.
-_RENDER_FLAGS = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission",
-                 "visible_volume_scatter", "visible_shadow", "is_holdout", "is_shadow_catcher",
-                 "shadow_terminator_geometry_offset", "shadow_terminator_normal_offset",
-                 "shadow_terminator_offset")
 
 
 class BuildProgress:
@@ -407,17 +372,18 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
     def execute(self, context):
         import time
         from .. import masks, mesh_write, scene_read
+        from ..core.closed_objects import closed_objects
         from ..core.errors import UmbraError
         from ..core.fragment_mesh import fragment_mesh, triangulated
         from ..core.polygon_db import estimated_bytes, polygon_database
-        from ..core.closed_objects import closed_objects
-        from ..core.silhouette import is_closed
+        from .database_write import DB_NAME, write_database
         scene = context.scene
         receivers = _receivers(context)
         depsgraph = context.evaluated_depsgraph_get()
         wm = context.window_manager
         start = time.perf_counter()
         progress = BuildProgress(wm, start)
+        removed = False
         try:
             # Read and weighed with an earlier database still in place (it reads as the
             # scene: its hidden sources count, its fragments do not), so a refusal leaves
@@ -433,58 +399,56 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
                                        f"budget of {budget / 1e9:.1f} GB: raise Memory Budget in the Shadow "
                                        "Polygon Database panel, or select fewer receivers")
                 return {'CANCELLED'}
-            remove_database(scene)
+            coll = mesh_write.output_collection(scene, DB_COLLECTION)
+            # The earlier database's object is filled again, and the sources it hid that
+            # this build cuts stay hidden: a rebuild costs what the first build did.
+            reuse = mesh_write.reusable_output(coll, DB_KIND, DB_NAME)
+            remove_database(scene, keep=reuse, keep_hidden={o.name for o in receivers})
+            removed = True
             depsgraph = context.evaluated_depsgraph_get()
             index = {o.name: i for i, o in enumerate(meshes)}
             wanted = [index[o.name] for o in receivers if o.name in index]
-            faces_of = np.flatnonzero(np.isin(owners, wanted))
+            faces_of_wanted = np.flatnonzero(np.isin(owners, wanted))
             per_object = np.bincount(owners, minlength=len(meshes))
             normals = np.concatenate([scene_read.world_corner_normals(o, depsgraph, np.arange(per_object[i]))
                                       for i, o in enumerate(meshes)]) if meshes else None
-            fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of, owners=owners,
+            fragments = polygon_database(vertices, faces, light, pairs, receivers=faces_of_wanted, owners=owners,
                                          corner_normals=normals, progress=progress)
-        except UmbraError as err:
-            self.report({'ERROR'}, str(err))
-            return {'CANCELLED'}
+            # Every receiver's fragment mesh in one pass, each welded and repaired on its
+            # own (its welds and T-junctions are its own, the work the object's size).
+            fmesh = triangulated(fragment_mesh(fragments, vertices, faces, groups=owners))
+            first_face = np.searchsorted(owners, np.arange(len(meshes)))
+            closed, outward = closed_objects(vertices, faces, owners, light) if len(faces) \
+                else (np.zeros(len(meshes), bool), np.ones(len(meshes)))
+            # A closed source's fragments close up too (wound outwards): views need not
+            # draw their backs.
+            is_closed = {i: bool(closed[i] and outward[i] > 0) for i in wanted}
+            outputs, written = write_database({i: meshes[i] for i in wanted}, depsgraph, fmesh, owners, first_face,
+                                              normals, is_closed, coll, scene.umbra.polygon_db_shade, reuse)
+        except Exception as err:
+            if removed:
+                # Nothing half made stays: the sources kept hidden are shown again.
+                remove_database(scene)
+            if isinstance(err, UmbraError):
+                self.report({'ERROR'}, str(err))
+                return {'CANCELLED'}
+            raise
         finally:
             progress.end()
-        coll = mesh_write.output_collection(scene, DB_COLLECTION)
-        first_face = np.searchsorted(owners, np.arange(len(meshes)))
-        outward = closed_objects(vertices, faces, owners, light)[1] if len(faces) else np.ones(len(meshes))
-        written, n_lit, n_shadowed = [], 0, 0
-        # Each object's fragments and faces as one run of a sort, not a scan of all of
-        # them per object (thousands of objects).
-        by_object = np.argsort(owners[fragments.face], kind="stable")
-        runs = np.searchsorted(owners[fragments.face][by_object], np.arange(len(meshes) + 1))
-        last_face = np.r_[first_face[1:], len(faces)]
-        for i in wanted:
-            obj = meshes[i]
-            part = fragments.select(by_object[runs[i]:runs[i + 1]])
-            if len(part.lit) == 0:
-                continue  # no surface to cut (a mesh of loose edges or points): nothing replaces it
-            # The object's own triangles alone: its mesh's welds and T-junctions are its
-            # own, and the work stays the object's size, whatever the scene's.
-            own = faces[first_face[i]:last_face[i]]
-            used, local = np.unique(own, return_inverse=True)
-            part.face = part.face - first_face[i]
-            fmesh = triangulated(fragment_mesh(part, vertices[used], local.reshape(-1, 3)))
-            out = write_fragments(obj, depsgraph, fmesh, coll, scene.umbra.polygon_db_shade,
-                                  normals[first_face[i]:last_face[i]])
-            # A closed source's fragments close up too: views need not draw their backs.
-            # (Wound outwards: a view culls the faces turned from it as its backs.)
-            out["umbra_closed"] = bool(is_closed(local.reshape(-1, 3), len(used)) and outward[i] > 0)
-            n_lit += int(part.lit.sum())
-            n_shadowed += int((~part.lit).sum())
-            written.append(obj)
+        if reuse is not None and reuse not in outputs:
+            bpy.data.batch_remove([reuse, reuse.data])  # no fragments of its settings this time
         # Sources are hidden only once all their fragments are written, so a failure
-        # part way leaves none of them hidden.
-        for obj in written:
-            hide_source(obj, depsgraph)
-        hidden = [obj.name for obj in written]
+        # part way leaves none of them hidden; one kept hidden that has no fragments now
+        # (no surface left to cut) is shown again.
+        hide_sources([o for o in written if STOOD_IN not in o.keys()], depsgraph)
+        shown = {o.name for o in written}
+        restore_sources([o for o in _hidden_by_database() if o.name not in shown])
         n = len(faces)
+        n_lit = int(fragments.lit.sum())
+        n_shadowed = len(fragments.lit) - n_lit
         # The pruning's outcome, for the benchmark: pairs clipped against all n^2.
         coll["umbra_pairs"], coll["umbra_polygons"] = len(pairs.shadowers), n
         self.report({'INFO'}, f"{DB_COLLECTION}: {n_lit} lit and {n_shadowed} shadowed fragments of "
-                              f"{len(hidden)} objects in {time.perf_counter() - start:.2f} s; "
+                              f"{len(written)} objects in {time.perf_counter() - start:.2f} s; "
                               f"{len(pairs.shadowers)} pairs tested ({len(pairs.shadowers) / max(n * n, 1):.2%} of n^2)")
         return {'FINISHED'}
