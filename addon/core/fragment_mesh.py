@@ -59,8 +59,17 @@ def _weld(points, distance, group=None):
     keys = np.round(points / (step[:, None] if step.ndim else step)).astype(np.int64)
     if group is not None:
         keys = np.column_stack([np.asarray(group, dtype=np.int64), keys])
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    return points[first], inverse.reshape(-1).astype(np.int64)
+    if not len(keys):
+        return points[:0], np.zeros(0, np.int64)
+    # np.unique(axis=0)'s order and first occurrences, from one stable lexsort of the
+    # columns (its sort of rows as records was most of the weld).
+    order = np.lexsort(keys.T[::-1])
+    ranked = keys[order]
+    new = np.ones(len(keys), dtype=bool)
+    new[1:] = np.any(ranked[1:] != ranked[:-1], axis=1)
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return points[order[new]], inverse
 
 
 def _group_max(values, group, n_groups):

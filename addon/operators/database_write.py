@@ -152,7 +152,8 @@ def write_database(receivers, depsgraph, fmesh, owners, first_face, corner_norma
         sub, corner = _subset(clean, keep)
         sub_face, sub_lit, sub_owner = face[keep], lit[keep], owner[keep]
         sub_weights = weights[corner]
-        present = [index for index in members if np.any(sub_owner == index)]
+        with_faces = set(np.unique(sub_owner).tolist())
+        present = [index for index in members if index in with_faces]
         # Faces of one receiver together, receivers in their order.
         source_id = np.full(len(first_face), -1, np.int64)
         source_id[present] = np.arange(len(present))
@@ -196,8 +197,8 @@ def write_database(receivers, depsgraph, fmesh, owners, first_face, corner_norma
         for m in slots:
             data.materials.append(shaded_material(m, factor))
         material = carried.material[sub_face] + np.where(sub_lit, 0, len(slots))
-        data.polygons.foreach_set("material_index", material.astype(np.int32))
-        data.polygons.foreach_set("use_smooth", carried.smooth[sub_face])
+        _face_values(data, "material_index", 'INT', material.astype(np.int32))
+        _face_values(data, "sharp_face", 'BOOLEAN', ~carried.smooth[sub_face])
         mesh_write.face_attribute(data, "umbra_source", 'INT', source_id[sub_owner])
         flag = data.attributes.new("umbra_lit", 'BOOLEAN', 'FACE')
         flag.data.foreach_set("value", sub_lit.astype(bool))
@@ -224,6 +225,14 @@ def write_database(receivers, depsgraph, fmesh, owners, first_face, corner_norma
         outputs.append(out)
         written += [receivers[index] for index in present]
     return outputs, written
+
+
+def _face_values(data, name, kind, values):
+    """One of Blender's own face attributes (``material_index``, ``sharp_face``) in one
+    buffer copy: ``polygons.foreach_set`` goes face by face through RNA (0.2 s for a
+    million faces)."""
+    attr = data.attributes.get(name) or data.attributes.new(name, kind, 'FACE')
+    attr.data.foreach_set("value", values)
 
 
 #: Blended corner attribute types and the foreach property of each.
