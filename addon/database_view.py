@@ -97,6 +97,8 @@ class PolygonDbView:
         f = self.faces
         self.normals = np.cross(self.vertices[f[:, 1]] - self.vertices[f[:, 0]],
                                 self.vertices[f[:, 2]] - self.vertices[f[:, 0]]) if len(f) else np.zeros((0, 3))
+        # Each face's plane offset, so that a view's back-face test is one product per face.
+        self.offsets = np.einsum("ij,ij->i", self.normals, self.vertices[f[:, 0]]) if len(f) else np.zeros(0)
 
     def drawn(self, scene, depsgraph):
         """Indices ``(k,) int64`` of the faces a view from the scene camera must draw."""
@@ -114,9 +116,14 @@ class PolygonDbView:
         cull = culled[self.owners] if len(self.owners) else np.zeros(0, bool)
         if not cull.any():
             return np.arange(len(self.faces))
-        to_eye = -forward[None, :] if ortho else eye - self.vertices[self.faces[:, 0]]
-        away = np.einsum("ij,ij->i", self.normals, to_eye) < 0
-        return np.flatnonzero(~(cull & away))
+        # Of those, the faces turned from the eye (n . (eye - v0) < 0), or from the view
+        # direction for an orthographic camera.
+        candidates = np.flatnonzero(cull)
+        normals = self.normals[candidates]
+        away = normals @ -forward < 0 if ortho else normals @ eye < self.offsets[candidates]
+        drop = np.zeros(len(self.faces), dtype=bool)
+        drop[candidates[away]] = True
+        return np.flatnonzero(~drop)
 
 
 def polygon_db_mask(scene, depsgraph, size=None, view=None):
