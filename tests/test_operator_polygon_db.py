@@ -309,3 +309,28 @@ def test_fragment_meshes_hold_no_zero_area_triangles(bpy_module, scene):
         ground = _by_source()["Ground"][1][[t.polygon_index for t in mesh.loop_triangles]]
         total += areas[ground].sum()
     assert total == pytest.approx(16.0, rel=1e-6)
+
+
+def test_a_rebuild_fills_the_same_mesh_and_shows_again_what_it_no_longer_cuts(bpy_module, scene):
+    # Issue 17: a rebuild reuses the joined object and its mesh (adding and removing ID
+    # blocks re-evaluates the whole scene), and keeps hidden only the sources it cuts
+    # again: the ground, left out of the second build, is shown again as it was.
+    bpy = bpy_module
+    from addon.operators.polygon_db import STOOD_IN, database_objects
+    ground = _ground_with_uvs_and_material(bpy, scene)
+    ball = sb.uv_sphere(scene, "Ball", 12, 6, 1.0, (0, 0, 2.0))
+    sb.sun(scene, "Sun", 60, 30)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    (first,) = database_objects()
+    mesh, meshes = first.data, len(bpy.data.meshes)
+    bpy.ops.object.select_all(action='DESELECT')
+    ball.hide_set(False)  # a hidden object cannot be selected: the user shows it first
+    ball.select_set(True)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    (again,) = database_objects()
+    assert again == first and again.data == mesh and len(bpy.data.meshes) == meshes
+    assert list(again.data["umbra_sources"]) == ["Ball"]
+    assert [m.name for m in again.data.materials] == ["Umbra Default", "Umbra Default (Umbra shaded)"]
+    assert ball.hide_render and STOOD_IN in ball.keys()
+    assert not ground.hide_render and ground.visible_get() and STOOD_IN not in ground.keys()
+    assert ground.name not in bpy.data.collections["glTF_not_exported"].objects
