@@ -54,27 +54,34 @@ def hide_sources(objects, depsgraph):
     """Hide the sources whose fragments now stand in for them, from renders, from the
     viewport (unless one places instances: hidden there, it would lose them from the
     viewport's depsgraph, where every method reads them) and from glTF exports, noting on
-    each object what was changed.  Membership is looked up in sets made once: a name
-    lookup in the view layer or a collection per object made thousands of objects
-    quadratic."""
+    each object what was changed.
+
+    In passes, each kind of change for every object before the next: a link to a
+    collection marks the view layer for a resync, which the next ``hide_set`` does over
+    every object, so interleaving them was quadratic (70 s on 5,000 objects under load).
+    Membership is looked up in sets made once, for the same reason."""
     from .. import scene_read
     if not objects:
         return
+    changed = {obj.name: {} for obj in objects}
     in_layer = {o.name for o in bpy.context.view_layer.objects}
+    viewport = [obj for obj in objects if obj.name in in_layer and not obj.hide_get()
+                and not scene_read.places_instances(obj, depsgraph)]
+    for obj in objects:
+        if not obj.hide_render:
+            obj.hide_render = True
+            changed[obj.name]["hide_render"] = 1
+    for obj in viewport:
+        obj.hide_set(True)
+        changed[obj.name]["hide_viewport"] = 1
     coll = mesh_write.not_exported_collection()
     linked = {o.name for o in coll.objects}
     for obj in objects:
-        changed = {}
-        if not obj.hide_render:
-            obj.hide_render = True
-            changed["hide_render"] = 1
-        if obj.name in in_layer and not obj.hide_get() and not scene_read.places_instances(obj, depsgraph):
-            obj.hide_set(True)
-            changed["hide_viewport"] = 1
         if obj.name not in linked:
             coll.objects.link(obj)
-            changed["not_exported"] = 1
-        obj[STOOD_IN] = changed
+            changed[obj.name]["not_exported"] = 1
+    for obj in objects:
+        obj[STOOD_IN] = changed[obj.name]
 
 
 def hide_source(obj, depsgraph):
@@ -83,20 +90,23 @@ def hide_source(obj, depsgraph):
 
 
 def restore_sources(objects):
-    """Undo :func:`hide_sources` on ``objects``: only what it changed."""
+    """Undo :func:`hide_sources` on ``objects``: only what it changed (in passes, as there)."""
     if not objects:
         return
     in_layer = {o.name for o in bpy.context.view_layer.objects}
-    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
-    linked = {o.name for o in coll.objects} if coll is not None else set()
-    for obj in objects:
-        changed = obj.get(STOOD_IN) or {}
+    notes = [(obj, obj.get(STOOD_IN) or {}) for obj in objects]
+    for obj, changed in notes:
         if changed.get("hide_render"):
             obj.hide_render = False
+    for obj, changed in notes:
         if changed.get("hide_viewport") and obj.name in in_layer:
             obj.hide_set(False)
+    coll = bpy.data.collections.get(GLTF_NOT_EXPORTED)
+    linked = {o.name for o in coll.objects} if coll is not None else set()
+    for obj, changed in notes:
         if changed.get("not_exported") and obj.name in linked:
             coll.objects.unlink(obj)
+    for obj, _ in notes:
         del obj[STOOD_IN]
 
 
@@ -418,8 +428,11 @@ class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
             # own (its welds and T-junctions are its own, the work the object's size).
             fmesh = triangulated(fragment_mesh(fragments, vertices, faces, groups=owners))
             first_face = np.searchsorted(owners, np.arange(len(meshes)))
-            closed, outward = closed_objects(vertices, faces, owners, light) if len(faces) \
-                else (np.zeros(len(meshes), bool), np.ones(len(meshes)))
+            # (Per object with triangles: a mesh after the last of those has none.)
+            closed, outward = np.zeros(len(meshes), bool), np.ones(len(meshes))
+            if len(faces):
+                shut, out = closed_objects(vertices, faces, owners, light)
+                closed[:len(shut)], outward[:len(out)] = shut, out
             # A closed source's fragments close up too (wound outwards): views need not
             # draw their backs.
             is_closed = {i: bool(closed[i] and outward[i] > 0) for i in wanted}
