@@ -1,6 +1,7 @@
-"""``umbra.polygon_db``: the shadow polygon database as meshes whose faces are the lit and
+"""``umbra.polygon_db``: the shadow polygon database as a mesh whose faces are the lit and
 shadowed fragments of the receivers, with the receivers' materials (lit) and darkened
-copies of them (shadowed), so any render or glTF viewer shows the shadows."""
+copies of them (shadowed), so any render or glTF viewer shows the shadows (written by
+:mod:`.database_write`: one joined mesh, each face naming its receiver)."""
 from dataclasses import dataclass
 
 import bpy
@@ -362,8 +363,8 @@ class BuildProgress:
 
 
 class UMBRA_OT_polygon_db(InputsPollMixin, bpy.types.Operator):
-    """Cut the receivers (selected meshes, or all) into lit and shadowed fragments: new
-    meshes in "Umbra Polygon DB" that show the shadows in any render or export"""
+    """Cut the receivers (selected meshes, or all) into lit and shadowed fragments: one
+    mesh "Umbra Polygon DB" that shows the shadows in any render or export"""
 
     bl_idname = "umbra.polygon_db"
     bl_label = "Build Polygon Database"
