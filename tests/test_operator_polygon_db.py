@@ -334,3 +334,61 @@ def test_a_rebuild_fills_the_same_mesh_and_shows_again_what_it_no_longer_cuts(bp
     assert ball.hide_render and STOOD_IN in ball.keys()
     assert not ground.hide_render and ground.visible_get() and STOOD_IN not in ground.keys()
     assert ground.name not in bpy.data.collections["glTF_not_exported"].objects
+
+
+def _cycles_image(bpy, scene, size):
+    """A Cycles render of the scene as it is (its own materials), linear grey ``(h, w)``."""
+    import os
+    import tempfile
+
+    from pipeline.reference import cycles_settings, temporarily
+    from addon import compat
+    world = bpy.data.worlds.new("Umbra Test Black")
+    world.color = (0.0, 0.0, 0.0)
+    background = compat.node_tree(world).nodes.get("Background")
+    if background is not None:
+        background.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    render = scene.render
+    settings = cycles_settings(scene, 4) + [
+        (render, "resolution_x", size[0]), (render, "resolution_y", size[1]), (render, "resolution_percentage", 100),
+        (scene, "world", world), (scene.view_settings, "view_transform", 'Standard'),
+        (scene.view_settings, "look", 'None'), (render.image_settings, "file_format", 'OPEN_EXR'),
+        (render.image_settings, "color_depth", '32'), (scene.cycles, "pixel_filter_type", 'BOX'),
+        (scene.cycles, "filter_width", 0.01)]
+    with tempfile.TemporaryDirectory(prefix="umbra_db_render_") as tmp:
+        path = os.path.join(tmp, "db.exr")
+        with temporarily(settings + [(render, "filepath", path)]):
+            bpy.ops.render.render(write_still=True)
+        image = bpy.data.images.load(path)
+        pixels = np.empty(size[0] * size[1] * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        bpy.data.images.remove(image)
+    return pixels.reshape(size[1], size[0], 4)[::-1, :, :3].mean(axis=2).astype(np.float64)
+
+
+def test_cycles_renders_the_joined_database_with_its_shadows_and_the_lit_look(bpy_module, scene):
+    # The joined mesh through a real client: Cycles, with the light's own shadows off,
+    # shows the database's shadows (the shaded copies) where Cycles with shadows on shows
+    # the sources' shadows, and the lit fragments as bright as the lit sources.
+    bpy = bpy_module
+    _ground_with_uvs_and_material(bpy, scene)
+    for k, x in enumerate((-1.6, 1.4)):
+        sb.uv_sphere(scene, f"Ball {k}", 16, 8, 0.7, (x, 0.3 * k, 1.6))
+    sun = sb.sun(scene, "Sun", 60, 20)
+    sb.camera(scene, (0, -8, 6), (0, 0, 0.5), size=(64, 48))
+    size = (64, 48)
+    sources = _cycles_image(bpy, scene, size)
+    assert bpy.ops.umbra.polygon_db() == {'FINISHED'}
+    assert len(_by_source()) == 3 and len(bpy.data.collections["Umbra Polygon DB"].objects) == 1
+    sun.data.use_shadow = False
+    database = _cycles_image(bpy, scene, size)
+    sun.data.use_shadow = True
+    bright = np.percentile(sources, 95)
+    lit = sources > 0.3 * bright
+    dark = (sources < 0.02 * bright) & (database > 0)  # shadowed, not the background
+    assert lit.sum() > 300 and dark.sum() > 60
+    # Lit pixels: the same surfaces with the same materials and normals, so the same light.
+    assert np.median(np.abs(database[lit] - sources[lit]) / sources[lit]) < 0.02
+    # Shadowed pixels: the shaded copies, as dark as the Shade setting makes them.
+    shade = scene.umbra.polygon_db_shade
+    assert np.mean(database[dark] < (shade + 0.5 * (1 - shade)) * bright) > 0.95
