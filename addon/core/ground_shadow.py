@@ -6,11 +6,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .clip import clip_triangles
-from .errors import LightPlacementError
+from .errors import DegenerateInputError, LightPlacementError
 from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .polygon2d import _cross, clip_to_convex, drop_repeated_corners, is_simple, signed_area
-from .projection import apply_homogeneous, shadow_matrix
-from .silhouette import boundary_edges, chain_loops, is_closed
+from .ground_kernels import box, edge_ids, face_sides, indices_within, is_closed, lit_boundary, narrow_faces
+from .projection import divided, shadow_matrix
+from .silhouette import chain_loops
 from .tolerance import TOL, Tolerance
 
 
@@ -196,13 +197,14 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     DegenerateInputError
         The caster's arrays are not a valid mesh.
     """
-    vertices, faces = check_mesh(vertices, faces, "caster")
+    vertices, faces, scale = _checked(vertices, faces)
     n_faces = len(faces)
     # A closed caster (its faces a 2-cycle, no boundary) is crossed by every ray as often
     # from the front as from the back, so its light-facing faces alone make the whole
     # shadow.  An open caster (a single quad, Suzanne) blocks light with both sides.
-    closed = is_closed(faces, len(vertices), face_edges)
-    scale = scene_scale(vertices)
+    if face_edges is None:
+        face_edges = edge_ids(faces, len(vertices))
+    closed = is_closed(faces, face_edges)
     check_light(plane, light, horizon_limit_deg, scale, tol)
     if light.kind == "POINT" and closed and winding_number(vertices, faces, light.vector) > 0.5:
         raise LightPlacementError("The light is inside this closed caster, so everything outside it is in "
@@ -221,54 +223,41 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     n_clipped = 0
     if outside.any():
         n_clipped = int(np.count_nonzero(outside[faces[:, 0]] | outside[faces[:, 1]] | outside[faces[:, 2]]))
-        # New triangles along the cut have no edge ids of the caller's: sort instead.
-        face_edges = None
         vertices, faces, _ = clip_triangles(vertices, faces, keep_above)
         if light.kind == "POINT":
             below_light = ceiling - plane.heights(vertices) - tol.clip * scale
             vertices, faces, _ = clip_triangles(vertices, faces, below_light)
+        # New triangles along the cut have no edge ids of the caller's: sort instead.
+        face_edges = edge_ids(faces, len(vertices))
 
     # Project every vertex: after clipping each has w > 0, so its shadow is finite.  The
-    # plane's 2-D frame is folded into the shadow matrix, so one pass gives (u, v, w).
+    # plane's 2-D frame is folded into the shadow matrix, so one pass gives (x, y).
     origin, u, v = plane.basis()
     to_plane = np.array([np.append(u, -u @ origin), np.append(v, -v @ origin), [0.0, 0.0, 0.0, 1.0]])
-    uvw = apply_homogeneous(to_plane @ shadow_matrix(plane, light), vertices)
-    x, y = uvw[:, 0] / uvw[:, 2], uvw[:, 1] / uvw[:, 2]
-    coords = np.column_stack([x, y])
+    coords = divided(to_plane @ shadow_matrix(plane, light), vertices)
     # A face turns to the light exactly when its shadow is counter-clockwise about the
     # plane's normal (both projections keep the orientation of faces that see the
     # light), so the sign of the projected area tells front from back, and edge-on faces
-    # are those whose shadow has no area.
-    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
-    x0, y0 = x[f0], y[f0]
-    area2 = (x[f1] - x0) * (y[f2] - y0) - (x[f2] - x0) * (y[f1] - y0)
+    # are those whose shadow has no area.  An open caster's back faces count too, turned
+    # round, so every face projects counter-clockwise.
     eps = tol.clip * scale
-    front = area2 > eps * eps
-    lit = faces[front]
-    lit_edges = None if face_edges is None else face_edges[front]
-    if not closed:
-        # Back faces turned round, so every face projects counter-clockwise; a reversed
-        # face (c, b, a) has the sides (c-b, b-a, a-c), the original sides 1, 0 and 2.
-        back = area2 < -eps * eps
-        lit = np.concatenate([lit, faces[back][:, ::-1]])
-        if lit_edges is not None:
-            lit_edges = np.concatenate([lit_edges, face_edges[back][:, [1, 0, 2]]])
-    if len(lit) == 0:
+    side = face_sides(faces, coords, eps * eps, not closed)
+    if not side.any():
         return GroundShadow(PolygonMesh(), "empty", n_faces, "nothing of the caster faces the light "
                             "between the light and the ground", n_clipped, closed)
     if light.kind == "POINT":
         used = np.zeros(len(vertices), dtype=bool)
-        used[lit.reshape(-1)] = True
+        used[faces[side != 0].reshape(-1)] = True
         _check_grazing(plane, light, vertices[used], horizon_limit_deg)
 
-    mesh, reason = _outline_mesh(lit, lit_edges, coords, len(vertices), max_outline_edges, eps, tol)
+    mesh, reason = _outline_mesh(lit_boundary(faces, face_edges, side), coords, max_outline_edges, eps, tol)
     if mesh is None and reason in (_PINCH, _CROSSES):
-        mesh = _outline_without_slivers(lit, lit_edges, coords, vertices, max_outline_edges, eps, tol)
+        mesh = _outline_without_slivers(faces, face_edges, side, coords, vertices, max_outline_edges, eps, tol)
         reason = reason if mesh is None else ""
     mode = "outline"
     if mesh is None:
         mode = "faces"
-        mesh = _face_mesh(lit, coords, eps)
+        mesh = _face_mesh(np.concatenate([faces[side > 0], faces[side < 0][:, ::-1]]), coords, eps)
     if ground_hull is not None:
         mesh = _cut_to_hull(mesh, np.asarray(ground_hull, dtype=np.float64)).compact()
     mesh.vertices = plane.from_2d(mesh.vertices[:, :2], lift) if len(mesh.vertices) else np.zeros((0, 3))
@@ -278,13 +267,29 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
     return GroundShadow(mesh, mode, n_faces, reason, n_clipped, closed)
 
 
+def _checked(vertices, faces):
+    """``geometry.check_mesh`` of the caster and its ``scene_scale``, in two passes over
+    the arrays instead of six: ``(vertices, faces, scale)``."""
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(vertices) == 0:
+        return check_mesh(vertices, faces, "caster") + (1.0,)
+    lo, hi, finite = box(vertices)
+    if not finite:
+        raise DegenerateInputError("The caster has vertices that are not finite numbers.")
+    if not indices_within(faces, len(vertices)):
+        raise DegenerateInputError("The caster has faces that point at missing vertices.")
+    return vertices, faces, max(float(np.linalg.norm(hi - lo)), 1e-30)
+
+
 _PINCH = "the outline pinches (non-manifold or open caster)"
 _CROSSES = "the projected outline crosses itself"
 
 
-def _outline_without_slivers(lit, lit_edges, coords, vertices, max_edges, eps, tol):
-    """The outline of the light-facing faces less those whose shadow is narrower than
-    float32 can hold where the shadow is written, or None.
+def _outline_without_slivers(faces, face_edges, side, coords, vertices, max_edges, eps, tol):
+    """The outline of the light-facing faces (``side`` != 0, see ``ground_kernels``) less
+    those whose shadow is narrower than float32 can hold where the shadow is written, or
+    None.
 
     Near a dense smooth caster's terminator, faces seen almost edge-on have shadows
     thinner than the rounding of the caster's own float32 vertices, which turns some of
@@ -292,35 +297,38 @@ def _outline_without_slivers(lit, lit_edges, coords, vertices, max_edges, eps, t
     where it cannot be untangled.  Such a shadow is narrower than one float32 step of
     the mesh it would be written to (``mesh_write.clean_polygons`` drops faces that
     thin as having no area), so leaving those faces out changes no written shadow.
+    One more linear pass over the faces, then the boundary search again.
     """
-    tri = coords[lit]
-    area2 = _cross(tri[:, 0], tri[:, 1], tri[:, 2])
-    longest = np.sqrt(np.max([np.einsum("ij,ij->i", d, d) for d in
-                              (tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2])], axis=0))
     reach = max(float(np.abs(coords).max(initial=0.0)), float(np.abs(vertices).max(initial=0.0)))
     floor = 8.0 * float(np.finfo(np.float32).eps) * reach
-    wide = area2 > floor * longest
-    if wide.all():
+    narrow = narrow_faces(faces, side, coords, floor)
+    if not narrow.any():
         return None
-    mesh, _ = _outline_mesh(lit[wide], None if lit_edges is None else lit_edges[wide], coords, len(coords),
-                            max_edges, eps, tol)
+    wide = np.where(narrow, np.int8(0), side)
+    mesh, _ = _outline_mesh(lit_boundary(faces, face_edges, wide), coords, max_edges, eps, tol)
     return mesh
 
 
-def _outline_mesh(lit, lit_edges, coords, n_vertices, max_edges, eps, tol):
-    """One polygon per outline loop, or (None, reason) where that would not be exact.
+def _outline_mesh(edges, coords, max_edges, eps, tol):
+    """One polygon per outline loop of the boundary ``edges`` ``(e, 2)`` of the
+    light-facing faces, or (None, reason) where that would not be exact.
 
     The shadow is the set of plane points with a positive winding number of the
     projected outline (each light-facing face projects counter-clockwise).  When every
     loop is simple and counter-clockwise, that set is exactly the union of the loops'
     interiors, so the loops themselves are the shadow's polygons.
     """
-    edges = boundary_edges(lit, n_vertices, lit_edges)
     if len(edges) > max_edges:
         return None, f"the outline has {len(edges)} edges, more than {max_edges} to check"
+    # The outline's own vertices, numbered in their order, so that chaining costs the
+    # outline's size, not the caster's (the same loops: the order of edges and vertices
+    # is kept).
+    used, local = np.unique(edges, return_inverse=True)
+    coords = coords[used]
+    edges = local.reshape(-1, 2).astype(np.int64)
     # Parts of the outline that touch at a corner (a dense mesh's terminator meets itself
     # where faces turn to the light corner to corner) are loops of their own.
-    loops = chain_loops(edges, n_vertices, coords)
+    loops = chain_loops(edges, len(used), coords)
     if loops is None:
         return None, _PINCH
     polys = []

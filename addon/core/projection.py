@@ -48,6 +48,42 @@ def apply_homogeneous(matrix, points):
 _SMALL = 4096
 
 
+def divided(matrix, points):
+    """``points`` ``(n, 3)`` through ``matrix`` ``(r + 1, 4)``, divided by the last row:
+    ``(n, r) float64``, the bits of ``apply_homogeneous(matrix, points)[:, :r] / [..., r:]``
+    in one pass (no ``(n, r + 1)`` array, no second pass to divide).  The caller makes
+    sure the last coordinate is nonzero (the ground shadow's clip does)."""
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[:, :3])
+    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
+    out = np.empty((len(points), len(matrix) - 1))
+    if len(points) < _SMALL:
+        _divided_serial(matrix, points, out)
+        return out
+    jit.set_threads()
+    _divided(matrix, points, out)
+    return out
+
+
+@jit.kernel
+def _divided_serial(matrix, points, out):
+    last = len(matrix) - 1
+    for i in range(len(points)):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        w = x * matrix[last, 0] + y * matrix[last, 1] + z * matrix[last, 2] + matrix[last, 3]
+        for r in range(last):
+            out[i, r] = (x * matrix[r, 0] + y * matrix[r, 1] + z * matrix[r, 2] + matrix[r, 3]) / w
+
+
+@jit.parallel_kernel
+def _divided(matrix, points, out):
+    last = len(matrix) - 1
+    for i in jit.prange(len(points)):
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        w = x * matrix[last, 0] + y * matrix[last, 1] + z * matrix[last, 2] + matrix[last, 3]
+        for r in range(last):
+            out[i, r] = (x * matrix[r, 0] + y * matrix[r, 1] + z * matrix[r, 2] + matrix[r, 3]) / w
+
+
 @jit.kernel
 def _transform_serial(matrix, points, out):
     """:func:`_transform` on one thread, the same sums in the same order."""

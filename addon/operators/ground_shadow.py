@@ -64,8 +64,10 @@ def scene_lift(scene, depsgraph, offset, known=()):
 
     from .. import scene_read
     from ..core.ground_shadow import shadow_lift
-    known = [np.asarray(k, dtype=np.float64).reshape(-1, 3) for k in known]
-    if known and shadow_lift(offset, np.concatenate(known)) == max(offset, 0.0):
+    from ..core.ground_kernels import box
+    # The known points' box from each array's own (one pass each, no joined copy).
+    corners = [c for k in known if len(k) for c in box(np.asarray(k, dtype=np.float64).reshape(-1, 3))[:2]]
+    if corners and shadow_lift(offset, np.array(corners)) == max(offset, 0.0):
         return float(max(offset, 0.0))
     boxes = list(scene_read.scene_boxes(scene, depsgraph).values())
     return shadow_lift(offset, np.concatenate(boxes) if boxes else np.zeros((0, 3)))

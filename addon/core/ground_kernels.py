@@ -1,0 +1,217 @@
+"""The compiled passes of one caster's ground shadow (addon.core.ground_shadow): which
+faces throw the shadow and the directed boundary of those faces, over the caster's
+faces as they are (a mask per face, no copies of the light-facing ones).
+
+Each pass is linear in the faces; the arithmetic is numpy's, written out in the same
+order, so the results are the bits the numpy expressions they replace gave.
+"""
+import numpy as np
+
+from . import jit
+
+
+def edge_ids(faces, n_vertices):
+    """``(m, 3) int64``: an id per undirected side of each face (corner i to i + 1), the
+    rank of its ``(low, high)`` vertex pair; for callers that know no edges of their own.
+
+    The ranks keep the order of the pairs, so :func:`lit_boundary` lists the boundary in
+    the order the sort-based ``silhouette.boundary_edges`` gives."""
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    start = faces.reshape(-1)
+    end = faces[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(start, end) * np.int64(max(n_vertices, 1)) + np.maximum(start, end)
+    _, inverse = np.unique(key, return_inverse=True)
+    return inverse.reshape(-1, 3).astype(np.int64)
+
+
+def is_closed(faces, face_edges):
+    """True when every side id of ``faces`` ``(m, 3)`` is met as often in one direction as
+    in the other (``silhouette.is_closed`` given edge ids)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    ids = np.ascontiguousarray(face_edges, dtype=np.int64).reshape(-1, 3)
+    return bool(_balanced(faces, ids, _n_ids(ids)))
+
+
+def face_sides(faces, coords, eps2, two_sided):
+    """``(m,) int8``: +1 for a face whose shadow turns counter-clockwise by more than
+    ``eps2`` (twice its area), -1 for one turning clockwise by as much when
+    ``two_sided`` (an open caster, whose back faces block light too), else 0.
+
+    ``coords`` ``(n, 2) float64``: the vertices' shadows in the plane."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    coords = np.ascontiguousarray(coords, dtype=np.float64)
+    out = np.empty(len(faces), dtype=np.int8)
+    jit.set_threads()
+    _sides(faces, coords, float(eps2), bool(two_sided), out)
+    return out
+
+
+def lit_boundary(faces, face_edges, side):
+    """The directed boundary ``(e, 2) int64`` of the faces with ``side`` != 0, those of
+    side -1 turned round: ``silhouette.boundary_edges`` of the light-facing faces (same
+    edges, same order), without gathering them first."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    ids = np.ascontiguousarray(face_edges, dtype=np.int64).reshape(-1, 3)
+    return _lit_boundary(faces, ids, _n_ids(ids), np.ascontiguousarray(side, dtype=np.int8))
+
+
+def narrow_faces(faces, side, coords, floor):
+    """``(m,) bool``: the faces with ``side`` != 0 whose shadow is narrower than ``floor``
+    (twice its area under ``floor`` times its longest side), each taken the way round
+    ``side`` gives it."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    out = np.zeros(len(faces), dtype=np.bool_)
+    jit.set_threads()
+    _narrow(faces, np.ascontiguousarray(side, dtype=np.int8), np.ascontiguousarray(coords, dtype=np.float64),
+            float(floor), out)
+    return out
+
+
+def box(points):
+    """``(lo (3,), hi (3,), finite)``: the smallest and largest coordinates of ``points``
+    ``(n, 3) float64`` (n > 0) and whether every one is a finite number, in one pass
+    (``geometry.bounds`` and ``np.isfinite`` make four over a dense caster)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    lo, hi = np.empty(3), np.empty(3)
+    finite = _box(points, lo, hi)
+    return lo, hi, bool(finite)
+
+
+def indices_within(faces, n):
+    """True when every entry of ``faces`` is in ``[0, n)``, in one pass."""
+    return bool(_within(np.ascontiguousarray(faces, dtype=np.int64).reshape(-1), int(n)))
+
+
+@jit.kernel
+def _box(points, lo, hi):
+    finite = True
+    for r in range(3):
+        lo[r], hi[r] = points[0, r], points[0, r]
+    for i in range(len(points)):
+        for r in range(3):
+            x = points[i, r]
+            if not np.isfinite(x):
+                finite = False
+            if x < lo[r]:
+                lo[r] = x
+            if x > hi[r]:
+                hi[r] = x
+    return finite
+
+
+@jit.kernel
+def _within(flat, n):
+    for i in range(len(flat)):
+        if flat[i] < 0 or flat[i] >= n:
+            return False
+    return True
+
+
+def _n_ids(ids):
+    return int(ids.max()) + 1 if ids.size else 0
+
+
+@jit.kernel
+def _balanced(faces, ids, n_ids):
+    net = np.zeros(n_ids, np.int32)
+    for f in range(len(faces)):
+        for j in range(3):
+            if faces[f, j] < faces[f, (j + 1) % 3]:
+                net[ids[f, j]] += 1
+            else:
+                net[ids[f, j]] -= 1
+    for e in range(n_ids):
+        if net[e] != 0:
+            return False
+    return True
+
+
+@jit.parallel_kernel
+def _sides(faces, coords, eps2, two_sided, out):
+    for i in jit.prange(len(faces)):
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        x0, y0 = coords[a, 0], coords[a, 1]
+        area2 = (coords[b, 0] - x0) * (coords[c, 1] - y0) - (coords[c, 0] - x0) * (coords[b, 1] - y0)
+        if area2 > eps2:
+            out[i] = 1
+        elif two_sided and area2 < -eps2:
+            out[i] = -1
+        else:
+            out[i] = 0
+
+
+@jit.kernel
+def _lit_boundary(faces, ids, n_ids, side):
+    """``silhouette._boundary_by_ids`` over the faces of nonzero ``side``: the edges left
+    forward (lower vertex first) by ascending id, each as often as it is left over, then
+    those left backward.  The net count per id is the one array the size of the mesh's
+    edges (int32, touched once: on a dense caster its pages cost more than the sums); a
+    second pass over the faces picks up the few ids left over."""
+    net = np.zeros(n_ids, np.int32)
+    for f in range(len(faces)):
+        if side[f] == 0:
+            continue
+        for j in range(3):
+            a, b = faces[f, j], faces[f, (j + 1) % 3]
+            if (a < b) == (side[f] > 0):
+                net[ids[f, j]] += 1
+            else:
+                net[ids[f, j]] -= 1
+    n_left = 0
+    for f in range(len(faces)):
+        if side[f] != 0:
+            for j in range(3):
+                if net[ids[f, j]] != 0:
+                    n_left += 1
+    left = np.empty(n_left, np.int64)
+    pair = np.empty((n_left, 2), np.int64)
+    count = np.empty(n_left, np.int64)
+    k = 0
+    for f in range(len(faces)):
+        if side[f] == 0:
+            continue
+        for j in range(3):
+            e = ids[f, j]
+            if net[e] != 0:
+                a, b = faces[f, j], faces[f, (j + 1) % 3]
+                left[k], pair[k, 0], pair[k, 1], count[k] = e, min(a, b), max(a, b), net[e]
+                net[e] = 0  # each id once
+                k += 1
+    left, pair, count = left[:k], pair[:k], count[:k]
+    order = np.argsort(left)
+    n_forward, n_backward = 0, 0
+    for i in range(k):
+        if count[i] > 0:
+            n_forward += count[i]
+        else:
+            n_backward -= count[i]
+    out = np.empty((n_forward + n_backward, 2), np.int64)
+    p, q = 0, n_forward
+    for i in order:
+        for _ in range(count[i]):
+            out[p, 0], out[p, 1] = pair[i, 0], pair[i, 1]
+            p += 1
+        for _ in range(-count[i]):
+            out[q, 0], out[q, 1] = pair[i, 1], pair[i, 0]
+            q += 1
+    return out
+
+
+@jit.parallel_kernel
+def _narrow(faces, side, coords, floor, out):
+    """polygon2d._cross of each lit face's shadow against floor times its longest side."""
+    for i in jit.prange(len(faces)):
+        if side[i] == 0:
+            continue
+        p, q, r = faces[i, 0], faces[i, 1], faces[i, 2]
+        if side[i] < 0:
+            p, r = r, p
+        ax, ay = coords[p, 0], coords[p, 1]
+        bx, by = coords[q, 0], coords[q, 1]
+        cx, cy = coords[r, 0], coords[r, 1]
+        area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        d0 = (bx - ax) * (bx - ax) + (by - ay) * (by - ay)
+        d1 = (cx - bx) * (cx - bx) + (cy - by) * (cy - by)
+        d2 = (ax - cx) * (ax - cx) + (ay - cy) * (ay - cy)
+        longest = np.sqrt(max(d0, max(d1, d2)))
+        out[i] = not (area2 > floor * longest)
