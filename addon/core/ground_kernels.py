@@ -107,6 +107,95 @@ def _within(flat, n):
     return True
 
 
+def convex_hull(points):
+    """``polygon2d.convex_hull`` of ``points`` ``(n, 2)`` for a dense caster's footprint:
+    the same counter-clockwise hull ``(h, 2)`` (strictly convex corners, starting at the
+    lowest x, then y), with the points inside a polygon of extremes dropped before the
+    sort, not after, and the monotone chain compiled (a Python loop per point took
+    seconds on a 1M-triangle caster's half a million vertices)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) > 64:
+        pts = pts[~_inside_extremes(pts)]
+    if len(pts):
+        order = np.lexsort((pts[:, 1], pts[:, 0]))
+        pts = pts[order]
+        new = np.ones(len(pts), dtype=bool)
+        new[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+        pts = pts[new]
+    if len(pts) < 3:
+        return pts
+    out = np.empty((2 * len(pts), 2))
+    return out[:_chain(np.ascontiguousarray(pts), out)].copy()
+
+
+def _inside_extremes(pts, n_directions=16):
+    """``(n,) bool``: the points strictly inside the convex polygon of the points extreme
+    in ``n_directions`` directions taken counter-clockwise (Akl-Toussaint); such a
+    point is on no hull, so leaving it out changes no hull."""
+    angle = 2.0 * np.pi * np.arange(n_directions) / n_directions
+    directions = np.ascontiguousarray(np.column_stack([np.cos(angle), np.sin(angle)]))
+    pts = np.ascontiguousarray(pts)
+    ext = pts[_extremes(pts, directions)]
+    keep = np.any(ext != np.roll(ext, 1, axis=0), axis=1)
+    ext = np.ascontiguousarray(ext[keep])
+    inside = np.zeros(len(pts), dtype=np.bool_)
+    if len(ext) >= 3:
+        _inside_convex(pts, ext, inside)
+    return inside
+
+
+@jit.kernel
+def _extremes(pts, directions):
+    best = np.full(len(directions), -np.inf)
+    at = np.zeros(len(directions), np.int64)
+    for i in range(len(pts)):
+        for d in range(len(directions)):
+            h = pts[i, 0] * directions[d, 0] + pts[i, 1] * directions[d, 1]
+            if h > best[d]:
+                best[d], at[d] = h, i
+    return at
+
+
+@jit.kernel
+def _inside_convex(pts, ext, inside):
+    m = len(ext)
+    for i in range(len(pts)):
+        px, py = pts[i, 0], pts[i, 1]
+        inside[i] = True
+        for e in range(m):
+            ox, oy = ext[e, 0], ext[e, 1]
+            ax, ay = ext[(e + 1) % m, 0], ext[(e + 1) % m, 1]
+            if not ((ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0):
+                inside[i] = False
+                break
+
+
+@jit.kernel
+def _chain(pts, out):
+    """Andrew's monotone chain over lexicographically sorted ``pts``: the lower half, then
+    the upper, each without its last point, into ``out``; returns the corner count."""
+    n = len(pts)
+    half = np.empty((n, 2))
+    total = 0
+    for direction in range(2):
+        k = 0
+        for s in range(n):
+            i = s if direction == 0 else n - 1 - s
+            px, py = pts[i, 0], pts[i, 1]
+            while k >= 2:
+                ox, oy, ax, ay = half[k - 2, 0], half[k - 2, 1], half[k - 1, 0], half[k - 1, 1]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 0:
+                    k -= 1
+                else:
+                    break
+            half[k, 0], half[k, 1] = px, py
+            k += 1
+        for j in range(k - 1):
+            out[total, 0], out[total, 1] = half[j, 0], half[j, 1]
+            total += 1
+    return total
+
+
 def _n_ids(ids):
     return int(ids.max()) + 1 if ids.size else 0
 

@@ -138,7 +138,8 @@ def _beyond_ground_cut(plane, light, vertices, ground_hull, light_height):
     ground and can be cut away, instead of being refused as grazing.  0 when nothing can
     be cut (no ground outline, or the caster surrounds the light's foot).
     """
-    from .polygon2d import convex_hull, points_in_polygon
+    from .ground_kernels import convex_hull
+    from .polygon2d import points_in_polygon
     if ground_hull is None or len(ground_hull) < 3:
         return 0.0
     foot = plane.to_2d(light.vector[None])[0]
@@ -206,7 +207,9 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
         face_edges = edge_ids(faces, len(vertices))
     closed = is_closed(faces, face_edges)
     check_light(plane, light, horizon_limit_deg, scale, tol)
-    if light.kind == "POINT" and closed and winding_number(vertices, faces, light.vector) > 0.5:
+    # Outside the caster's box the winding number is 0: no sum over every face is needed.
+    if light.kind == "POINT" and closed and _within_box(light.vector, vertices, scale, tol) \
+            and winding_number(vertices, faces, light.vector) > 0.5:
         raise LightPlacementError("The light is inside this closed caster, so everything outside it is in "
                                   "shadow, which ground-plane shadows cannot show: move the light out, or use "
                                   "the shadow volumes, the shadow map or the scan-line method.")
@@ -265,6 +268,14 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
         mode = "empty"
         reason = "the shadow falls outside the ground"
     return GroundShadow(mesh, mode, n_faces, reason, n_clipped, closed)
+
+
+def _within_box(point, vertices, scale, tol):
+    """Whether ``point`` ``(3,)`` is in the box of ``vertices`` ``(n, 3)``, grown by the
+    clip tolerance (a light on the box is tested by the winding number, as inside)."""
+    lo, hi, _ = box(vertices)
+    grow = tol.clip * scale
+    return bool(np.all(point >= lo - grow) and np.all(point <= hi + grow))
 
 
 def _checked(vertices, faces):
