@@ -114,3 +114,18 @@ def test_a_point_light_in_a_closed_caster_is_refused_and_one_beside_it_is_not():
         shadow = ground_shadow(v, f, plane, Light("POINT", np.array(where)), horizon_limit_deg=0.0,
                                ground_hull=np.array([[-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]]))
         assert shadow.closed and shadow.mesh.n_faces > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_boundary_without_faces_is_the_boundary_of_the_rest(seed):
+    rng = np.random.default_rng(10 + seed)
+    v, f = uv_sphere_arrays(24, 12)
+    side = rng.choice(np.array([-1, 0, 1], dtype=np.int8), len(f))
+    ids = _blender_ids(f, rng)
+    drop = (side != 0) & (rng.random(len(f)) < 0.3)
+    edges, edge_ids = gk.lit_boundary(f, ids, side, return_ids=True)
+    rest = np.where(drop, np.int8(0), side)
+    np.testing.assert_array_equal(gk.boundary_without(edges, edge_ids, f, ids, side, drop),
+                                  gk.lit_boundary(f, ids, rest))
+    none = np.zeros(len(f), dtype=bool)
+    np.testing.assert_array_equal(gk.boundary_without(edges, edge_ids, f, ids, side, none), edges)

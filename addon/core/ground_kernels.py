@@ -46,13 +46,36 @@ def face_sides(faces, coords, eps2, two_sided):
     return out
 
 
-def lit_boundary(faces, face_edges, side):
+def lit_boundary(faces, face_edges, side, return_ids=False):
     """The directed boundary ``(e, 2) int64`` of the faces with ``side`` != 0, those of
     side -1 turned round: ``silhouette.boundary_edges`` of the light-facing faces (same
-    edges, same order), without gathering them first."""
+    edges, same order), without gathering them first.  With ``return_ids``, also each
+    edge's id ``(e,) int64``."""
     faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
     ids = np.ascontiguousarray(face_edges, dtype=np.int64).reshape(-1, 3)
-    return _lit_boundary(faces, ids, _n_ids(ids), np.ascontiguousarray(side, dtype=np.int8))
+    edges, edge_ids_ = _lit_boundary(faces, ids, _n_ids(ids), np.ascontiguousarray(side, dtype=np.int8))
+    return (edges, edge_ids_) if return_ids else edges
+
+
+def boundary_without(edges, ids, faces, face_edges, side, drop):
+    """``lit_boundary(faces, face_edges, side)`` with the faces ``drop`` ``(m,) bool`` left
+    out, worked out from that boundary ``edges`` ``(e, 2)`` and its ``ids`` ``(e,)`` and
+    the dropped faces alone: a boundary is a sum over faces, so leaving faces out takes
+    their sides off it (same edges, same order, at the cost of the dropped faces)."""
+    f, fe, turned = faces[drop], face_edges[drop].reshape(-1), np.repeat(side[drop] < 0, 3)
+    a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    a, b = np.where(turned, b, a), np.where(turned, a, b)
+    start = np.concatenate([edges[:, 0], a])
+    end = np.concatenate([edges[:, 1], b])
+    weight = np.where(start < end, 1, -1) * np.concatenate([np.ones(len(edges), np.int64),
+                                                            np.full(len(a), -1, np.int64)])
+    uniq, first, inverse = np.unique(np.concatenate([ids, fe]), return_index=True, return_inverse=True)
+    net = np.bincount(inverse.reshape(-1), weights=weight, minlength=len(uniq)).round().astype(np.int64)
+    lo, hi = np.minimum(start, end)[first], np.maximum(start, end)[first]
+    fwd, back = net > 0, net < 0
+    forward = np.repeat(np.column_stack([lo, hi])[fwd], net[fwd], axis=0)
+    backward = np.repeat(np.column_stack([hi, lo])[back], -net[back], axis=0)
+    return np.concatenate([forward, backward]).astype(np.int64).reshape(-1, 2)
 
 
 def narrow_faces(faces, side, coords, floor):
@@ -267,7 +290,7 @@ def _lit_boundary(faces, ids, n_ids, side):
                 net[e] = 0  # each id once
                 k += 1
     left, pair, count = left[:k], pair[:k], count[:k]
-    order = np.argsort(left)
+    order = np.argsort(left, kind="mergesort")
     n_forward, n_backward = 0, 0
     for i in range(k):
         if count[i] > 0:
@@ -275,15 +298,18 @@ def _lit_boundary(faces, ids, n_ids, side):
         else:
             n_backward -= count[i]
     out = np.empty((n_forward + n_backward, 2), np.int64)
+    out_ids = np.empty(n_forward + n_backward, np.int64)
     p, q = 0, n_forward
     for i in order:
         for _ in range(count[i]):
             out[p, 0], out[p, 1] = pair[i, 0], pair[i, 1]
+            out_ids[p] = left[i]
             p += 1
         for _ in range(-count[i]):
             out[q, 0], out[q, 1] = pair[i, 1], pair[i, 0]
+            out_ids[q] = left[i]
             q += 1
-    return out
+    return out, out_ids
 
 
 @jit.parallel_kernel

@@ -9,7 +9,8 @@ from .clip import clip_triangles
 from .errors import DegenerateInputError, LightPlacementError
 from .geometry import Light, Plane, check_mesh, scene_scale, winding_number
 from .polygon2d import _cross, clip_to_convex, drop_repeated_corners, is_simple, signed_area
-from .ground_kernels import box, edge_ids, face_sides, indices_within, is_closed, lit_boundary, narrow_faces
+from .ground_kernels import (box, boundary_without, edge_ids, face_sides, indices_within, is_closed, lit_boundary,
+                             narrow_faces)
 from .projection import divided, shadow_matrix
 from .silhouette import chain_loops
 from .tolerance import TOL, Tolerance
@@ -253,9 +254,11 @@ def ground_shadow(vertices, faces, plane: Plane, light: Light, *, face_edges=Non
         used[faces[side != 0].reshape(-1)] = True
         _check_grazing(plane, light, vertices[used], horizon_limit_deg)
 
-    mesh, reason = _outline_mesh(lit_boundary(faces, face_edges, side), coords, max_outline_edges, eps, tol)
+    edges, ids = lit_boundary(faces, face_edges, side, return_ids=True)
+    mesh, reason = _outline_mesh(edges, coords, max_outline_edges, eps, tol)
     if mesh is None and reason in (_PINCH, _CROSSES):
-        mesh = _outline_without_slivers(faces, face_edges, side, coords, vertices, max_outline_edges, eps, tol)
+        mesh = _outline_without_slivers(faces, face_edges, side, (edges, ids), coords, vertices, max_outline_edges,
+                                        eps, tol)
         reason = reason if mesh is None else ""
     mode = "outline"
     if mesh is None:
@@ -297,7 +300,7 @@ _PINCH = "the outline pinches (non-manifold or open caster)"
 _CROSSES = "the projected outline crosses itself"
 
 
-def _outline_without_slivers(faces, face_edges, side, coords, vertices, max_edges, eps, tol):
+def _outline_without_slivers(faces, face_edges, side, boundary, coords, vertices, max_edges, eps, tol):
     """The outline of the light-facing faces (``side`` != 0, see ``ground_kernels``) less
     those whose shadow is narrower than float32 can hold where the shadow is written, or
     None.
@@ -308,15 +311,17 @@ def _outline_without_slivers(faces, face_edges, side, coords, vertices, max_edge
     where it cannot be untangled.  Such a shadow is narrower than one float32 step of
     the mesh it would be written to (``mesh_write.clean_polygons`` drops faces that
     thin as having no area), so leaving those faces out changes no written shadow.
-    One more linear pass over the faces, then the boundary search again.
+    One more linear pass over the faces; the new ``boundary`` (the light-facing faces'
+    ``(edges, ids)``) less the narrow faces' sides costs those faces only.
     """
-    reach = max(float(np.abs(coords).max(initial=0.0)), float(np.abs(vertices).max(initial=0.0)))
+    lo, hi, _ = box(vertices)
+    reach = max(float(np.abs(coords).max(initial=0.0)), float(max(np.abs(lo).max(), np.abs(hi).max())))
     floor = 8.0 * float(np.finfo(np.float32).eps) * reach
     narrow = narrow_faces(faces, side, coords, floor)
     if not narrow.any():
         return None
-    wide = np.where(narrow, np.int8(0), side)
-    mesh, _ = _outline_mesh(lit_boundary(faces, face_edges, wide), coords, max_edges, eps, tol)
+    edges = boundary_without(*boundary, faces, face_edges, side, narrow)
+    mesh, _ = _outline_mesh(edges, coords, max_edges, eps, tol)
     return mesh
 
 
