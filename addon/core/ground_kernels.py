@@ -182,9 +182,24 @@ def _extremes(pts, directions):
 @jit.kernel
 def _inside_convex(pts, ext, inside):
     m = len(ext)
+    # A disc about the corners' mean just inside every side: a point in it is inside
+    # without the test against every side (most of a dense footprint).
+    cx, cy = 0.0, 0.0
+    for e in range(m):
+        cx += ext[e, 0] / m
+        cy += ext[e, 1] / m
+    r2 = np.inf
+    for e in range(m):
+        ox, oy = ext[e, 0], ext[e, 1]
+        dx, dy = ext[(e + 1) % m, 0] - ox, ext[(e + 1) % m, 1] - oy
+        d = (dx * (cy - oy) - dy * (cx - ox)) / np.sqrt(dx * dx + dy * dy)
+        r2 = min(r2, d * d if d > 0 else 0.0)
+    r2 *= 1.0 - 1e-6
     for i in range(len(pts)):
         px, py = pts[i, 0], pts[i, 1]
         inside[i] = True
+        if (px - cx) * (px - cx) + (py - cy) * (py - cy) < r2:
+            continue
         for e in range(m):
             ox, oy = ext[e, 0], ext[e, 1]
             ax, ay = ext[(e + 1) % m, 0], ext[(e + 1) % m, 1]
