@@ -33,7 +33,15 @@ def refuse_light_on(scene, depsgraph):
 
 
 def ground_plane_mask(scene, depsgraph, size=None):
-    """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene."""
+    """``(h, w) bool``: where the camera sees a ground-shadow mesh in front of the scene.
+
+    Only the faces that reach into the shadows' screen box are drawn (with the shadows):
+    a face that covers a pixel there is one of them, so every pixel of the box sees the
+    same faces in the same order as with the whole scene, and no pixel outside the box
+    shows a shadow.  A dense caster beside its shadow is mostly elsewhere on screen."""
+    from .core.ground_kernels import faces_reaching_window
+    from .core.raster import rasterize, to_clip
+    from .core.tolerance import TOL
     from .operators.ground_shadow import SHADOW_KIND
     refuse_camera_inside(scene, depsgraph, "the ground-plane mask")
     # One set of the scene's names: `name in scene.objects` walks the scene's objects
@@ -41,8 +49,17 @@ def ground_plane_mask(scene, depsgraph, size=None):
     in_scene = {o.name for o in scene.objects}
     shadows = [o for o in _outputs(SHADOW_KIND) if o.name in in_scene]
     objects = scene_read.camera_meshes(scene) + shadows
-    _, owner = camera_raster(scene, depsgraph, objects, size)
-    return owner >= len(objects) - len(shadows), {}
+    width, height = size or scene_read.render_size(scene)
+    vertices, faces, owners = scene_read.merged_triangles(objects, depsgraph)
+    clip = to_clip(scene_read.camera_matrix(scene, depsgraph, (width, height)), vertices)
+    first = len(objects) - len(shadows)
+    reaching = faces_reaching_window(clip, faces, owners >= first, width, height, TOL.zero)
+    drawn = np.arange(len(faces)) if reaching is None else np.flatnonzero(reaching)
+    if len(drawn) == 0:
+        return np.zeros((height, width), dtype=bool), {}
+    raster = rasterize(clip, faces[drawn], width, height)
+    owner = np.where(raster.covered, owners[drawn[np.maximum(raster.face, 0)]], -1)
+    return owner >= first, {}
 
 
 def read_volumes(obj, depsgraph):

@@ -267,3 +267,42 @@ def test_unregister_leaves_nothing_behind():
             "addon.register(); addon.unregister(); print('clean')")
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True)
     assert "clean" in out.stdout
+
+
+def test_mask_drawing_only_the_faces_near_the_shadow_is_the_whole_scenes_mask(bpy_module, scene):
+    """The ground mask draws only the faces that reach the shadows' screen box; the
+    pixels are those of the whole scene drawn (camera_raster), faces in front of the
+    shadow, beside it and across the near plane included."""
+    bpy = bpy_module
+    from addon import scene_read
+    from addon.camera_view import camera_raster
+    from addon.core.ground_kernels import faces_reaching_window
+    from addon.core.raster import to_clip
+    from addon.core.tolerance import TOL
+    from addon.masks import _outputs, ground_plane_mask
+    from tests.helpers import cube_arrays
+    _basic(scene)
+    sb.uv_sphere(scene, "Far", 24, 12, 0.7, (4.0, -3.5, 0.8))  # beside the shadow on screen
+    sb.mesh_object(scene, "Post", *cube_arrays(0.4, (1.2, -2.2, 0.4)))  # in front of the shadow
+    eye, target = np.array([6.3, -7.9, 3.2]), np.array([-0.5, 0.4, 0.6])
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    # A wall at the right of the view, from behind the near plane (0.1) to a metre on.
+    wall = [eye + a * forward + 0.3 * right + c * np.array([0.0, 0.0, 1.0]) for a in (0.02, 1.0) for c in (-0.3, 0.3)]
+    sb.mesh_object(scene, "Near", np.array(wall), np.array([[0, 2, 3], [0, 3, 1]]))
+    sb.camera(scene, tuple(eye), tuple(target), lens=35.0, size=(160, 120))
+    assert bpy.ops.umbra.ground_shadow() == {'FINISHED'}
+    dg = bpy.context.evaluated_depsgraph_get()
+    mask, _ = ground_plane_mask(scene, dg, (160, 120))
+    shadows = [o for o in _outputs("ground_shadow")]
+    objects = scene_read.camera_meshes(scene) + shadows
+    _, owner = camera_raster(scene, dg, objects, (160, 120))
+    whole = owner >= len(objects) - len(shadows)
+    assert whole.sum() > 100 and (whole != mask).sum() == 0
+    # ... and some faces were left out: the test exercises the window.
+    v, f, own = scene_read.merged_triangles(objects, dg)
+    clip = to_clip(scene_read.camera_matrix(scene, dg, (160, 120)), v)
+    reaching = faces_reaching_window(clip, f, own >= len(objects) - len(shadows), 160, 120, TOL.zero)
+    assert reaching is not None and 0 < reaching.sum() < len(f)
+    assert (clip[:, 2] + clip[:, 3] < 0).any()  # the wall does reach behind the near plane

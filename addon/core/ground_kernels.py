@@ -234,6 +234,68 @@ def _chain(pts, out):
     return total
 
 
+def faces_reaching_window(clip, faces, shadow, width, height, zero):
+    """``(m,) bool``: the faces ``(m, 3)`` that may cover a pixel centre of the screen box
+    of the faces marked ``shadow`` ``(m,) bool`` (with a pixel to spare), every face
+    with a corner behind the near plane included; None when a shadow face itself has
+    one there (no box to go by).
+
+    ``clip`` ``(n, 4)``: clip-space vertices; pixel coordinates as the rasterizer's
+    ``_project`` forms them.  A face that covers a pixel centre has that centre in its
+    own box, so a face whose box misses the shadow's cannot hide any of it."""
+    clip = np.ascontiguousarray(clip, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+    out = np.ones(len(faces), dtype=np.bool_)
+    if not np.any(shadow):
+        return out
+    window = np.array([np.inf, np.inf, -np.inf, -np.inf])
+    if not _window(clip, faces, np.ascontiguousarray(shadow, dtype=np.bool_), width, height, zero, window):
+        return None
+    window += [-1.0, -1.0, 1.0, 1.0]
+    jit.set_threads()
+    _reaching(clip, faces, window, width, height, zero, out)
+    return out
+
+
+@jit.kernel
+def _window(clip, faces, shadow, width, height, zero, window):
+    for i in range(len(faces)):
+        if not shadow[i]:
+            continue
+        for j in range(3):
+            v = faces[i, j]
+            w = clip[v, 3]
+            if not (clip[v, 2] + w >= 0 and w > zero):
+                return False
+            x = (clip[v, 0] / w * 0.5 + 0.5) * width - 0.5
+            y = (0.5 - clip[v, 1] / w * 0.5) * height - 0.5
+            if not (np.isfinite(x) and np.isfinite(y)):
+                return False
+            window[0], window[1] = min(window[0], x), min(window[1], y)
+            window[2], window[3] = max(window[2], x), max(window[3], y)
+    return True
+
+
+@jit.parallel_kernel
+def _reaching(clip, faces, window, width, height, zero, out):
+    for i in jit.prange(len(faces)):
+        x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
+        keep = False
+        for j in range(3):
+            v = faces[i, j]
+            w = clip[v, 3]
+            if not (clip[v, 2] + w >= 0 and w > zero):
+                keep = True  # cut by the near plane: the rasterizer's pieces decide
+                break
+            x = (clip[v, 0] / w * 0.5 + 0.5) * width - 0.5
+            y = (0.5 - clip[v, 1] / w * 0.5) * height - 0.5
+            if not (np.isfinite(x) and np.isfinite(y)):
+                keep = True
+                break
+            x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x), max(y1, y)
+        out[i] = keep or (x1 >= window[0] and x0 <= window[2] and y1 >= window[1] and y0 <= window[3])
+
+
 def _n_ids(ids):
     return int(ids.max()) + 1 if ids.size else 0
 
