@@ -252,8 +252,12 @@ def faces_reaching_window(clip, faces, shadow, width, height, zero):
     if not _window(clip, faces, np.ascontiguousarray(shadow, dtype=np.bool_), width, height, zero, window):
         return None
     window += [-1.0, -1.0, 1.0, 1.0]
+    # Cohen-Sutherland: a bit per side of the box a vertex is beyond (none for a vertex
+    # behind the near plane); a face is out when its corners share a bit.
+    code = np.empty(len(clip), dtype=np.uint8)
     jit.set_threads()
-    _reaching(clip, faces, window, width, height, zero, out)
+    _outcodes(clip, window, width, height, zero, code)
+    _reaching(faces, code, out)
     return out
 
 
@@ -277,23 +281,30 @@ def _window(clip, faces, shadow, width, height, zero, window):
 
 
 @jit.parallel_kernel
-def _reaching(clip, faces, window, width, height, zero, out):
+def _outcodes(clip, window, width, height, zero, code):
+    for v in jit.prange(len(clip)):
+        w = clip[v, 3]
+        code[v] = 0
+        if not (clip[v, 2] + w >= 0 and w > zero):
+            continue  # cut by the near plane: the rasterizer's pieces decide
+        x = (clip[v, 0] / w * 0.5 + 0.5) * width - 0.5
+        y = (0.5 - clip[v, 1] / w * 0.5) * height - 0.5
+        c = 0
+        if x < window[0]:
+            c |= 1
+        if x > window[2]:
+            c |= 2
+        if y < window[1]:
+            c |= 4
+        if y > window[3]:
+            c |= 8
+        code[v] = c  # NaN compares false: no bit, kept
+
+
+@jit.parallel_kernel
+def _reaching(faces, code, out):
     for i in jit.prange(len(faces)):
-        x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
-        keep = False
-        for j in range(3):
-            v = faces[i, j]
-            w = clip[v, 3]
-            if not (clip[v, 2] + w >= 0 and w > zero):
-                keep = True  # cut by the near plane: the rasterizer's pieces decide
-                break
-            x = (clip[v, 0] / w * 0.5 + 0.5) * width - 0.5
-            y = (0.5 - clip[v, 1] / w * 0.5) * height - 0.5
-            if not (np.isfinite(x) and np.isfinite(y)):
-                keep = True
-                break
-            x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x), max(y1, y)
-        out[i] = keep or (x1 >= window[0] and x0 <= window[2] and y1 >= window[1] and y0 <= window[3])
+        out[i] = (code[faces[i, 0]] & code[faces[i, 1]] & code[faces[i, 2]]) == 0
 
 
 def _n_ids(ids):
