@@ -3,7 +3,6 @@ outputs in the scene.  Shared by ``umbra.render_mask`` and the pipeline."""
 import numpy as np
 
 from . import compat, scene_read
-from .camera_view import camera_raster
 from .core.raster import rasterize, to_clip
 
 
