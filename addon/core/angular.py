@@ -186,13 +186,154 @@ def shadow_pairs(bounds: AngularBounds, max_cells=64, planes=None, casters=None)
     return ShadowPairs(*index.lists(np.arange(index.m, dtype=np.int64)))
 
 
-class LightSpaceIndex:
-    """The light-space grid of :func:`light_space_index`, which lists the candidate
-    shadowers of any polygons asked for."""
+@dataclass
+class Intervals:
+    """The light-space intervals of :func:`light_space_index`, ``(k,)`` arrays (a polygon
+    whose theta range crosses +-pi has a second interval shifted by 2 pi): bounds ``lo``,
+    ``hi``, ``plo``, ``phi`` and the polygon ``ids`` of each; the intervals of polygon
+    ``p`` are ``by_poly[poly_start[p]:poly_start[p + 1]]``.  Per polygon ``(m,)``:
+    ``near``, ``far``, ``casters``; ``normal`` ``(m, 3)``, ``offset`` ``(m,)``, ``corners``
+    ``(n, 3)``, ``corner_of`` ``(m, 3)`` and ``margin`` for the plane test (empty
+    ``offset``: no plane test)."""
 
-    def __init__(self, m, args):
+    lo: np.ndarray
+    hi: np.ndarray
+    plo: np.ndarray
+    phi: np.ndarray
+    ids: np.ndarray
+    by_poly: np.ndarray
+    poly_start: np.ndarray
+    near: np.ndarray
+    far: np.ndarray
+    normal: np.ndarray
+    offset: np.ndarray
+    corners: np.ndarray
+    corner_of: np.ndarray
+    margin: float
+    casters: np.ndarray
+
+    def of(self, polys):
+        """The intervals ``(s,) int64`` of the polygons ``polys`` ``(p,) int64``."""
+        polys = np.asarray(polys, dtype=np.int64)
+        counts = self.poly_start[polys + 1] - self.poly_start[polys]
+        if len(self.by_poly) == len(self.poly_start) - 1:
+            return self.by_poly[polys]
+        within = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        return self.by_poly[np.repeat(self.poly_start[polys], counts) + within]
+
+    def args(self):
+        """The arrays in the order the kernels take them."""
+        return (self.lo, self.hi, self.plo, self.phi, self.ids, self.by_poly, self.poly_start, self.near, self.far,
+                self.normal, self.offset, self.corners, self.corner_of, self.margin, self.casters)
+
+
+def interval_grid(iv: Intervals, sel, max_cells=64):
+    """A dense uniform grid over the intervals ``sel`` ``(s,) int64`` of ``iv``, about as
+    fine as a typical one of them, made coarser where it would hold more than 8 cells per
+    interval (two overlapping intervals share a cell whatever its size, so the size
+    changes which cells are read, never which pairs are found).  An interval that would
+    span more than ``max_cells`` cells (a ground under everything) is not entered: it is
+    listed in ``bigs`` and tested against every other directly.
+
+    Returns
+    -------
+    tuple
+        ``(x_origin, y_origin, cell, nx, ny, cell_start (nx * ny + 1,) int64, entry (e,)
+        int64, bigs (b,) int64, smalls (s - b,) int64)``: the intervals entered in cell
+        ``gx * ny + gy`` are ``entry[cell_start[g]:cell_start[g + 1]]``, in ``sel`` order.
+    """
+    sel = np.ascontiguousarray(sel, dtype=np.int64)
+    if len(sel) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return 0.0, 0.0, 1.0, 1, 1, np.zeros(2, dtype=np.int64), empty, empty, empty
+    ox, oy, x_end, y_end, w_med, h_med = _grid_extent(iv.lo, iv.hi, iv.plo, iv.phi, sel)
+    cell = max(w_med, h_med, 1e-12)
+    # The grid is dense (a cell's entries are found by its index, not searched for), so
+    # it is kept to a few cells per interval.
+    most = 8 * len(sel) + 4096
+    while ((x_end - ox) / cell + 2) * ((y_end - oy) / cell + 2) > most:
+        cell *= 1.5
+    nx = int(np.floor((x_end - ox) / cell)) + 1
+    ny = int(np.floor((y_end - oy) / cell)) + 1
+    cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
+    big = np.zeros(len(sel), dtype=np.bool_)
+    _count_cells(iv.lo, iv.hi, iv.plo, iv.phi, sel, ox, oy, cell, nx, ny, max_cells, big, cell_start)
+    cell_start = np.cumsum(cell_start)
+    entry = np.empty(int(cell_start[-1]), dtype=np.int64)
+    _fill_cells(iv.lo, iv.hi, iv.plo, iv.phi, sel, ox, oy, cell, nx, ny, big, cell_start.copy(), entry)
+    return ox, oy, cell, nx, ny, cell_start, entry, sel[big], sel[~big]
+
+
+@jit.kernel
+def _grid_extent(lo, hi, plo, phi, sel):
+    """The intervals ``sel``'s lowest x and y, highest x and y, and median width and height."""
+    n = len(sel)
+    width, height = np.empty(n), np.empty(n)
+    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
+    for k in range(n):
+        i = sel[k]
+        x0, x1, y0, y1 = min(x0, lo[i]), max(x1, hi[i]), min(y0, plo[i]), max(y1, phi[i])
+        width[k] = max(hi[i] - lo[i], 0.0)
+        height[k] = max(phi[i] - plo[i], 0.0)
+    return x0, y0, x1, y1, np.median(width), np.median(height)
+
+
+@jit.inline_kernel
+def cell_range(lo, hi, origin, cell, n):
+    """The cells ``(first, last)`` an interval ``[lo, hi]`` covers on an axis of ``n``
+    cells of size ``cell`` from ``origin``, cut to the grid (``first > last``: none).
+    ``floor((x - origin) / cell)`` never decreases as x grows (each step is correctly
+    rounded), so intervals that overlap share a cell."""
+    first = np.floor((lo - origin) / cell)
+    last = np.floor((hi - origin) / cell)
+    if not (last >= 0.0 and first <= n - 1.0):
+        return 1, 0
+    return int(max(first, 0.0)), int(min(last, n - 1.0))
+
+
+@jit.kernel
+def _count_cells(lo, hi, plo, phi, sel, ox, oy, cell, nx, ny, max_cells, big, count):
+    """``count[g + 1]``: how many of the intervals ``sel`` cover grid cell ``g``; ``big[k]``
+    where interval ``sel[k]`` covers more than ``max_cells`` (and is not counted)."""
+    for k in range(len(sel)):
+        i = sel[k]
+        x0, x1 = cell_range(lo[i], hi[i], ox, cell, nx)
+        y0, y1 = cell_range(plo[i], phi[i], oy, cell, ny)
+        if (x1 - x0 + 1) * (y1 - y0 + 1) > max_cells:
+            big[k] = True
+            continue
+        for cx in range(x0, x1 + 1):
+            for cy in range(y0, y1 + 1):
+                count[cx * ny + cy + 1] += 1
+
+
+@jit.kernel
+def _fill_cells(lo, hi, plo, phi, sel, ox, oy, cell, nx, ny, big, at, entry):
+    """The small intervals of each cell, in ``sel`` order, from ``at[g]`` on."""
+    for k in range(len(sel)):
+        if big[k]:
+            continue
+        i = sel[k]
+        x0, x1 = cell_range(lo[i], hi[i], ox, cell, nx)
+        y0, y1 = cell_range(plo[i], phi[i], oy, cell, ny)
+        for cx in range(x0, x1 + 1):
+            for cy in range(y0, y1 + 1):
+                g = cx * ny + cy
+                entry[at[g]] = i
+                at[g] += 1
+
+
+class LightSpaceIndex:
+    """The light-space intervals of :func:`light_space_index`: :meth:`lists` lists the
+    candidate shadowers of any polygons asked for (from a grid over every interval, made
+    on the first call); a view that scan-converts its shadows at once walks
+    ``intervals`` itself (:func:`addon.core.scanline_shadows.walk_shadows`)."""
+
+    def __init__(self, m, intervals: Intervals, max_cells=64):
         self.m = m
-        self._args = args
+        self.intervals = intervals
+        self.max_cells = max_cells
+        self._grid = None
 
     def lists(self, receivers):
         """The candidate shadowers of ``receivers`` ``(r,) int64`` in CSR form: ``(start
@@ -200,17 +341,19 @@ class LightSpaceIndex:
         ``shadowers[start[i]:start[i + 1]]``."""
         which = np.ascontiguousarray(receivers, dtype=np.int64)
         empty = np.zeros(0, dtype=np.int64)
-        if self._args is None or len(which) == 0:
+        if self.intervals is None or len(which) == 0:
             return np.zeros(len(which) + 1, dtype=np.int64), empty
+        if self._grid is None:
+            self._grid = interval_grid(self.intervals, np.arange(len(self.intervals.lo)), self.max_cells)
         jit.set_threads()
         # Each run of receivers has its marks (one per polygon): few runs for few receivers.
         chunks = max(1, min(len(which) // 4096 + 1, 8 * jit.thread_count()))
         count = np.zeros(len(which), dtype=np.int64)
-        _pairs(*self._args, which, chunks, count, empty, empty)
+        _pairs(*self.intervals.args(), *self._grid, which, chunks, count, empty, empty)
         start = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
         shadower = np.empty(int(start[-1]), dtype=np.int64)
         if len(shadower):
-            _pairs(*self._args, which, chunks, count, start, shadower)
+            _pairs(*self.intervals.args(), *self._grid, which, chunks, count, start, shadower)
         return start, shadower
 
 
@@ -260,10 +403,10 @@ def light_space_index(bounds: AngularBounds, max_cells=64, planes=None, casters=
     there (on a closed mesh, the faces lit by the light have their neighbours there).
     With ``casters`` ``(m,) bool``, only those polygons are listed as shadowers.
 
-    Overlaps are found on a uniform grid over (theta, psi), about as fine as a typical
-    polygon's bounds: polygons sharing a cell are candidates.  Polygons that would span
-    more than ``max_cells`` cells (a ground under everything) are tested against every
-    polygon directly.  Intervals across +-pi are entered again shifted by 2 pi.
+    Overlaps are found on a uniform grid over (theta, psi) (:func:`interval_grid`):
+    polygons sharing a cell are candidates, and polygons that would span more than
+    ``max_cells`` cells (a ground under everything) are tested against every polygon
+    directly.  Intervals across +-pi are entered again shifted by 2 pi.
 
     Returns
     -------
@@ -271,73 +414,65 @@ def light_space_index(bounds: AngularBounds, max_cells=64, planes=None, casters=
         Its lists are a superset of the true shadowing pairs; no polygon lists itself.
     """
     m = len(bounds.lo)
-    lo, hi, plo, phi = bounds.lo, bounds.hi, bounds.psi_lo, bounds.psi_hi
-    ids = np.arange(m)
+    if m < 2:
+        return LightSpaceIndex(m, None, max_cells)
+    lo, hi, plo, phi = (np.ascontiguousarray(x, dtype=np.float64)
+                        for x in (bounds.lo, bounds.hi, bounds.psi_lo, bounds.psi_hi))
+    ids = np.arange(m, dtype=np.int64)
+    by_poly, poly_start = ids, np.arange(m + 1, dtype=np.int64)
     if bounds.periodic:
         wrap_hi, wrap_lo = hi > np.pi, lo < -np.pi
-        lo = np.concatenate([lo, lo[wrap_hi] - 2 * np.pi, lo[wrap_lo] + 2 * np.pi])
-        hi = np.concatenate([hi, hi[wrap_hi] - 2 * np.pi, hi[wrap_lo] + 2 * np.pi])
-        plo = np.concatenate([plo, plo[wrap_hi], plo[wrap_lo]])
-        phi = np.concatenate([phi, phi[wrap_hi], phi[wrap_lo]])
-        ids = np.concatenate([ids, ids[wrap_hi], ids[wrap_lo]])
-    if m < 2:
-        return LightSpaceIndex(m, None)
-    width = np.maximum(hi - lo, 0.0)
-    height = np.maximum(phi - plo, 0.0)
-    cell = max(float(np.median(width)), float(np.median(height)), 1e-12)
-    # The grid is dense (a cell's entries are found by its index, not searched for), so
-    # it is kept to a few cells per interval: a coarser grid finds the same pairs.
-    extent = max(float(hi.max() - lo.min()), 0.0), max(float(phi.max() - plo.min()), 0.0)
-    most = 8 * len(lo) + 4096
-    while (extent[0] / cell + 2) * (extent[1] / cell + 2) > most:
-        cell *= 1.5
-    x0, x1 = np.floor((lo - lo.min()) / cell).astype(np.int64), np.floor((hi - lo.min()) / cell).astype(np.int64)
-    y0, y1 = np.floor((plo - plo.min()) / cell).astype(np.int64), np.floor((phi - plo.min()) / cell).astype(np.int64)
-    nx, ny = x1 - x0 + 1, y1 - y0 + 1
-    big = nx * ny > max_cells
-    # The grid only finds candidates: the pairs are exactly the overlapping bounds (two
-    # intervals that overlap share a cell).  Small intervals are entered in each cell
-    # they cover (a counting sort by cell); large ones stay out of it and are tested
-    # against every interval directly.
-    span = int(y1.max()) + 1
-    n_cells = (int(x1.max()) + 1) * span
-    cell_start = np.zeros(n_cells + 1, dtype=np.int64)
-    _count_cells(x0, x1, y0, y1, big, span, cell_start)
-    cell_start = np.cumsum(cell_start)
-    entry = np.empty(int(cell_start[-1]), dtype=np.int64)
-    _fill_cells(x0, x1, y0, y1, big, span, cell_start.copy(), entry)
-    # Each polygon's intervals (itself and its copies across +-pi).
-    by_poly = np.argsort(ids, kind="stable")
-    poly_start = np.searchsorted(ids[by_poly], np.arange(m + 1)).astype(np.int64)
+        if wrap_hi.any() or wrap_lo.any():
+            lo = np.concatenate([lo, lo[wrap_hi] - 2 * np.pi, lo[wrap_lo] + 2 * np.pi])
+            hi = np.concatenate([hi, hi[wrap_hi] - 2 * np.pi, hi[wrap_lo] + 2 * np.pi])
+            plo = np.concatenate([plo, plo[wrap_hi], plo[wrap_lo]])
+            phi = np.concatenate([phi, phi[wrap_hi], phi[wrap_lo]])
+            ids = np.concatenate([ids, ids[wrap_hi], ids[wrap_lo]])
+            # Each polygon's intervals (itself and its copies across +-pi).
+            by_poly = np.argsort(ids, kind="stable").astype(np.int64)
+            poly_start = np.searchsorted(ids[by_poly], np.arange(m + 1)).astype(np.int64)
     near, far = np.ascontiguousarray(bounds.near, dtype=np.float64), np.ascontiguousarray(bounds.far, dtype=np.float64)
-    ids = ids.astype(np.int64)
-    # The cells' entries carry their own bounds, so a cell is read in one sweep.
-    cells = np.stack([lo[entry], hi[entry], plo[entry], phi[entry], near[ids[entry]]])
     if planes is None:
         normal, offset, corners, corner_of, margin = np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), \
             np.zeros((0, 3), dtype=np.int64), 0.0
     else:
         normal, offset, corners = (np.ascontiguousarray(x, dtype=np.float64) for x in planes[:3])
         corner_of, margin = np.ascontiguousarray(planes[3], dtype=np.int64), float(planes[4])
-    casters = np.ones(m, dtype=bool) if casters is None else np.ascontiguousarray(casters, dtype=bool)
-    args = (lo, hi, plo, phi, ids, big, np.arange(len(lo), dtype=np.int64), np.flatnonzero(big), x0, x1, y0, y1, span,
-            cell_start, cells, ids[entry], by_poly.astype(np.int64), poly_start, near, far, normal, offset, corners,
-            corner_of, margin, casters)
-    return LightSpaceIndex(m, args)
+    casters = np.ones(m, dtype=np.bool_) if casters is None else np.ascontiguousarray(casters, dtype=np.bool_)
+    return LightSpaceIndex(m, Intervals(lo, hi, plo, phi, ids, by_poly, poly_start, near, far, normal, offset, corners,
+                                        corner_of, margin, casters), max_cells)
+
+
+@jit.inline_kernel
+def overlap(lo, hi, plo, phi, i, j):
+    """Intervals ``i`` and ``j`` overlap (closed bounds)."""
+    return lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i]
+
+
+@jit.inline_kernel
+def behind(corners, corner_of, b, normal, offset, margin, a):
+    """True when no corner of polygon ``b`` is ``margin`` or more in front of polygon
+    ``a``'s plane (empty ``offset``: never)."""
+    if len(offset) == 0:
+        return False
+    for k in range(3):
+        v = corner_of[b, k]
+        if normal[a, 0] * corners[v, 0] + normal[a, 1] * corners[v, 1] + normal[a, 2] * corners[v, 2] \
+                - offset[a] >= margin:
+            return False
+    return True
 
 
 @jit.parallel_kernel
-def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_start, cells, cell_id, by_poly,
-           poly_start, near, far, normal, offset, corners, corner_of, margin, casters, which, chunks, count, start,
-           shadower):
+def _pairs(lo, hi, plo, phi, ids, by_poly, poly_start, near, far, normal, offset, corners, corner_of, margin, casters,
+           ox, oy, cell, nx, ny, cell_start, entry, bigs, smalls, which, chunks, count, start, shadower):
     """Per polygon ``a = which[q]``, the polygons ``b != a`` with an interval whose bounds
-    overlap one of ``a``'s and that come nearer the light than ``a`` goes far (and, with
-    planes, reach in front of ``a``'s plane): counted into ``count[q]`` when
-    ``shadower`` is empty, else written sorted from ``start[q]``.  Receivers are split
-    into ``chunks`` runs, each with its own marks."""
+    overlap one of ``a``'s, that come nearer the light than ``a`` goes far and that reach
+    in front of ``a``'s plane: counted into ``count[q]`` when ``shadower`` is empty, else
+    written sorted from ``start[q]``.  Receivers are split into ``chunks`` runs, each with
+    its own marks."""
     m = len(poly_start) - 1
     r = len(which)
-    use_planes = len(offset) > 0
     fill = len(shadower) > 0
     size = (r + chunks - 1) // chunks
     for c in jit.prange(chunks):
@@ -346,29 +481,36 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_s
             a = which[q]
             n = 0
             at = start[q] if fill else 0
+            far_a = far[a]
             for t in range(poly_start[a], poly_start[a + 1]):
                 i = by_poly[t]
-                # A large interval against every interval; the others against the large
-                # ones, then against those that share one of its cells.
-                for j in (every if big[i] else bigs):
+                x0, x1 = cell_range(lo[i], hi[i], ox, cell, nx)
+                y0, y1 = cell_range(plo[i], phi[i], oy, cell, ny)
+                for j in bigs:
                     b = ids[j]
-                    if lo[i] <= hi[j] and lo[j] <= hi[i] and plo[i] <= phi[j] and plo[j] <= phi[i] \
-                            and b != a and near[b] < far[a] and casters[b] and mark[b] != q:
-                        n = _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset, margin,
-                                  fill, shadower, at, n)
-                if big[i]:
+                    if overlap(lo, hi, plo, phi, i, j) and b != a and near[b] < far_a and casters[b] \
+                            and mark[b] != q:
+                        n = _take(b, a, q, mark, corners, corner_of, normal, offset, margin, fill, shadower, at, n)
+                # A large interval (the ground's) against every small one; the others
+                # against those that share one of its cells.
+                if (x1 - x0 + 1) * (y1 - y0 + 1) > len(smalls):
+                    for j in smalls:
+                        b = ids[j]
+                        if overlap(lo, hi, plo, phi, i, j) and b != a and near[b] < far_a and casters[b] \
+                                and mark[b] != q:
+                            n = _take(b, a, q, mark, corners, corner_of, normal, offset, margin, fill, shadower, at,
+                                      n)
                     continue
-                li, hi_i, pli, phi_i, far_a = lo[i], hi[i], plo[i], phi[i], far[a]
-                for cx in range(x0[i], x1[i] + 1):
-                    for cy in range(y0[i], y1[i] + 1):
-                        g = cx * span + cy
+                for cx in range(x0, x1 + 1):
+                    for cy in range(y0, y1 + 1):
+                        g = cx * ny + cy
                         for e in range(cell_start[g], cell_start[g + 1]):
-                            b = cell_id[e]
-                            if li <= cells[1, e] and cells[0, e] <= hi_i and pli <= cells[3, e] \
-                                    and cells[2, e] <= phi_i and cells[4, e] < far_a and b != a and casters[b] \
+                            j = entry[e]
+                            b = ids[j]
+                            if overlap(lo, hi, plo, phi, i, j) and b != a and near[b] < far_a and casters[b] \
                                     and mark[b] != q:
-                                n = _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset,
-                                          margin, fill, shadower, at, n)
+                                n = _take(b, a, q, mark, corners, corner_of, normal, offset, margin, fill, shadower,
+                                          at, n)
             if fill and n > 32:
                 shadower[at:at + n].sort()
             elif fill:
@@ -378,49 +520,16 @@ def _pairs(lo, hi, plo, phi, ids, big, every, bigs, x0, x1, y0, y1, span, cell_s
 
 
 @jit.kernel
-def _count_cells(x0, x1, y0, y1, big, span, count):
-    """``count[g + 1]``: how many small intervals cover grid cell ``g``."""
-    for i in range(len(x0)):
-        if not big[i]:
-            for cx in range(x0[i], x1[i] + 1):
-                for cy in range(y0[i], y1[i] + 1):
-                    count[cx * span + cy + 1] += 1
-
-
-@jit.kernel
-def _fill_cells(x0, x1, y0, y1, big, span, at, entry):
-    """The small intervals of each cell, in interval order, from ``at[g]`` on."""
-    for i in range(len(x0)):
-        if not big[i]:
-            for cx in range(x0[i], x1[i] + 1):
-                for cy in range(y0[i], y1[i] + 1):
-                    g = cx * span + cy
-                    entry[at[g]] = i
-                    at[g] += 1
-
-
-@jit.kernel
-def _take(b, a, q, mark, use_planes, corners, corner_of, normal, offset, margin, fill, shadower, at, n):
+def _take(b, a, q, mark, corners, corner_of, normal, offset, margin, fill, shadower, at, n):
     """Receiver ``a`` (the ``q``-th asked for) meets candidate ``b`` for the first time:
     mark it, and list it (in ``shadower`` from ``at``, when filling) unless it lies wholly
     behind ``a``'s plane.  Returns how many are listed now."""
     mark[b] = q
-    if use_planes and _behind(corners, corner_of, b, normal, offset, margin, a):
+    if behind(corners, corner_of, b, normal, offset, margin, a):
         return n
     if fill:
         shadower[at + n] = b
     return n + 1
-
-
-@jit.kernel
-def _behind(corners, corner_of, b, normal, offset, margin, a):
-    """True when every corner of polygon ``b`` is strictly behind polygon ``a``'s plane."""
-    for k in range(3):
-        v = corner_of[b, k]
-        if normal[a, 0] * corners[v, 0] + normal[a, 1] * corners[v, 1] + normal[a, 2] * corners[v, 2] \
-                - offset[a] >= margin:
-            return False
-    return True
 
 
 @jit.kernel

@@ -41,6 +41,10 @@ import numba  # noqa: E402  (after the cache folder is settled: numba reads it o
 #: Decorator of Umbra's kernels: cached on disk, IEEE division (x / 0 gives inf or nan as in
 #: numpy, never an exception), no fast-math, so results match numpy's bit for bit.
 kernel = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: The same, for the small helpers of hot loops: inlined into each caller (numba's own
+#: inlining, before LLVM), so a call in an inner loop passes no arrays and counts no
+#: references.
+inline_kernel = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 #: The same, for kernels with a ``prange`` loop.
 parallel_kernel = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
 prange = numba.prange

@@ -10,7 +10,8 @@ import numpy as np
 
 from . import jit
 from . import scanline_kernels as kernels
-from .angular import IndexedPairs, ShadowPairs, angular_bounds, light_space_index
+from . import scanline_shadows as shadows
+from .angular import IndexedPairs, ShadowPairs, angular_bounds, interval_grid, light_space_index
 from .clip import clip_triangles
 from .geometry import Light
 from .projection import apply_homogeneous
@@ -141,8 +142,9 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     has_plane = n_len > tol.zero
     receivers = seen[has_plane]
     shadow_own = np.zeros_like(shadow)
+    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
     built, listed = _cover(vertices, faces, pairs, receivers, toward[has_plane], owners, light, cam_matrix, face_map,
-                           shadow, shadow_own, tol)
+                           shadow, shadow_own, scale, tol)
     lit_value = np.zeros(len(faces))
     lit_value[seen] = np.clip(np.abs(np.einsum("ij,ij->i", normals, to_light_c)) / np.maximum(n_len, 1e-300), 0, 1)
     visible = face_map >= 0
@@ -153,36 +155,80 @@ def scanline_render(cam_matrix, vertices, faces, width, height, light: Light, pa
     return ScanlineImage(shadow & visible, shaded, face_map, built, shadow_own & visible, listed, len(seen))
 
 
-def _cover(vertices, faces, pairs, receivers, toward, owners, light, cam_matrix, face_map, shadow, shadow_own, tol):
+def _cover(vertices, faces, pairs, receivers, toward, owners, light, cam_matrix, face_map, shadow, shadow_own, scale,
+           tol):
     """Scan-convert the shadows of every pair whose receiver is one of ``receivers``
     ``(r,)`` (with ``toward`` ``(r, 3)``, their normals turned to the light) into
     ``shadow`` (other objects' shadows) and ``shadow_own`` (their own object's), both
     ``(h, w) bool``, in place; returns how many shadow projections were built and how
-    many pairs were listed."""
-    height, width = face_map.shape
-    b, a = pairs.pairs_of(receivers)
+    many pairs were listed.
+
+    From a light-space index the pairs are never listed: each shadower finds its
+    receivers in a grid over the receivers' intervals and is projected onto each at once
+    (:func:`shadows.walk_shadows`); from lists (:class:`ShadowPairs`) the pairs are read."""
+    if len(receivers) == 0:
+        return 0, 0
     slot_of = np.full(len(faces), -1, dtype=np.int64)
     slot_of[receivers] = np.arange(len(receivers))
-    slot = slot_of[a]
-    same = np.zeros(len(a), dtype=bool) if owners is None else owners[a] == owners[b]
-    if len(b) == 0:
-        return 0, 0
     normal = toward / np.maximum(np.linalg.norm(toward, axis=1, keepdims=True), 1e-300)
     offset = np.einsum("ij,ij->i", normal, vertices[faces[receivers, 0]])
     point = light.kind == "POINT"
     light_height = normal @ light.vector - offset if point else np.zeros(len(receivers))
-    scale = max(float(np.ptp(vertices, axis=0).max()), 1e-12)
     box = kernels.face_boxes(face_map, slot_of, len(receivers))
     threads = jit.set_threads()
-    chunks = int(min(max(len(b) // 4096, 1), 2 * threads))
-    out = np.zeros((chunks, 2, height, width), dtype=bool)
-    built = np.zeros(chunks, dtype=np.int64)
-    kernels.cover_shadows(vertices, faces, b, slot, same, normal, offset, light_height, box, receivers, point,
-                          np.asarray(light.vector, dtype=np.float64), np.ascontiguousarray(cam_matrix, dtype=np.float64),
-                          tol.clip * scale, tol.zero, face_map, chunks, out, built)
+    plane = (normal, offset, light_height, box, receivers, point, np.asarray(light.vector, dtype=np.float64),
+             np.ascontiguousarray(cam_matrix, dtype=np.float64), tol.clip * scale, tol.zero, face_map)
+    if isinstance(pairs, IndexedPairs) and pairs._all is None:
+        if pairs.index.intervals is None:
+            return 0, 0
+        out, built, listed = _walk(pairs.index, vertices, faces, owners, slot_of, plane, threads)
+    else:
+        out, built, listed = _listed(pairs, vertices, faces, owners, slot_of, plane, threads)
     np.any(out[:, 0], axis=0, out=shadow)
     np.any(out[:, 1], axis=0, out=shadow_own)
-    return int(built.sum()), len(b)
+    return built, listed
+
+
+def _walk(index, vertices, faces, owners, slot_of, plane, threads):
+    """:func:`_cover` from a light-space index: ``(images (runs, 2, h, w), built, listed)``."""
+    normal, offset, light_height, _, receivers, point, light_vector, matrix, eps, zero, face_map = plane
+    height, width = face_map.shape
+    iv = index.intervals
+    ox, oy, cell, nx, ny, cell_start, entry, bigs, smalls = interval_grid(iv, iv.of(receivers), index.max_cells)
+
+    def table(sel):
+        # Each receiver interval's bounds and far side in one row, with its slot.
+        return np.column_stack([iv.lo[sel], iv.hi[sel], iv.plo[sel], iv.phi[sel], iv.far[iv.ids[sel]]]), \
+            slot_of[iv.ids[sel]]
+    grid = (ox, oy, cell, nx, ny, cell_start, *table(entry), *table(bigs), *table(smalls))
+    # The receivers every shadower is tested against (a ground) get their plane's
+    # projection of every vertex once, as long as that fits in 256 MB.
+    cached = np.unique(slot_of[iv.ids[bigs]])[:max(1, (1 << 28) // (16 * max(len(vertices), 1)))]
+    cache_of = np.full(len(receivers), -1, dtype=np.int64)
+    cache_of[cached] = np.arange(len(cached))
+    screens = shadows.vertex_screens(vertices, cached, normal, offset, light_height, point, light_vector, matrix, eps,
+                                     zero, width, height)
+    # A few runs per thread, each with an image of its own (at most 256 MB of them).
+    chunks = int(max(1, min(4 * threads, len(faces) // 4096 + 1, (1 << 28) // (2 * height * width))))
+    out = np.zeros((chunks, 2, height, width), dtype=bool)
+    built, listed = np.zeros(chunks, dtype=np.int64), np.zeros(chunks, dtype=np.int64)
+    own_of = np.zeros(0, dtype=np.int64) if owners is None else np.ascontiguousarray(owners, dtype=np.int64)
+    shadows.walk_shadows(*iv.args(), *grid, slot_of, own_of, vertices, faces, *plane, cache_of, screens, chunks, out,
+                         built, listed)
+    return out, int(built.sum()), int(listed.sum())
+
+
+def _listed(pairs, vertices, faces, owners, slot_of, plane, threads):
+    """:func:`_cover` from listed pairs: ``(images (runs, 2, h, w), built, listed)``."""
+    receivers, face_map = plane[4], plane[-1]
+    b, a = pairs.pairs_of(receivers)
+    chunks = int(min(max(len(b) // 4096, 1), 2 * threads))
+    out = np.zeros((chunks, 2) + face_map.shape, dtype=bool)
+    built = np.zeros(chunks, dtype=np.int64)
+    if len(b):
+        same = np.zeros(len(a), dtype=bool) if owners is None else owners[a] == owners[b]
+        shadows.cover_shadows(vertices, faces, b, slot_of[a], same, *plane, chunks, out, built)
+    return out, int(built.sum()), len(b)
 
 
 def _eye_side(cam_matrix, points, normals):
