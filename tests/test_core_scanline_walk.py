@@ -32,10 +32,13 @@ def _listed(pairs, m):
 
 
 @LIGHTS
-@pytest.mark.parametrize("eye", [(5, -6, 5), (1.7, -0.6, 0.45)], ids=["outside", "near_plane_cuts"])
-def test_pairs_walked_from_the_index_give_the_images_of_the_listed_pairs(light, eye):
+@pytest.mark.parametrize("eye, target", [((5, -6, 5), (0, 0, 0.5)), ((-1.3, -0.6, 0.3), (1, 0.4, 0.5))],
+                         ids=["outside", "near_plane_cuts"])
+def test_pairs_walked_from_the_index_give_the_images_of_the_listed_pairs(light, eye, target):
+    # The second camera stands low in the shadows' way: hundreds of the ground's
+    # projected corners fall behind its near plane.
     v, f, owners = _scene()
-    matrix = look_at(eye, (0, 0, 0.5), near=0.3)
+    matrix = look_at(eye, target, near=0.3)
     walked = scanline_render(matrix, v, f, 80, 80, light, scanline_pairs(v, f, light, owners), owners)
     listed = scanline_render(matrix, v, f, 80, 80, light, _listed(scanline_pairs(v, f, light, owners), len(f)),
                              owners)

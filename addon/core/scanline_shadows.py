@@ -75,6 +75,17 @@ def _screen_y(hy, w, height):
     return (0.5 - hy / w * 0.5) * height - 0.5
 
 
+@jit.inline_kernel
+def _crosses_a_row(sy, k):
+    """Whether the polygon's ``sy[:k]`` span holds a row centre (``ceil(lo) <= ceil(hi) -
+    1``): most shadows of a fine mesh on a ground hold none, and are left there before
+    :func:`_scan_polygon` is called (it would find the same empty range of rows)."""
+    y_lo, y_hi = sy[0], sy[0]
+    for i in range(1, k):
+        y_lo, y_hi = min(y_lo, sy[i]), max(y_hi, sy[i])
+    return np.ceil(y_lo) <= np.ceil(y_hi) - 1
+
+
 @jit.kernel
 def _scan_polygon(sx, sy, k, a, box, target, face_map, out, image):
     """Scan-convert the screen polygon ``sx[:k]``, ``sy[:k]`` (convex) into the pixels of
@@ -148,7 +159,8 @@ def _scan_pair(vertices, faces, b, a, image, normal, offset, light_height, box, 
             return 0
         sx[i] = _screen_x(hom2[i, 0], w, width)
         sy[i] = _screen_y(hom2[i, 1], w, height)
-    _scan_polygon(sx, sy, k, a, box, receiver_face[a], face_map, out, image)
+    if _crosses_a_row(sy, k):
+        _scan_polygon(sx, sy, k, a, box, receiver_face[a], face_map, out, image)
     return 1
 
 
@@ -197,7 +209,8 @@ def _shadow(vertices, faces, b, a, image, normal, offset, light_height, box, rec
         sx[1], sy[1] = screens[f1, q, 0], screens[f1, q, 1]
         sx[2], sy[2] = screens[f2, q, 0], screens[f2, q, 1]
         if sx[0] == sx[0] and sx[1] == sx[1] and sx[2] == sx[2]:
-            _scan_polygon(sx, sy, 3, a, box, receiver_face[a], face_map, out, image)
+            if _crosses_a_row(sy, 3):
+                _scan_polygon(sx, sy, 3, a, box, receiver_face[a], face_map, out, image)
             return 1
     return _scan_pair(vertices, faces, b, a, image, normal, offset, light_height, box, receiver_face, point, light,
                       matrix, eps, zero, face_map, out, poly, spare, signed, hom, hom2, sx, sy)
