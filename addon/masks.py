@@ -248,7 +248,7 @@ def _caster_triangles(scene, depsgraph, meshes, vertices, faces, owners):
     held = {o.name for o in meshes}
     if all(o.name in held for o in casters):
         casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
-        return vertices, (faces[casts[owners]] if len(meshes) else faces)
+        return vertices, (faces if casts.all() else faces[casts[owners]])
     v, f, _ = merged_once(casters, depsgraph)
     return v, f
 

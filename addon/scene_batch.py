@@ -90,6 +90,17 @@ class Batch:
         return self.vertices[v0:v1], self.faces[f0:f1], self.face_edges[f0:f1]
 
 
+def _read_into(mesh, attribute, items, field, out):
+    """Fill ``out`` from the mesh attribute (numpy's raw copy), else from ``items``'
+    ``field``: ``loops.foreach_get("vertex_index")`` goes corner by corner through RNA,
+    0.3 s for 2M corners against 2 ms for ``.corner_vert``."""
+    attr = mesh.attributes.get(attribute)
+    if attr is not None:
+        attr.data.foreach_get("vector" if attribute == "position" else "value", out)
+    else:
+        items.foreach_get(field, out)
+
+
 def read(objects):
     """``(Batch, taken, rest)``: the :func:`batchable` ``objects`` that the one pass can read
     (tris and quads, at least one face) and their indices into ``objects``, and the
@@ -124,11 +135,10 @@ def read(objects):
         if not ok[j]:
             continue
         a, b = int(vo[j]), int(vo[j] + nv[j])
-        mesh.vertices.foreach_get("co", positions[3 * a:3 * b])
+        _read_into(mesh, "position", mesh.vertices, "co", positions[3 * a:3 * b])
         a, b = int(co[j]), int(co[j] + nc[j])
-        loops = mesh.loops
-        loops.foreach_get("vertex_index", corner_vert[a:b])
-        loops.foreach_get("edge_index", corner_edge[a:b])
+        _read_into(mesh, ".corner_vert", mesh.loops, "vertex_index", corner_vert[a:b])
+        _read_into(mesh, ".corner_edge", mesh.loops, "edge_index", corner_edge[a:b])
         if nc[j] != 3 * nf[j]:
             mesh.polygons.foreach_get("loop_start", loop_start[int(fo[j]):int(fo[j] + nf[j])])
             n_edges[j] = len(mesh.edges)
@@ -169,8 +179,13 @@ def read(objects):
     n_tri = mf[1:] - mf[:-1]
     per = n_tri[mesh_of]
     f_bounds = np.concatenate([[0], np.cumsum(per)])
-    pick = np.repeat(mf[:-1][mesh_of] - f_bounds[:-1], per) + np.arange(int(f_bounds[-1]))
-    faces, face_edges = mesh_faces[pick], mesh_edges[pick]
+    if len(mesh_of) == len(meshes) and np.array_equal(mesh_of, np.arange(len(meshes))):
+        # Each mesh read once, for one object, in order: its rows are already in place
+        # (a gather of every face costs more than the read on a million triangles).
+        faces, face_edges = mesh_faces, mesh_edges
+    else:
+        pick = np.repeat(mf[:-1][mesh_of] - f_bounds[:-1], per) + np.arange(int(f_bounds[-1]))
+        faces, face_edges = mesh_faces[pick], mesh_edges[pick]
     if mirrored.any():
         # A mirroring transform turns the faces inside out; turn them back (as world_mesh).
         rows = np.repeat(mirrored, per)

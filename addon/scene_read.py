@@ -521,6 +521,21 @@ def merged_triangles(objects, depsgraph):
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
     from .scene_batch import world_meshes
     parts = world_meshes(objects, depsgraph)
+    if len(parts) <= 64:
+        # A few parts (a million-triangle scan): each written once into arrays of the
+        # final size, its offset added on the way (a concatenation, then the offsets in
+        # place, is two passes over a million faces).
+        n_v, n_f = sum(len(v) for v, _, _ in parts), sum(len(f) for _, f, _ in parts)
+        vertices = np.empty((n_v, 3), dtype=np.float64)
+        faces = np.empty((n_f, 3), dtype=np.int64)
+        owner = np.empty(n_f, dtype=np.int64)
+        v0 = f0 = 0
+        for i, (v, f, _) in enumerate(parts):
+            vertices[v0:v0 + len(v)] = v
+            np.add(f, v0, out=faces[f0:f0 + len(f)])
+            owner[f0:f0 + len(f)] = i
+            v0, f0 = v0 + len(v), f0 + len(f)
+        return vertices, faces, owner
     n_v = np.array([len(v) for v, _, _ in parts], dtype=np.int64)
     n_f = np.array([len(f) for _, f, _ in parts], dtype=np.int64)
     # Each part once into arrays of the final size, the faces' offsets in one pass.

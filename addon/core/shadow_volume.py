@@ -330,7 +330,9 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     plain = np.repeat(~given, nf)
     ids, next_id = np.empty((len(faces), 3), dtype=np.int64), 0
     with_ids = np.flatnonzero(given & (nf > 0))
-    if len(with_ids):
+    if c == 1 and len(with_ids):
+        ids = np.asarray(casters[0][2], dtype=np.int64).reshape(-1, 3)  # (read-only below)
+    elif len(with_ids):
         given_ids = np.concatenate([np.asarray(casters[k][2], dtype=np.int64).reshape(-1, 3) for k in with_ids])
         sizes = nf[with_ids]
         span = np.maximum.reduceat(given_ids.max(axis=1), np.cumsum(sizes) - sizes) + 1
@@ -419,22 +421,34 @@ def shadow_volumes(casters, light: Light, *, reach, infinite=False, far=None, to
     edge_verts, corner_edge, edge_bounds = volume_kernels.volume_edges_many(
         local, cap_ids, a, b, rim_ids, k_of, cap_bounds, rim_bounds)
     homogeneous = np.empty((2 * len(near), 4))
-    row = np.arange(len(near)) + near_start[near_owner]
-    homogeneous[row, :3] = near
-    homogeneous[row, 3] = 1.0
-    homogeneous[row + k_of[near_owner]] = far_points
     face_start = 2 * cap_bounds[:-1] + 2 * rim_bounds[:-1]
     out = np.empty((2 * len(caps) + 2 * len(rim), 3), dtype=np.int64)
     # The near cap faces the light as the caster's faces do; the far cap is turned
     # round; the side on edge a->b is the quad (b, a, a', b'), whose normal points away
     # from the cap's interior.
-    row = face_start[cap_owner] + np.arange(len(caps)) - cap_bounds[cap_owner]
-    out[row] = local
-    out[row + m_of[cap_owner]] = local[:, ::-1] + k_of[cap_owner][:, None]
-    n_rim = k_of[rim_owner]
-    row = face_start[rim_owner] + 2 * m_of[rim_owner] + np.arange(len(rim)) - rim_bounds[rim_owner]
-    out[row] = np.column_stack([b, a, a + n_rim])
-    out[row + r_of[rim_owner]] = np.column_stack([b, a + n_rim, b + n_rim])
+    if c == 1:
+        # One caster's rows are one block each: slices, not index arrays (which cost
+        # more than the volume's own passes on a million faces).
+        n, m, r = len(near), len(caps), len(rim)
+        blocks = [(slice(0, n), slice(n, 2 * n)), (slice(0, m), slice(m, 2 * m)),
+                  (slice(2 * m, 2 * m + r), slice(2 * m + r, 2 * m + 2 * r))]
+        shift = (np.int64(n),) * 3
+    else:
+        rows = np.arange(len(near)) + near_start[near_owner]
+        caps_at = face_start[cap_owner] + np.arange(len(caps)) - cap_bounds[cap_owner]
+        rims_at = face_start[rim_owner] + 2 * m_of[rim_owner] + np.arange(len(rim)) - rim_bounds[rim_owner]
+        blocks = [(rows, rows + k_of[near_owner]), (caps_at, caps_at + m_of[cap_owner]),
+                  (rims_at, rims_at + r_of[rim_owner])]
+        shift = (k_of[near_owner], k_of[cap_owner][:, None], k_of[rim_owner])
+    (near_rows, far_rows), (cap_rows, far_cap_rows), (side_rows, other_side_rows) = blocks
+    homogeneous[near_rows, :3] = near
+    homogeneous[near_rows, 3] = 1.0
+    homogeneous[far_rows] = far_points
+    out[cap_rows] = local
+    out[far_cap_rows] = local[:, ::-1] + shift[1]
+    n_rim = shift[2]
+    out[side_rows] = np.column_stack([b, a, a + n_rim])
+    out[other_side_rows] = np.column_stack([b, a + n_rim, b + n_rim])
     volumes = []
     for k in range(c):
         path = "silhouette" if closed[k] else "open"
@@ -650,6 +664,15 @@ def _counted_faces(volumes, live, used, hidden):
     is_open = np.array([volumes[i].path == "open" for i in live], dtype=bool)
     skip_far = np.array([bool(hidden.get(i, False)) for i in live], dtype=bool) & ~z_fail
     first = np.where(skip_far, 2 * n_cap, n_cap)
+    if len(live) == 1 and not is_open[0]:
+        # One closed volume (one big caster): its own rows, by slices, the same order.
+        f = volumes[live[0]].faces
+        near = f[:n_cap[0]] if z_fail[0] else f[:0]
+        rest = f[first[0]:]
+        faces = np.concatenate([near, rest]) if len(near) else rest
+        kind = np.full(len(faces), _ZFAIL if z_fail[0] else _ZPASS)
+        kind[:len(near)] = _NEAR_CAP
+        return faces, np.full(len(faces), live[0]), kind, np.ones(len(faces))
     faces = np.concatenate([volumes[i].faces for i in live]) + np.repeat(np.cumsum(n_v) - n_v, n_f)[:, None]
     vol = np.repeat(np.arange(len(live)), n_f)
     j = np.arange(len(faces)) - np.repeat(np.cumsum(n_f) - n_f, n_f)

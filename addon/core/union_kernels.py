@@ -48,23 +48,6 @@ def _point_order(hs, xs, ys):
 
 
 @jit.kernel
-def _key_order(keys):
-    """The order ``(k,)`` of distinct ``keys``."""
-    n = len(keys)
-    if n > _SMALL_SORT:
-        return np.argsort(keys, kind="mergesort")
-    order = np.arange(n)
-    for a in range(1, n):
-        o = order[a]
-        b = a - 1
-        while b >= 0 and keys[order[b]] > keys[o]:
-            order[b + 1] = order[b]
-            b -= 1
-        order[b + 1] = o
-    return order
-
-
-@jit.kernel
 def _slots(n):
     """A hash table's slot count for ``n`` keys: a power of two, at most half full."""
     size = 16
@@ -141,7 +124,7 @@ def _unit_chain(tri, h, t0, t1, edges):
     keys = np.empty(m, dtype=np.int64)
     for i in range(m):
         keys[i] = e_key[left[i]]
-    by_key = _key_order(keys)
+    by_key = _stable_order(keys)  # distinct keys: any stable order is their order
     out = c0
     for i in range(m):
         s = left[by_key[i]]
