@@ -39,7 +39,6 @@ def ground_plane_mask(scene, depsgraph, size=None):
     same faces in the same order as with the whole scene, and no pixel outside the box
     shows a shadow.  A dense caster beside its shadow is mostly elsewhere on screen."""
     from .core.ground_kernels import faces_reaching_window
-    from .core.raster import rasterize, to_clip
     from .core.tolerance import TOL
     from .operators.ground_shadow import SHADOW_KIND
     refuse_camera_inside(scene, depsgraph, "the ground-plane mask")
@@ -428,7 +427,6 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
     seen = np.array([scene_read.seen_by_camera(o) for o in meshes], dtype=bool)
     drawn = seen[owners] if len(meshes) and not seen.all() else None
     image = scanline_render(matrix, vertices, faces, size[0], size[1], light, pairs, owners, drawn=drawn)
-    casts = np.array([scene_read.casts_shadow(o) for o in meshes], dtype=bool)
     flat_face = image.face.reshape(-1)
     # Only faces near grazing to the light can be in a terminator band (see _terminator):
     # work out points for their pixels alone.
@@ -446,8 +444,8 @@ def scanline_mask(scene, depsgraph, prepared, size=None):
         sel = np.flatnonzero(amount > 0)
         if len(sel):
             # In the band the ray from the lifted point decides, for every caster.
-            shadow[pix[sel]] = _lifted_shadow_rays(lifted[sel], light, vertices,
-                                                   faces[casts[owners]] if len(meshes) else faces)
+            shadow[pix[sel]] = _lifted_shadow_rays(
+                lifted[sel], light, *_caster_triangles(scene, depsgraph, meshes, vertices, faces, owners))
     shadow = shadow.reshape(image.shadow.shape)
     # The pairs of the polygons the view shows: the only lists the render reads.
     info = {"pairs": int(image.pairs), "polygons": int(len(faces)), "polygons_seen": int(image.seen),
